@@ -1,0 +1,27 @@
+# Every target does its own set-up (scripts/setup.sh: find Python 3.12, create .venv/, install).
+PY := .venv/bin/python
+export HF_HUB_OFFLINE := 1
+export MUJOCO_GL ?= egl
+
+.PHONY: setup demo test test-fast lint bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	$(PY) -m rx200_learn.demo --output_dir=outputs/demo
+
+lint: setup
+	.venv/bin/ruff check .
+
+test: setup lint
+	$(PY) -m pytest -q
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow"
+
+bench: setup
+	$(PY) benchmarks/kinematics.py --output=outputs/benchmarks/kinematics.json
+
+clean:
+	rm -rf .venv outputs .pytest_cache .hypothesis

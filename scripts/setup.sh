@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Set up .venv/ inside the checkout from nothing: find a Python 3.12, create the venv, install the project.
+# Idempotent: a stamp file skips the install while pyproject.toml is unchanged.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=.venv
+STAMP="$VENV/.installed-stamp"
+
+python_ok() {  # prints the interpreter's version if it is a working CPython 3.12
+    "$1" -c 'import sys, venv; assert sys.version_info[:2] == (3, 12); print(sys.version.split()[0])' 2>/dev/null
+}
+
+find_python() {
+    local cand
+    if [[ -n "${RX200_PYTHON:-}" ]]; then
+        if python_ok "$RX200_PYTHON" >/dev/null; then echo "$RX200_PYTHON"; return 0; fi
+        echo "setup: RX200_PYTHON=$RX200_PYTHON is not a working Python 3.12" >&2; return 1
+    fi
+    # PATH first (a pyenv shim that cannot run 3.12 fails python_ok and is skipped) ...
+    for cand in python3.12 python3 python; do
+        if command -v "$cand" >/dev/null && python_ok "$(command -v "$cand")" >/dev/null; then
+            command -v "$cand"; return 0
+        fi
+    done
+    # ... then pyenv's installed versions, newest 3.12.x first.
+    local root="${PYENV_ROOT:-}"
+    if [[ -z "$root" ]] && command -v pyenv >/dev/null; then root="$(pyenv root)"; fi
+    [[ -z "$root" ]] && root="$HOME/.pyenv"
+    if [[ -d "$root/versions" ]]; then
+        for cand in $(ls -d "$root"/versions/3.12* 2>/dev/null | sort -V -r); do
+            if python_ok "$cand/bin/python3.12" >/dev/null; then echo "$cand/bin/python3.12"; return 0; fi
+        done
+    fi
+    return 1
+}
+
+if [[ -x "$VENV/bin/python" ]] && ! python_ok "$VENV/bin/python" >/dev/null; then
+    echo "setup: $VENV is not a Python 3.12 venv; recreating it" >&2
+    rm -rf "$VENV"
+fi
+
+if [[ ! -x "$VENV/bin/python" ]]; then
+    if ! PY="$(find_python)"; then
+        cat >&2 <<'MSG'
+setup: no Python 3.12 found (lerobot 0.6 needs exactly 3.12).
+       Looked on PATH (python3.12, python3, python) and in pyenv's versions ($(pyenv root)/versions/3.12*).
+       Install one (e.g. `pyenv install 3.12`) or point RX200_PYTHON at a python3.12 binary.
+MSG
+        exit 1
+    fi
+    echo "setup: creating $VENV with $PY ($(python_ok "$PY"))"
+    "$PY" -m venv "$VENV"
+fi
+
+WANT="$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)"
+if [[ -f "$STAMP" && "$(cat "$STAMP")" == "$WANT" ]]; then
+    exit 0
+fi
+echo "setup: installing rx200-learn and its dependencies into $VENV (first time: a few minutes, torch is large)"
+"$VENV/bin/python" -m pip install --quiet --upgrade pip
+"$VENV/bin/python" -m pip install --quiet --progress-bar off -e ".[dev]"
+echo "$WANT" > "$STAMP"
+echo "setup: done"
