@@ -1,0 +1,43 @@
+"""End to end: the demo and the kinematics benchmark run as a user runs them and write sensible JSON."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_demo_cli_writes_json(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "rx200_learn.demo", f"--output_dir={tmp_path}", "--seed=3"],
+        capture_output=True, text=True, check=True, cwd=ROOT,
+    )
+    assert "teach-and-repeat" in out.stdout
+    result = json.loads((tmp_path / "kinematics_demo.json").read_text())
+    tr = result["teach_and_repeat"]
+    assert tr["max_fk_error_mm"] < 1e-6
+    assert tr["fast_profile_s"] < tr["paper_profile_s"]
+    assert len(tr["waypoints"]) == 20
+    assert result["calibration"]["fk_rms_after_mm"] < 1.0
+
+
+def test_demo_rejects_unknown_flag(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.demo", "--no_such_flag=1"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode != 0
+    assert "no_such_flag" in out.stderr
+
+
+def test_kinematics_benchmark_small_run(tmp_path):
+    path = tmp_path / "kin.json"
+    subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "kinematics.py"), f"--output={path}", "--n=2000",
+         "--n_single=100", "--n_numerical=10"],
+        capture_output=True, text=True, check=True, cwd=ROOT,
+    )
+    r = json.loads(path.read_text())
+    for key in ("fk_batch_per_s", "ik_single_per_s", "ik_batch_per_s", "speedup_batch_vs_numerical"):
+        assert r[key] > 0
+    assert r["ik_analytic_max_error_mm"] < 1e-6
+    assert 0 < r["numerical"]["converged_fraction"] <= 1
