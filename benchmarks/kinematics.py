@@ -112,7 +112,8 @@ def run(n: int, n_single: int, n_numerical: int, seed: int) -> dict:
     out["goals"] = {
         "batch_ik_ge_1e5_per_s": out["ik_batch_per_s"] >= 1e5,
         "batch_ge_100x_numerical": out["speedup_batch_vs_numerical"] >= 100,
-        "accuracy_equal_or_better": out["ik_analytic_max_error_mm"] <= max(1e-6, out["numerical"]["max_error_mm_converged"] or 0),
+        "accuracy_equal_or_better": out["ik_analytic_max_error_mm"]
+        <= max(1e-6, out["numerical"]["max_error_mm_converged"] or 0.0),
     }
     out["machine"] = {"python": platform.python_version(), "numpy": np.__version__, "cpu": platform.processor()
                       or platform.machine(), "threads": os.environ.get("OMP_NUM_THREADS")}
