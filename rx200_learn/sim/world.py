@@ -1,0 +1,430 @@
+"""SimWorld: the RX200 on the Armlab board in MuJoCo, driven like the real arm (joint position targets and a
+normalised gripper command) and observed like it (RGB-D frames, joint state).
+
+Ground-truth block poses are available for success checks and tests only; experts must not read them.
+Units: mm and rad in this API; metres only inside MuJoCo.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import mujoco
+import numpy as np
+
+from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.sim import mjcf
+from rx200_learn.sim.layout import Layout, PlacedBlock
+from rx200_learn.sim.params import (
+    BlockCatalog,
+    DepthNoise,
+    SimParams,
+    default_block_catalog,
+    default_depth_noise,
+    default_sim_params,
+)
+from rx200_learn.sim.textures import board_texture
+from rx200_learn.vision.board import BoardSpec, load_board
+from rx200_learn.vision.camera import CameraModel, load_camera
+
+CAMERA = "overhead"
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Domain randomisation, all off by default; drawn from the reset seed.
+
+    lighting: relative jitter of the light intensity (0.2 = +-20 %) and direction (same fraction of a radian);
+    colour_hue: hue jitter in OpenCV units (kept inside the colour's band by the caller's choice of size);
+    camera_position_mm / camera_rotation_deg: uniform jitter of the camera pose;
+    board_tint: relative jitter of the board colour per channel."""
+
+    lighting: float = 0.0
+    colour_hue: float = 0.0
+    camera_position_mm: float = 0.0
+    camera_rotation_deg: float = 0.0
+    board_tint: float = 0.0
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Construction options of a SimWorld."""
+
+    obs_width: int = 320  # dataset camera resolution (same optics as the 1280x720 colour stream, scaled)
+    obs_height: int = 180
+    shadows: bool = False  # render quality: shadows cost ~10x in software rendering
+    multisample: int = 0  # MSAA samples (0 = off)
+    tag_family: str | None = None  # None: configs/scene/board.yaml's family
+    depth_noise: bool = True
+    board_px_per_mm: float = 2.0
+    pool_large: int = 12
+    pool_small: int = 12
+    pool_each_distractor: int = 2
+    randomization: Randomization = field(default_factory=Randomization)
+
+
+@dataclass(frozen=True)
+class BlockState:
+    """Ground truth of one block: index in the layout, its spec, centre (mm), quaternion (w, x, y, z), yaw (rad)."""
+
+    index: int
+    block: PlacedBlock
+    position: np.ndarray
+    quaternion: np.ndarray
+    yaw: float
+
+    @property
+    def tilt(self) -> float:
+        """Angle between the block's z axis and the world's (rad)."""
+        w, x, y, z = self.quaternion
+        return float(math.acos(np.clip(1 - 2 * (x * x + y * y), -1.0, 1.0)))
+
+
+class SimWorld:
+    """One simulated arm and workspace. Not thread-safe; one per process (each has its own render context)."""
+
+    def __init__(self, config: SimConfig | None = None, robot: RobotModel | None = None,
+                 params: SimParams | None = None, catalog: BlockCatalog | None = None,
+                 board: BoardSpec | None = None, camera: CameraModel | None = None,
+                 depth: DepthNoise | None = None):
+        self.config = config or SimConfig()
+        self.robot = robot or default_model()
+        self.params = params or default_sim_params()
+        self.catalog = catalog or default_block_catalog()
+        self.board = board or load_board(family=self.config.tag_family)
+        self.camera = camera or load_camera()
+        self.depth_model = depth or default_depth_noise()
+        self.camera.intrinsics.scaled(self.config.obs_width, self.config.obs_height)  # fail early on bad aspect
+        c = self.config
+        self.pool = mjcf.default_pool(c.pool_large, c.pool_small, c.pool_each_distractor)
+        texture = board_texture(self.board, c.board_px_per_mm)
+        ok, png = cv2.imencode(".png", cv2.cvtColor(texture, cv2.COLOR_RGB2BGR))
+        assets = {"rx200.xml": mjcf.robot_xml(self.robot, self.params).encode(), "board.png": png.tobytes()}
+        xml = mjcf.scene_xml(self.board, self.camera, self.params, self.catalog, self.pool,
+                             shadows=c.shadows, multisample=c.multisample)
+        self.model = mujoco.MjModel.from_xml_string(xml, assets)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._arm_qadr = np.array([m.joint(n).qposadr[0] for n in self.robot.joint_names])
+        self._arm_vadr = np.array([m.joint(n).dofadr[0] for n in self.robot.joint_names])
+        self._finger_qadr = np.array([m.joint(n).qposadr[0] for n in ("left_finger", "right_finger")])
+        self._arm_act = np.array([m.actuator(n).id for n in self.robot.joint_names])
+        self._grip_act = m.actuator("gripper").id
+        self._tool_site = m.site("tool").id
+        self._cam_id = m.camera(CAMERA).id
+        self._cam_pos0 = m.cam_pos[self._cam_id].copy()
+        self._cam_quat0 = m.cam_quat[self._cam_id].copy()
+        self._light_dir0 = m.light_dir.copy()
+        self._light_diffuse0 = m.light_diffuse.copy()
+        self._board_rgba0 = m.mat_rgba[m.material("board").id].copy()
+        self._slot_bodies = np.array([m.body(f"block_{i}").id for i in range(len(self.pool))])
+        self._slot_geoms = [np.nonzero(m.geom_bodyid == b)[0] for b in self._slot_bodies]
+        self._slot_qadr = np.array([m.joint(f"block_{i}").qposadr[0] for i in range(len(self.pool))])
+        self._slot_vadr = np.array([m.joint(f"block_{i}").dofadr[0] for i in range(len(self.pool))])
+        self._vmax = self.robot.velocity_limits.copy()
+        sv = self.params.servos
+        self._ff_gain = (np.array(sv.kv) + np.array(sv.damping)) / np.array(sv.kp)  # set-point lead per rad/s
+        self._setpoint = self.robot.sleep_pose.copy()
+        self._sp_vel = np.zeros(5)
+        self._prev_targets = self._setpoint.copy()
+        # the servos' own profile acceleration: above the planning limits so that planned trajectories are
+        # followed without lag, finite so that target jumps are smoothed
+        self._amax = self.robot.acceleration_limits * self.params.servos.profile_acceleration_factor
+        self._targets = self.robot.sleep_pose.copy()
+        self._gripper_cmd = 1.0
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._depth_renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._layout = Layout()
+        self._active: list[int] = []  # pool slot of each layout block
+        self._rng = np.random.default_rng(0)
+        self._camera_now = self.camera
+
+    # ------------------------------------------------------------------------------------------- episode
+    def reset(self, layout: Layout, seed: int | None = None, q0=None, gripper: float = 1.0) -> None:
+        """Start an episode: arm at ``q0`` (default: sleep pose) holding it, gripper at ``gripper``, blocks of
+        ``layout`` (validated) at rest on the board; all other pool bodies parked. ``seed`` seeds the depth
+        noise and the domain randomisation."""
+        layout.validate(self.board, self.catalog)
+        self._rng = np.random.default_rng(seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        q0 = self.robot.sleep_pose if q0 is None else np.asarray(q0, float)
+        if q0.shape != (5,) or not self.robot.within_limits(q0):
+            raise ValueError(f"q0 must be 5 joint angles inside the limits, got {q0}")
+        d.qpos[self._arm_qadr] = q0
+        self._targets = q0.copy()
+        self._setpoint = q0.copy()
+        self._sp_vel = np.zeros(5)
+        self._prev_targets = q0.copy()
+        self._gripper_cmd = float(np.clip(gripper, 0, 1))
+        finger = self._finger_target(self._gripper_cmd)
+        d.qpos[self._finger_qadr] = finger
+        d.ctrl[self._arm_act] = q0
+        d.ctrl[self._grip_act] = finger
+        self._assign_slots(layout)
+        self._randomize()
+        mujoco.mj_forward(m, d)
+
+    def _assign_slots(self, layout: Layout) -> None:
+        m = self.model
+        free = {}
+        for i, slot in enumerate(self.pool):
+            free.setdefault(slot.label, []).append(i)
+        active = []
+        for k, b in enumerate(layout.blocks):
+            label = mjcf.PoolSlot(b.spec.kind, b.spec.size if b.spec.is_cube else "").label
+            if not free.get(label):
+                n = sum(1 for s in self.pool if s.label == label)
+                raise ValueError(f"layout block {k}: the world has only {n} bodies of kind {label}; raise "
+                                 f"SimConfig.pool_* to use more")
+            active.append(free[label].pop(0))
+        self._layout, self._active = layout, active
+        used = set(active)
+        for i in range(len(self.pool)):
+            geoms = self._slot_geoms[i]
+            on = i in used
+            m.geom_contype[geoms] = 1 if on else 0
+            m.geom_conaffinity[geoms] = 3 if on else 0
+            m.body_gravcomp[self._slot_bodies[i]] = 0.0 if on else 1.0
+            if not on:
+                self._set_free_pose(i, np.array(mjcf.park_position(i)), 0.0)
+        for k, (b, i) in enumerate(zip(layout.blocks, active, strict=True)):
+            self._set_free_pose(i, np.array(b.centre(self.catalog)), b.yaw)
+            rgba = (*self.catalog.rgb(b.spec.colour), 1.0)
+            m.geom_rgba[self._slot_geoms[i]] = rgba
+            del k
+
+    def _set_free_pose(self, slot: int, centre_mm: np.ndarray, yaw: float) -> None:
+        a = self._slot_qadr[slot]
+        self.data.qpos[a:a + 3] = centre_mm / 1000.0
+        self.data.qpos[a + 3:a + 7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        v = self._slot_vadr[slot]
+        self.data.qvel[v:v + 6] = 0.0
+
+    def _randomize(self) -> None:
+        m, r, rng = self.model, self.config.randomization, self._rng
+        m.cam_pos[self._cam_id] = self._cam_pos0
+        m.cam_quat[self._cam_id] = self._cam_quat0
+        m.light_dir[:] = self._light_dir0
+        m.light_diffuse[:] = self._light_diffuse0
+        m.mat_rgba[m.material("board").id] = self._board_rgba0
+        if r.lighting > 0:
+            m.light_diffuse[:] = np.clip(self._light_diffuse0 * (1 + rng.uniform(-r.lighting, r.lighting)), 0, 1)
+            dirs = self._light_dir0 + rng.uniform(-r.lighting, r.lighting, self._light_dir0.shape)
+            m.light_dir[:] = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+        if r.colour_hue > 0:
+            for b, i in zip(self._layout.blocks, self._active, strict=True):
+                h, s, v = self.catalog.colours_hsv[b.spec.colour]
+                h = (h + rng.uniform(-r.colour_hue, r.colour_hue)) % 180
+                import colorsys
+                m.geom_rgba[self._slot_geoms[i]] = (*colorsys.hsv_to_rgb(h / 180, s / 255, v / 255), 1.0)
+        if r.board_tint > 0:
+            m.mat_rgba[m.material("board").id][:3] = np.clip(1 + rng.uniform(-r.board_tint, r.board_tint, 3), 0, 1)
+        if r.camera_position_mm > 0 or r.camera_rotation_deg > 0:
+            m.cam_pos[self._cam_id] = self._cam_pos0 + rng.uniform(-1, 1, 3) * r.camera_position_mm / 1000
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            ang = math.radians(rng.uniform(-1, 1) * r.camera_rotation_deg)
+            dq = np.array([math.cos(ang / 2), *(math.sin(ang / 2) * axis)])
+            out = np.zeros(4)
+            mujoco.mju_mulQuat(out, dq, self._cam_quat0)
+            m.cam_quat[self._cam_id] = out
+        self._camera_now = self._camera_from_model()
+
+    def _camera_from_model(self) -> CameraModel:
+        m, i = self.model, self._cam_id
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, m.cam_quat[i])
+        R_mj = mat.reshape(3, 3)  # camera (MuJoCo: x right, y up, -z forward) -> world, relative to its body
+        R_cv = R_mj @ np.diag([1.0, -1.0, -1.0])
+        T = np.eye(4)
+        T[:3, :3] = R_cv
+        T[:3, 3] = m.cam_pos[i] * 1000.0
+        H = np.linalg.inv(T)
+        H.setflags(write=False)
+        return CameraModel(self.camera.intrinsics, H)
+
+    # -------------------------------------------------------------------------------------------- control
+    def _finger_target(self, command: float) -> float:
+        g = self.robot.gripper
+        finger_mm = g.finger_from_gap(g.gap_from_command(command)) - g.finger_travel[0]
+        return float(finger_mm) / 1000.0
+
+    def set_joint_targets(self, q) -> None:
+        """Goal joint angles (5,) rad; clipped to the limits. The servos move toward them no faster than the
+        velocity limits (like a Dynamixel's profile velocity)."""
+        q = np.asarray(q, float)
+        if q.shape != (5,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"joint targets must be 5 finite angles (rad), got {q!r}")
+        self._targets = np.clip(q, self.robot.joint_lower, self.robot.joint_upper)
+
+    def set_gripper(self, command: float) -> None:
+        """Normalised gripper command: 0 = closed (12 mm jaw gap), 1 = open (56 mm); effort-limited."""
+        if not math.isfinite(command):
+            raise ValueError(f"gripper command must be finite, got {command!r}")
+        self._gripper_cmd = float(np.clip(command, 0.0, 1.0))
+
+    def step(self, dt: float) -> None:
+        """Advance the physics by dt seconds (rounded to whole physics steps, at least one).
+
+        Like a Dynamixel running a profile, each servo's set-point moves toward its target within the joint's
+        velocity and acceleration limits: it aims to arrive by the end of this step, brakes in time, and never
+        overshoots. The PD loop gets the set-point velocity as feed-forward, so planned trajectories inside the
+        limits are tracked with little lag and target jumps are smoothed instead of slammed."""
+        m, d = self.model, self.data
+        h = m.opt.timestep
+        n = max(1, int(round(dt / h)))
+        tau = n * h
+        p, v = self._setpoint, self._sp_vel
+        e = self._targets - p
+        a = self._amax
+        sign = np.sign(e)
+        # end velocity of a linear velocity ramp over the step: 2e/tau - v would cover e exactly but rings;
+        # blending with e/tau damps that (no lag at constant velocity)
+        v_des = 1.5 * e / tau - 0.5 * v
+        # brake in time for the target, allowing for the target's own motion since the last step
+        v_target = (self._targets - self._prev_targets) / tau
+        self._prev_targets = self._targets.copy()
+        v_cap = np.minimum(self._vmax, np.abs(v_target) + np.sqrt(2 * a * np.abs(e)))
+        v_new = np.clip(np.clip(v_des, -v_cap, v_cap), v - a * tau, v + a * tau)
+        t = (np.arange(1, n + 1) * h)[:, None]
+        vel = v + (v_new - v) * (t / tau)
+        path = p + v * t + (v_new - v) * (t * t / (2 * tau))
+        # reached (or would pass) a target that has stopped: hold it exactly
+        past = ((self._targets - path) * sign <= 0) & (np.abs(v_target) < 1e-9)
+        path = np.where(past, self._targets, path)
+        vel = np.where(past, 0.0, vel)
+        ctrl = path + vel * self._ff_gain
+        d.ctrl[self._grip_act] = self._finger_target(self._gripper_cmd)
+        act = self._arm_act
+        for k in range(n):
+            d.ctrl[act] = ctrl[k]
+            mujoco.mj_step(m, d)
+        self._setpoint = path[-1].copy()
+        self._sp_vel = vel[-1].copy()
+
+    # ------------------------------------------------------------------------------------------- sensing
+    @property
+    def time(self) -> float:
+        """Simulated time since reset (s)."""
+        return float(self.data.time)
+
+    def joint_positions(self) -> np.ndarray:
+        """Measured arm joint angles (5,) rad."""
+        return self.data.qpos[self._arm_qadr].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._arm_vadr].copy()
+
+    def joint_targets(self) -> np.ndarray:
+        return self._targets.copy()
+
+    def gripper_gap(self) -> float:
+        """Measured jaw gap (mm) from the finger joints."""
+        g = self.robot.gripper
+        fingers = self.data.qpos[self._finger_qadr] * 1000.0 + g.finger_travel[0]
+        return float(np.mean(2 * (fingers - g.pad_inset)))
+
+    def gripper_position(self) -> float:
+        """Measured gripper opening as the normalised command (0 closed .. 1 open)."""
+        return float(self.robot.gripper.command_from_gap(self.gripper_gap()))
+
+    def gripper_command(self) -> float:
+        return self._gripper_cmd
+
+    def tool_pose(self) -> np.ndarray:
+        """The simulated tool site pose (4, 4), mm."""
+        T = np.eye(4)
+        T[:3, :3] = self.data.site_xmat[self._tool_site].reshape(3, 3)
+        T[:3, 3] = self.data.site_xpos[self._tool_site] * 1000.0
+        return T
+
+    def camera_model(self, width: int | None = None, height: int | None = None) -> CameraModel:
+        """The true camera (pose after randomisation) at a resolution; for tests and oracle modes only."""
+        cam = self._camera_now
+        if width is None:
+            return cam
+        return cam.at_resolution(width, height)
+
+    def _renderer(self, width: int, height: int, depth: bool) -> mujoco.Renderer:
+        cache = self._depth_renderers if depth else self._renderers
+        r = cache.get((width, height))
+        if r is None:
+            r = mujoco.Renderer(self.model, height=height, width=width)
+            if depth:
+                r.enable_depth_rendering()
+            cache[(width, height)] = r
+        return r
+
+    def render_rgb(self, width: int | None = None, height: int | None = None) -> np.ndarray:
+        """Overhead colour image (H, W, 3) uint8; default the 1280x720 colour stream."""
+        k = self.camera.intrinsics
+        w, h = (k.width, k.height) if width is None else (width, height)
+        r = self._renderer(w, h, depth=False)
+        r.update_scene(self.data, camera=self._cam_id)
+        return r.render()
+
+    def render_observation(self) -> np.ndarray:
+        """The dataset camera image at SimConfig.obs_width x obs_height."""
+        return self.render_rgb(self.config.obs_width, self.config.obs_height)
+
+    def render_depth(self, width: int | None = None, height: int | None = None, noise: bool | None = None
+                     ) -> np.ndarray:
+        """Depth along the optical axis (H, W) uint16 mm, aligned with the colour image; 0 = no return."""
+        k = self.camera.intrinsics
+        w, h = (k.width, k.height) if width is None else (width, height)
+        r = self._renderer(w, h, depth=True)
+        r.update_scene(self.data, camera=self._cam_id)
+        z = r.render().astype(np.float64) * 1000.0
+        noisy = self.config.depth_noise if noise is None else noise
+        return depth_to_uint16(z, self.depth_model, self._rng if noisy else None)
+
+    def block_states(self) -> list[BlockState]:
+        """Ground-truth poses of the layout's blocks (success checks and tests only)."""
+        out = []
+        for k, (b, i) in enumerate(zip(self._layout.blocks, self._active, strict=True)):
+            body = self._slot_bodies[i]
+            pos = self.data.xpos[body] * 1000.0
+            quat = self.data.xquat[body].copy()
+            w, x, y, z = quat
+            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            out.append(BlockState(k, b, pos.copy(), quat, yaw))
+        return out
+
+    @property
+    def layout(self) -> Layout:
+        return self._layout
+
+    def close(self) -> None:
+        for r in (*self._renderers.values(), *self._depth_renderers.values()):
+            r.close()
+        self._renderers.clear()
+        self._depth_renderers.clear()
+
+    def __enter__(self) -> SimWorld:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def depth_to_uint16(z_mm: np.ndarray, model: DepthNoise, rng: np.random.Generator | None) -> np.ndarray:
+    """Apply the depth sensor model to true depth (mm): noise growing with z^2, dropouts on depth edges and at
+    random, out-of-range returns zeroed, rounded to uint16 mm. ``rng=None`` gives the noiseless depth."""
+    z = np.array(z_mm, dtype=np.float64)
+    valid = (z >= model.min_range) & (z <= model.max_range)
+    if rng is not None:
+        z = z + rng.standard_normal(z.shape) * model.noise_at_1m * (z / 1000.0) ** 2
+        jump = np.zeros(z.shape, bool)
+        dzx = np.abs(np.diff(z_mm, axis=1)) > model.edge_jump
+        dzy = np.abs(np.diff(z_mm, axis=0)) > model.edge_jump
+        jump[:, 1:] |= dzx
+        jump[:, :-1] |= dzx
+        jump[1:, :] |= dzy
+        jump[:-1, :] |= dzy
+        drop = (jump & (rng.random(z.shape) < model.edge_dropout)) | (rng.random(z.shape) < model.random_dropout)
+        valid &= ~drop
+    out = np.where(valid, np.rint(z), 0.0)
+    return np.clip(out, 0, 65535).astype(np.uint16)
