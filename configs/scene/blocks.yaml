@@ -5,7 +5,7 @@ cubes:
   small: {edge: 25.0, mass: 0.0113}
 colours:
   red:    [174, 220, 200]
-  orange: [10, 230, 235]
+  orange: [10, 230, 170]
   yellow: [26, 220, 235]
   green:  [70, 200, 160]
   blue:   [105, 220, 200]

@@ -285,7 +285,7 @@ def scene_xml(
   <visual>
     <global offwidth="{max(1280, camera.intrinsics.width)}" offheight="{max(720, camera.intrinsics.height)}"/>
     <quality shadowsize="{4096 if shadows else 0}" offsamples="{multisample}"/>
-    <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0.02 0.02 0.02"/>
     <map znear="0.01" zfar="20"/>
   </visual>
   <asset>
@@ -296,7 +296,7 @@ def scene_xml(
     {mesh}
   </asset>
   <worldbody>
-    <light name="ceiling" pos="{_m([0, 150, 2000])}" dir="0 0 -1" directional="true" diffuse="0.5 0.5 0.5"
+    <light name="ceiling" pos="{_m([0, 150, 2000])}" dir="0 0 -1" directional="true" diffuse="0.4 0.4 0.4"
            specular="0.1 0.1 0.1" castshadow="{'true' if shadows else 'false'}"/>
     <geom name="table" type="box" size="{_m([1200, 900, 20])}" pos="{_m([0, 150, -t - 20])}" material="table"
           contype="1" conaffinity="3" condim="3" friction="0.6 0.005 0.0001" solref="{OBJECT_SOLREF}"

@@ -6,7 +6,7 @@
   <visual>
     <global offwidth="1280" offheight="720"/>
     <quality shadowsize="0" offsamples="0"/>
-    <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0.02 0.02 0.02"/>
     <map znear="0.01" zfar="20"/>
   </visual>
   <asset>
@@ -17,7 +17,7 @@
     
   </asset>
   <worldbody>
-    <light name="ceiling" pos="0 0.15 2" dir="0 0 -1" directional="true" diffuse="0.5 0.5 0.5"
+    <light name="ceiling" pos="0 0.15 2" dir="0 0 -1" directional="true" diffuse="0.4 0.4 0.4"
            specular="0.1 0.1 0.1" castshadow="false"/>
     <geom name="table" type="box" size="1.2 0.9 0.02" pos="0 0.15 -0.032" material="table"
           contype="1" conaffinity="3" condim="3" friction="0.6 0.005 0.0001" solref="0.004 1"

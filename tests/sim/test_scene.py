@@ -1,0 +1,66 @@
+"""The scene: blocks at rest where the layout says, stacks that stand, pool limits, determinism."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rx200_learn.sim import BlockSpec, Layout, PlacedBlock
+from rx200_learn.sim.params import COLOURS, default_block_catalog
+
+CAT = default_block_catalog()
+
+
+def test_blocks_start_where_the_layout_puts_them(world):
+    layout = Layout.of([
+        PlacedBlock(BlockSpec("cube", "large", "red"), 100, 200, yaw=0.4),
+        PlacedBlock(BlockSpec("cube", "small", "green"), -150, 300, yaw=-0.2),
+        PlacedBlock(BlockSpec("semicircle", colour="yellow"), -100, 50),
+    ])
+    world.reset(layout, seed=0)
+    world.step(0.5)
+    for s, b in zip(world.block_states(), layout.blocks, strict=True):
+        assert np.linalg.norm(s.position - b.centre()) < 0.5
+        assert abs(s.yaw - b.yaw) < 1e-3
+        assert s.tilt < 1e-3
+
+
+@pytest.mark.parametrize("size", ["small", "large"])
+def test_a_stack_of_six_stands_for_ten_seconds(world, size):
+    specs = [BlockSpec("cube", size, c) for c in COLOURS]
+    layout = Layout.of(Layout.stack(specs, 0, 175, yaw=0.3))
+    world.reset(layout, seed=0)
+    world.step(10.0)
+    for s, b in zip(world.block_states(), layout.blocks, strict=True):
+        assert np.linalg.norm(s.position[:2] - [b.x, b.y]) < 0.5
+        assert abs(s.position[2] - b.centre()[2]) < 0.5
+        assert s.tilt < math.radians(0.5)
+
+
+def test_the_pool_limit_is_explained(world):
+    layout = Layout.of([PlacedBlock(BlockSpec("cylinder", colour="red"), -300 + 60 * i, 300) for i in range(3)])
+    with pytest.raises(ValueError, match="only 2 bodies of kind cylinder"):
+        world.reset(layout)
+
+
+def test_unused_pool_bodies_do_not_collide_or_fall(world):
+    world.reset(Layout(), seed=0)
+    world.step(1.0)
+    m = world.model
+    assert np.all(m.geom_contype[np.concatenate(world._slot_geoms)] == 0)
+    z = world.data.xpos[world._slot_bodies][:, 2]
+    assert np.allclose(z, 0.5, atol=1e-6)  # parked at 500 mm, gravity-compensated
+
+
+def test_same_seed_same_episode(world):
+    layout = Layout.of([PlacedBlock(BlockSpec("cube", "large", "orange"), 150, 250, yaw=0.3)])
+
+    def run():
+        world.reset(layout, seed=5)
+        world.set_joint_targets([0.4, 0.2, 0.3, 1.0, 0.0])
+        world.step(0.7)
+        return world.joint_positions(), world.render_observation(), world.render_depth(320, 180)
+
+    a, b = run(), run()
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x, y)
