@@ -41,3 +41,16 @@ def test_kinematics_benchmark_small_run(tmp_path):
         assert r[key] > 0
     assert r["ik_analytic_max_error_mm"] < 1e-6
     assert 0 < r["numerical"]["converged_fraction"] <= 1
+
+
+def test_sim_benchmark_small_run(tmp_path):
+    path = tmp_path / "sim.json"
+    subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "sim.py"), f"--output={path}", "--seconds=0.2", "--frames=2",
+         "--trials=1", "--repeats=1"],
+        capture_output=True, text=True, check=True, cwd=ROOT,
+    )
+    r = json.loads(path.read_text())
+    assert r["physics"]["world_steps_per_s"] > 0 and r["physics"]["overhead"] > 0
+    assert r["render_colour"]["world_fps"] > 0 and r["render_observation"]["width"] == 320
+    assert r["pick_place"]["real_time_factor"] > 0 and r["pick_place"]["frames"] > 0
