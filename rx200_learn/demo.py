@@ -1,11 +1,13 @@
-"""rx200-demo: the kinematics pipeline on the course's teach-and-repeat task, end to end, as JSON.
+"""rx200-demo: the course's teach-and-repeat task, planned with the kinematics and run in the simulator.
 
-Until the simulator lands this is the main demo: solve the swap of two blocks via an intermediate spot with
-the analytic IK (pitch searched, wrist roll from the block yaw), check every solution by FK, time the motion
-with the paper's rule and with the fast limit-respecting profile, map the board's reachability, and show
-joint-offset calibration recovering an injected FK error.
+Solve the swap of two blocks via an intermediate spot with the analytic IK (pitch searched, wrist roll from the
+block yaw), check every solution by FK, time the motion with the paper's rule and with the fast
+limit-respecting profile, map the board's reachability, show joint-offset calibration recovering an injected
+FK error, then replay the taught joint waypoints on the simulated arm (the paper's "Repeat": joint waypoints
+and gripper toggles, no perception) and check from the world state that the blocks were swapped. Writes
+kinematics_demo.json, teach_and_repeat.mp4 and the first and last frames to the output dir.
 
-    rx200-demo --output_dir=outputs/demo --seed=0
+    rx200-demo --output_dir=outputs/demo --seed=0 [--sim=false] [--video=false]
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ import draccus
 import numpy as np
 
 from rx200_learn.errors import UnreachableError
+from rx200_learn.sim.params import default_block_catalog
+from rx200_learn.sim.pick_place import grasp_height
 from rx200_learn.robot import (
     default_model,
     estimate_joint_offsets,
@@ -39,8 +43,12 @@ class DemoConfig:
     output_dir: str = "outputs/demo"  # where kinematics_demo.json is written
     seed: int = 0  # seeds block yaws and the calibration example
     rate_hz: float = 30.0  # trajectory sampling rate (Hz)
-    block_size_mm: float = 38.0  # large blocks
     hover_mm: float = 80.0  # approach height above the grasp point
+    sim: bool = True  # replay the waypoints on the simulated arm
+    video: bool = True  # write teach_and_repeat.mp4 (sim only)
+    video_width: int = 640
+    video_height: int = 360
+    profile: str = "fast"  # "fast" (joint limits) or "paper" (the paper's timing rule) for the sim replay
 
 
 def _solve(p, yaw, q_ref):
@@ -52,9 +60,10 @@ def _solve(p, yaw, q_ref):
 
 def teach_and_repeat_waypoints(cfg: DemoConfig, rng: np.random.Generator) -> list[dict]:
     """Joint waypoints swapping blocks at (-100,225) and (100,225) via (250,75): A->C, B->A, C->B."""
-    a, b, c = (-100.0, 225.0), (100.0, 225.0), (250.0, 75.0)
-    yaws = {a: rng.uniform(-0.7, 0.7), b: rng.uniform(-0.7, 0.7), c: 0.0}
-    grasp_z = cfg.block_size_mm / 2
+    a, b, c = SWAP_A, SWAP_B, (250.0, 75.0)
+    ya, yb = rng.uniform(-0.7, 0.7, 2)
+    yaws = {a: ya, b: yb, c: 0.0}
+    grasp_z = grasp_height(default_block_catalog().cube_edge["large"])
     moves = [(a, c), (b, a), (c, b)]
     m = default_model()
     q_prev = m.sleep_pose
@@ -120,6 +129,81 @@ def run(cfg: DemoConfig) -> dict:
         "calibration": calibration_example(rng),
     }
     del q_samples
+    if cfg.sim:
+        result["sim"] = run_in_sim(cfg, wps, Path(cfg.output_dir))
+    return result
+
+
+SWAP_A, SWAP_B = (-100.0, 225.0), (100.0, 225.0)
+
+
+def replay_waypoints(world, waypoints: list[dict], profile: str, on_step=None, dt: float = 1 / 30) -> None:
+    """The paper's Repeat: move through joint waypoints with a motion profile; where the gripper value changes,
+    stop and open/close it (0.6 s)."""
+    if profile not in ("fast", "paper"):
+        raise ValueError(f"profile must be 'fast' or 'paper', got {profile!r}")
+    plan = plan_fast if profile == "fast" else plan_paper
+    q_prev = world.joint_positions()
+    grip = world.gripper_command()
+    for w in waypoints:
+        q = np.asarray(w["q"], float)
+        _, qs = plan([q_prev, q]).sample(1.0 / dt)
+        for qk in qs[1:]:
+            world.set_joint_targets(qk)
+            world.step(dt)
+            if on_step:
+                on_step()
+        if w["gripper"] != grip:
+            grip = w["gripper"]
+            world.set_gripper(grip)
+            for _ in range(int(round(0.6 / dt))):
+                world.step(dt)
+                if on_step:
+                    on_step()
+        q_prev = q
+
+
+def run_in_sim(cfg: DemoConfig, waypoints: list[dict], out_dir: Path) -> dict:
+    import cv2
+
+    from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, SimConfig, SimWorld
+
+    rng = np.random.default_rng(cfg.seed)
+    yaws = rng.uniform(-0.7, 0.7, 2)  # the same draws as teach_and_repeat_waypoints made
+    layout = Layout.of([PlacedBlock(BlockSpec("cube", "large", "red"), *SWAP_A, yaw=yaws[0]),
+                        PlacedBlock(BlockSpec("cube", "large", "blue"), *SWAP_B, yaw=yaws[1])])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    frames = []
+    with SimWorld(SimConfig()) as world:
+        world.reset(layout, seed=cfg.seed, gripper=1.0)
+
+        def grab():
+            if cfg.video:
+                frames.append(world.render_rgb(cfg.video_width, cfg.video_height))
+
+        grab()
+        replay_waypoints(world, waypoints, cfg.profile, on_step=grab)
+        world.step(0.5)
+        grab()
+        states = world.block_states()
+        sim_time = world.time
+    red, blue = states[0].position, states[1].position
+    err_red = float(np.hypot(red[0] - SWAP_B[0], red[1] - SWAP_B[1]))
+    err_blue = float(np.hypot(blue[0] - SWAP_A[0], blue[1] - SWAP_A[1]))
+    result = {"swapped": bool(err_red < 15 and err_blue < 15 and max(s.tilt for s in states) < 0.1),
+              "red_error_mm": err_red, "blue_error_mm": err_blue, "sim_seconds": sim_time,
+              "profile": cfg.profile}
+    if frames:
+        path = out_dir / "teach_and_repeat.mp4"
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30.0,
+                                 (cfg.video_width, cfg.video_height))
+        for f in frames:
+            writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+        writer.release()
+        cv2.imwrite(str(out_dir / "first_frame.png"), cv2.cvtColor(frames[0], cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(out_dir / "last_frame.png"), cv2.cvtColor(frames[-1], cv2.COLOR_RGB2BGR))
+        result["video"] = str(path)
+        result["frames"] = len(frames)
     return result
 
 
@@ -149,8 +233,15 @@ def main(argv: list[str] | None = None) -> int:
     c = result["calibration"]
     print(f"  joint-offset calibration: FK error {c['fk_rms_before_mm']:.1f} mm -> {c['fk_rms_after_mm']:.2f} mm RMS "
           f"(injected {c['injected_deg']} deg, estimated {c['estimated_deg']} deg)")
+    if "sim" in result:
+        sim = result["sim"]
+        verdict = "swapped" if sim["swapped"] else "NOT swapped"
+        print(f"  simulated replay ({sim['profile']} profile, {sim['sim_seconds']:.1f} s): blocks {verdict} "
+              f"(red {sim['red_error_mm']:.1f} mm, blue {sim['blue_error_mm']:.1f} mm from their new spots)")
+        if "video" in sim:
+            print(f"  video: {sim['video']}")
     print(f"wrote {path}")
-    return 0
+    return 0 if result.get("sim", {}).get("swapped", True) else 1
 
 
 if __name__ == "__main__":

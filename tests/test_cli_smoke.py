@@ -20,6 +20,10 @@ def test_demo_cli_writes_json(tmp_path):
     assert tr["fast_profile_s"] < tr["paper_profile_s"]
     assert len(tr["waypoints"]) == 20
     assert result["calibration"]["fk_rms_after_mm"] < 1.0
+    sim = result["sim"]
+    assert sim["swapped"], sim  # judged from the simulator's block poses
+    assert (tmp_path / "teach_and_repeat.mp4").stat().st_size > 10_000
+    assert (tmp_path / "last_frame.png").exists()
 
 
 def test_demo_rejects_unknown_flag(tmp_path):

@@ -35,7 +35,7 @@ class PickPlaceResult:
     carry_time: float  # s of the fast carry move
 
 
-def _grasp_height(edge_mm: float) -> float:
+def grasp_height(edge_mm: float) -> float:
     """Fingertip height (mm) for a cube of this edge on the board: pads overlap ~70 % of it."""
     return 0.3 * edge_mm
 
@@ -74,7 +74,7 @@ def pick_and_place(world: SimWorld, index: int, place_xy, place_yaw: float = 0.0
     state = world.block_states()[index]
     spec = state.block.spec
     edge = world.catalog.cube_edge[spec.size]
-    zg = _grasp_height(edge)
+    zg = grasp_height(edge)
     x, y = float(state.position[0]), float(state.position[1])
     px, py = float(place_xy[0]), float(place_xy[1])
     q_now = world.joint_positions()
