@@ -22,8 +22,6 @@ import draccus
 import numpy as np
 
 from rx200_learn.errors import UnreachableError
-from rx200_learn.sim.params import default_block_catalog
-from rx200_learn.sim.pick_place import grasp_height
 from rx200_learn.robot import (
     default_model,
     estimate_joint_offsets,
@@ -36,6 +34,8 @@ from rx200_learn.robot import (
     tool_pitch,
     top_down_roll,
 )
+from rx200_learn.sim.params import default_block_catalog
+from rx200_learn.sim.pick_place import grasp_height
 
 
 @dataclass
