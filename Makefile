@@ -22,6 +22,7 @@ test-fast: setup
 
 bench: setup
 	$(PY) benchmarks/kinematics.py --output=outputs/benchmarks/kinematics.json
+	$(PY) benchmarks/sim.py --output=outputs/benchmarks/sim.json
 
 clean:
 	rm -rf .venv outputs .pytest_cache .hypothesis
