@@ -12,7 +12,7 @@
   <asset>
     <texture name="board" type="2d" file="board.png"/>
     <material name="board" texture="board" texrepeat="1 1" specular="0.05" shininess="0.1"/>
-    <texture name="table" type="2d" builtin="flat" rgb1="0.45 0.38 0.3" width="16" height="16"/>
+    <texture name="table" type="2d" builtin="flat" rgb1="0.42 0.4 0.37" width="16" height="16"/>
     <material name="table" texture="table" specular="0.05"/>
     
   </asset>
