@@ -11,3 +11,7 @@ class ConfigError(RX200Error, ValueError):
 
 class UnreachableError(RX200Error, ValueError):
     """Inverse kinematics found no solution inside the joint limits (message gives the reason)."""
+
+
+class CalibrationError(RX200Error, ValueError):
+    """Camera calibration failed: too few views or tags, or a solution that does not fit (message says which)."""

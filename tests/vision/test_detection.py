@@ -76,7 +76,8 @@ def test_stacks_report_the_top_block_with_height_and_level(world):
 
 def test_touching_blocks_are_separated(world):
     layout = Layout.of([
-        PlacedBlock(BlockSpec("cube", "large", "red"), 0, 250), PlacedBlock(BlockSpec("cube", "large", "blue"), 38, 250),
+        PlacedBlock(BlockSpec("cube", "large", "red"), 0, 250),
+        PlacedBlock(BlockSpec("cube", "large", "blue"), 38, 250),
         PlacedBlock(BlockSpec("cube", "small", "green"), -200, 150),
         PlacedBlock(BlockSpec("cube", "small", "green"), -175, 150),
     ])
