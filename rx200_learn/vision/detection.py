@@ -257,23 +257,18 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
     keep = z >= z_top - TOP_FACE_TOL
     zk = z[keep]
     z_face = float(np.partition(zk, len(zk) // 2)[len(zk) // 2])
-    top = np.zeros((h, w), np.uint8)
-    top[valid] = np.where(keep, 255, 0).astype(np.uint8)
-    top = cv2.morphologyEx(top, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    contours, _ = cv2.findContours(top, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
+    # the top face's outline from its points' own world positions (side-face pixels near the top edge land
+    # on the edge, not beyond it as their rays would on the face's plane)
+    px = maps.origin[0] + dv * maps.D[0][box][valid]
+    py = maps.origin[1] + dv * maps.D[1][box][valid]
+    xy = np.stack([px[keep], py[keep]], 1).astype(np.float32)
+    if len(xy) < 5:
         return
-    cnt = max(contours, key=cv2.contourArea).reshape(-1, 2)
-    # the outline on the face's plane z = z_face, in world mm
-    cu, cv_ = cnt[:, 0] + x0, cnt[:, 1] + y0
-    dz = maps.D[2][cv_, cu]
-    t = (z_face - maps.origin[2]) / dz
-    xy = np.stack([maps.origin[0] + t * maps.D[0][cv_, cu], maps.origin[1] + t * maps.D[1][cv_, cu]], 1)
-    xy = xy.astype(np.float32)
-    (cx, cy), (rw, rh), ang = cv2.minAreaRect(xy)
-    # the outline runs through pixel centres: grow it by one pixel's footprint
-    px_mm = float(t.mean()) / camera.intrinsics.fx
-    area = float(abs(cv2.contourArea(xy))) + px_mm * (rw + rh + px_mm)
+    hull = cv2.convexHull(xy)
+    (cx, cy), (rw, rh), ang = cv2.minAreaRect(hull)
+    # the points are pixel centres: grow the outline by one pixel's footprint
+    px_mm = z_face_distance(camera, cx, cy, z_face) / camera.intrinsics.fx
+    area = float(cv2.contourArea(hull)) + px_mm * (rw + rh + px_mm)
     rw, rh = rw + px_mm, rh + px_mm
     pos = (float(cx), float(cy), z_face)
     if area < p.min_area_mm2:
@@ -291,9 +286,7 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
         return
     # the whole region's footprint (side faces included) must match the top face: curved tops do not
     c, s_ = math.cos(math.radians(ang)), math.sin(math.radians(ang))
-    px = maps.origin[0] + dv * maps.D[0][box][valid] - cx
-    py = maps.origin[1] + dv * maps.D[1][box][valid] - cy
-    along, across = px * c + py * s_, -px * s_ + py * c
+    along, across = (px - cx) * c + (py - cy) * s_, -(px - cx) * s_ + (py - cy) * c
     foot = np.array([np.ptp(along), np.ptp(across)]) + px_mm
     if np.max(foot - [rw, rh]) > FOOTPRINT_TOL:
         rejected.append(Rejection(colour, pos, "footprint larger than the top face (curved or sloped top)",
@@ -321,7 +314,7 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
         return
     conf = float(np.clip(1.0 - 2 * err - 2 * max(0.0, 0.9 - rect) - 0.5 * (aspect - 1) - 0.1 * height_err,
                          0.0, 1.0))
-    blocks.append(_block(colour, size, edge, pos, _outline_yaw(xy), side, camera, conf))
+    blocks.append(_block(colour, size, edge, pos, _outline_yaw(hull.reshape(-1, 2)), side, camera, conf))
 
 
 @lru_cache(maxsize=8)

@@ -1,0 +1,1 @@
+"""Evaluation: perception protocols now; policy suites, runner, metrics and reports with the policy work."""
