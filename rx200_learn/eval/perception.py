@@ -85,7 +85,7 @@ def run_grid(cfg: PerceptionEvalConfig) -> dict:
     with _world(cfg) as world:
         camera, cam_info = _camera(world, cfg, cfg.seed)
         frames = [(r, s) for r in range(cfg.repeats) for s in ("large", "small")]
-        for r, size in tqdm(frames, desc="grid frames", unit="frame", disable=not sys.stderr.isatty()):
+        for _r, size in tqdm(frames, desc="grid frames", unit="frame", disable=not sys.stderr.isatty()):
             blocks = []
             for x, y in points:
                 colour = COLOURS[GRID_Y.index(int(y))]
@@ -153,7 +153,7 @@ def run_stacks(cfg: PerceptionEvalConfig) -> dict:
                 depth = world.render_depth()
                 det = detect_blocks(world.render_rgb(), depth, camera, world.board)
                 states = world.block_states()
-                for k, (x, y) in enumerate(STACK_SPOTS):
+                for x, y in STACK_SPOTS:
                     on_spot = [s for s in states if math.hypot(s.position[0] - x, s.position[1] - y) < 20]
                     top_z = max((s.position[2] + 12.5 for s in on_spot), default=0.0)
                     truth = np.array([x, y, top_z])
