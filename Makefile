@@ -23,6 +23,7 @@ test-fast: setup
 bench: setup
 	$(PY) benchmarks/kinematics.py --output=outputs/benchmarks/kinematics.json
 	$(PY) benchmarks/sim.py --output=outputs/benchmarks/sim.json
+	$(PY) benchmarks/perception.py --output=outputs/benchmarks/perception.json
 
 clean:
 	rm -rf .venv outputs .pytest_cache .hypothesis

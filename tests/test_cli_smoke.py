@@ -58,3 +58,33 @@ def test_sim_benchmark_small_run(tmp_path):
     assert r["physics"]["world_steps_per_s"] > 0 and r["physics"]["overhead"] > 0
     assert r["render_colour"]["world_fps"] > 0 and r["render_observation"]["width"] == 320
     assert r["pick_place"]["real_time_factor"] > 0 and r["pick_place"]["frames"] > 0
+
+
+def test_perception_benchmark_small_run(tmp_path):
+    path = tmp_path / "perception.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "perception.py"), f"--output={path}", "--repeats=2"],
+                   capture_output=True, text=True, check=True, cwd=ROOT)
+    r = json.loads(path.read_text())
+    assert r["typical_frame"]["detected"] == r["typical_frame"]["blocks_in_frame"] == 12
+    assert r["grid_frame"]["ms_median"] > 0
+
+
+def test_perception_eval_cli_grid_and_stacks(tmp_path):
+    for protocol in ("grid", "stacks"):
+        out = tmp_path / protocol
+        subprocess.run([sys.executable, "-m", "rx200_learn.eval.perception", f"--protocol={protocol}", "--seed=3",
+                        f"--output_dir={out}"], capture_output=True, text=True, check=True, cwd=ROOT)
+        r = json.loads((out / "perception_eval.json").read_text())
+        assert (out / "perception_eval.md").exists()
+        if protocol == "grid":
+            assert set(r["overall"]) >= {"avg_error_mm", "max_error_mm", "detection_rate", "false_positives"}
+            assert "red/large" in r["per_class"] and "violet/small" in r["per_class"]
+            assert (out / "heatmap.png").stat().st_size > 5000
+            assert r["overall"]["detection_rate"] >= 0.99 and r["overall"]["false_positives"] == 0
+            assert r["overall"]["avg_error_mm"] <= 2.0 and r["overall"]["max_error_mm"] <= 6.0
+            assert r["camera"]["source"] == "calibrated"
+        else:
+            assert r["overall"]["max_error_mm"] <= 2.0
+    bad = subprocess.run([sys.executable, "-m", "rx200_learn.eval.perception", "--protocol=spiral"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "grid or stacks" in bad.stderr
