@@ -33,6 +33,8 @@ def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
         text = path.read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read configuration file ({exc.strerror or exc}).") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a text (UTF-8) file; expected YAML.") from exc
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

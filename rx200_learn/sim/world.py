@@ -7,7 +7,9 @@ Units: mm and rad in this API; metres only inside MuJoCo.
 
 from __future__ import annotations
 
+import atexit
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import cv2
@@ -30,6 +32,14 @@ from rx200_learn.vision.board import BoardSpec, load_board
 from rx200_learn.vision.camera import CameraModel, load_camera
 
 CAMERA = "overhead"
+_LIVE_WORLDS: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_live_worlds() -> None:
+    """Release every render context before interpreter teardown (EGL may be gone by the time finalizers run)."""
+    for w in list(_LIVE_WORLDS):
+        w.close()
 
 
 @dataclass(frozen=True)
@@ -140,6 +150,7 @@ class SimWorld:
         self._active: list[int] = []  # pool slot of each layout block
         self._rng = np.random.default_rng(0)
         self._camera_now = self.camera
+        _LIVE_WORLDS.add(self)
 
     # ------------------------------------------------------------------------------------------- episode
     def reset(self, layout: Layout, seed: int | None = None, q0=None, gripper: float = 1.0) -> None:

@@ -5,7 +5,7 @@
     <default class="rx200">
       <geom contype="2" conaffinity="1" condim="3" friction="0.8 0.005 0.0001" rgba="0.15 0.15 0.17 1"/>
       <default class="pad">
-        <geom condim="4" friction="1.4 0.01 0.0002" priority="1" solref="0.004 1"
+        <geom condim="4" friction="1.4 0.01 0.0002" priority="1" solref="-62500 -800"
               solimp="0.95 0.99 0.0005" rgba="0.3 0.3 0.32 1"/>
       </default>
       <default class="finger">
