@@ -88,3 +88,19 @@ def test_perception_eval_cli_grid_and_stacks(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "rx200_learn.eval.perception", "--protocol=spiral"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "grid or stacks" in bad.stderr
+
+
+def test_calibrate_cli(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.calibrate_cli", f"--output_dir={tmp_path}"],
+                         capture_output=True, text=True, check=True, cwd=ROOT)
+    assert "reprojection rms" in out.stdout
+    summary = json.loads((tmp_path / "calibration_summary.json").read_text())
+    assert summary["tags"] == [1, 2, 3, 4]
+    assert summary["sim_truth_error"]["position_mm"] < 2.0 and summary["sim_truth_error"]["rotation_deg"] < 0.2
+    from rx200_learn.vision.calibration import load_calibration
+    cal = load_calibration(tmp_path / "calibration.yaml")
+    assert cal.tag_ids == (1, 2, 3, 4)
+    assert (tmp_path / "rectified.png").exists() and (tmp_path / "tags.png").exists()
+    real = subprocess.run([sys.executable, "-m", "rx200_learn.calibrate_cli", "--backend=real"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert real.returncode == 2 and "hardware" in real.stderr

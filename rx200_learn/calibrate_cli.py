@@ -1,0 +1,116 @@
+"""rx200-calibrate: the paper's Calibrate button. Detect the board's AprilTags, solve the camera pose with
+solvePnP, compute the homography that rectifies the board, print the result and save it.
+
+    rx200-calibrate --backend=sim --output_dir=outputs/calibration [--intrinsics=checkerboard] [--seed=0]
+
+Writes calibration.yaml (load it with rx200_learn.vision.calibration.load_calibration, or as a camera config
+with rx200_learn.vision.camera.load_camera), tags.png (detections drawn) and rectified.png (the top-down board).
+``--intrinsics=factory`` (default) uses K from configs/scene/camera.yaml, as the paper did; ``checkerboard``
+first calibrates K and distortion from ``--views`` rendered checkerboard poses.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import draccus
+import numpy as np
+
+from rx200_learn.errors import CalibrationError, RX200Error
+
+
+@dataclass
+class CalibrateConfig:
+    backend: str = "sim"  # sim | real (the real camera comes with the hardware work)
+    output_dir: str = "outputs/calibration"
+    intrinsics: str = "factory"  # factory | checkerboard
+    views: int = 15  # checkerboard views for --intrinsics=checkerboard
+    seed: int = 0
+    tag_family: str | None = None  # default: configs/scene/board.yaml
+
+
+def _draw_tags(rgb: np.ndarray, cal) -> np.ndarray:
+    img = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+    for det in cal.detections:
+        pts = np.round(det.corners).astype(np.int32)
+        cv2.polylines(img, [pts], True, (0, 200, 0), 2)
+        c = tuple(int(v) for v in np.round(det.centre))
+        cv2.putText(img, str(det.tag_id), (c[0] + 8, c[1] - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 255), 2)
+    tags = cal.detections[0].family if cal.detections else ""
+    cv2.putText(img, f"{tags}: {len(cal.detections)} tags, reprojection rms {cal.reprojection_rms_px:.2f} px",
+                (20, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 255), 2)
+    return img
+
+
+def run(cfg: CalibrateConfig) -> dict:
+    if cfg.backend == "real":
+        raise RX200Error("--backend=real needs the RealSense camera support, which arrives with the hardware "
+                         "work (issue 8); use --backend=sim for now")
+    if cfg.backend != "sim":
+        raise RX200Error(f"--backend must be sim or real, got {cfg.backend!r}")
+    if cfg.intrinsics not in ("factory", "checkerboard"):
+        raise RX200Error(f"--intrinsics must be factory or checkerboard, got {cfg.intrinsics!r}")
+    from rx200_learn.sim import Layout, SimConfig, SimWorld
+    from rx200_learn.vision.calibration import calibrate, calibrate_intrinsics, save_calibration
+
+    out = Path(cfg.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result: dict = {"backend": cfg.backend, "intrinsics": cfg.intrinsics}
+    with SimWorld(SimConfig(tag_family=cfg.tag_family)) as world:
+        world.reset(Layout(), seed=cfg.seed)
+        rgb = world.render_rgb()
+        intr, dist = world.camera.intrinsics, None
+        if cfg.intrinsics == "checkerboard":
+            from rx200_learn.sim.checkerboard import render_checkerboard_views
+
+            views = render_checkerboard_views(cfg.views, np.random.default_rng(cfg.seed))
+            ic = calibrate_intrinsics(views)
+            intr, dist = ic.intrinsics, ic.distortion
+            result["checkerboard"] = {"views": ic.n_views, "rms_px": ic.rms_px,
+                                      "K": np.round(intr.K, 3).tolist(), "distortion": np.round(dist, 5).tolist()}
+        cal = calibrate(rgb, world.board, intr, dist)
+        dt, dr = cal.camera_pose_error(world.camera_model())
+    path = save_calibration(cal, out / "calibration.yaml")
+    cv2.imwrite(str(out / "tags.png"), _draw_tags(rgb, cal))
+    cv2.imwrite(str(out / "rectified.png"), cv2.cvtColor(cal.rectify(rgb), cv2.COLOR_RGB2BGR))
+    cam = cal.camera
+    tilt = float(np.degrees(np.arccos(-cam.camera_to_world[2, 2])))
+    result.update({
+        "tags": list(cal.tag_ids), "tag_family": cal.tag_family,
+        "reprojection_rms_px": cal.reprojection_rms_px, "reprojection_max_px": cal.reprojection_max_px,
+        "camera_position_mm": np.round(cam.position, 2).tolist(), "camera_tilt_deg": tilt,
+        "world_to_camera": np.round(cam.world_to_camera, 5).tolist(),
+        "homography": np.round(cal.homography, 6).tolist(),
+        "sim_truth_error": {"position_mm": dt, "rotation_deg": dr},
+        "file": str(path),
+    })
+    (out / "calibration_summary.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def main(argv=None) -> int:
+    cfg = draccus.parse(CalibrateConfig, args=argv)
+    try:
+        r = run(cfg)
+    except (CalibrationError, RX200Error) as exc:
+        print(f"rx200-calibrate: {exc}", file=sys.stderr)
+        return 2
+    print(f"tags {r['tag_family']} {r['tags']}: reprojection rms {r['reprojection_rms_px']:.3f} px, "
+          f"max {r['reprojection_max_px']:.3f} px")
+    p = r["camera_position_mm"]
+    print(f"camera at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) mm, tilted {r['camera_tilt_deg']:.2f} deg")
+    print("world -> camera:")
+    for row in r["world_to_camera"]:
+        print("   " + "  ".join(f"{v:10.4f}" for v in row))
+    e = r["sim_truth_error"]
+    print(f"against the simulator's truth: {e['position_mm']:.2f} mm, {e['rotation_deg']:.3f} deg")
+    print(f"saved {r['file']} (+ tags.png, rectified.png)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
