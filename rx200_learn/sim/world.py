@@ -77,13 +77,15 @@ class SimConfig:
 
 @dataclass(frozen=True)
 class BlockState:
-    """Ground truth of one block: index in the layout, its spec, centre (mm), quaternion (w, x, y, z), yaw (rad)."""
+    """Ground truth of one block: index in the layout, its spec, centre (mm), quaternion (w, x, y, z), yaw (rad),
+    velocity (mm/s)."""
 
     index: int
     block: PlacedBlock
     position: np.ndarray
     quaternion: np.ndarray
     yaw: float
+    velocity: np.ndarray  # (3,) mm/s of the centre
 
     @property
     def tilt(self) -> float:
@@ -401,7 +403,8 @@ class SimWorld:
             quat = self.data.xquat[body].copy()
             w, x, y, z = quat
             yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-            out.append(BlockState(k, b, pos.copy(), quat, yaw))
+            v = self._slot_vadr[i]
+            out.append(BlockState(k, b, pos.copy(), quat, yaw, self.data.qvel[v:v + 3] * 1000.0))
         return out
 
     @property
