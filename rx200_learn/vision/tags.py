@@ -72,10 +72,35 @@ def _detector(family: str, nthreads: int, quad_decimate: float, quad_sigma: floa
     return _Detector(family, nthreads, quad_decimate, quad_sigma, refine_edges, decode_sharpening)
 
 
+def _destroy_detector_safely(self) -> None:
+    """pupil_apriltags' Detector.__del__ frees the tag families before the detector, whose destructor then reads
+    them (quick_decode_uninit on freed memory): heap corruption or a segfault, typically at exit. This frees the
+    detector first, then the families."""
+    ptr = getattr(self, "tag_detector_ptr", None)
+    if ptr is None:
+        return
+    self.tag_detector_ptr = None
+    self.libc.apriltag_detector_destroy.restype = None
+    self.libc.apriltag_detector_destroy(ptr)
+    for family, tf in self.tag_families.items():
+        destroy = getattr(self.libc, f"{family}_destroy")
+        destroy.restype = None
+        destroy(tf)
+    self.tag_families = {}
+
+
+def _patch_pupil_apriltags() -> None:
+    import pupil_apriltags
+
+    pupil_apriltags.Detector.__del__ = _destroy_detector_safely
+
+
+_patch_pupil_apriltags()
+
+
 @atexit.register
 def _free_detectors() -> None:
-    """Free the cached C detectors while the interpreter is still whole (their destructors can corrupt the heap
-    when they run during interpreter teardown)."""
+    """Free the cached C detectors while the interpreter is still whole."""
     _detector.cache_clear()
     gc.collect()
 

@@ -5,12 +5,12 @@ import math
 
 import cv2
 import numpy as np
-import pupil_apriltags
 import pytest
 
 from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, Randomization, SimConfig, SimWorld
 from rx200_learn.sim.params import COLOURS
 from rx200_learn.vision.camera import load_camera
+from rx200_learn.vision.tags import detect_tags
 
 # The paper's Table I (OpenCV HSV): min and max per colour
 TABLE_I = {
@@ -103,14 +103,13 @@ def test_apriltags_are_detected_where_the_camera_model_says(family):
     world = SimWorld(SimConfig(tag_family=family))
     try:
         world.reset(Layout(), seed=0)
-        grey = cv2.cvtColor(world.render_rgb(), cv2.COLOR_RGB2GRAY)
-        dets = pupil_apriltags.Detector(families=family).detect(grey)
+        dets = detect_tags(world.render_rgb(), family)
         found = {d.tag_id: d for d in dets}
         assert set(found) == {1, 2, 3, 4}
         cam = world.camera_model()
         for tid, det in found.items():
             uv, _ = cam.project([world.board.tags.centre(tid)])
-            assert np.linalg.norm(det.center - uv[0]) < 1.0
+            assert np.linalg.norm(det.centre - uv[0]) < 1.0
             corners_uv, _ = cam.project(world.board.tags.corners(tid))
             assert np.max(np.linalg.norm(det.corners - corners_uv, axis=1)) < 1.5
     finally:
