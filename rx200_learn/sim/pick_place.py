@@ -120,3 +120,29 @@ def pick_and_place(world: SimWorld, index: int, place_xy, place_yaw: float = 0.0
         upright=final.tilt < math.radians(5), sim_time=world.time, wall_time=time.perf_counter() - t_wall,
         carry_time=carry,
     )
+
+
+def random_spot(rng: np.random.Generator) -> tuple[float, float]:
+    """A random board spot (mm) that a straight-down grasp reaches at carry height: 150..330 mm from the base."""
+    while True:
+        x, y = rng.uniform(-300, 300), rng.uniform(80, 340)
+        if 150 < math.hypot(x, y) < 330:
+            return float(x), float(y)
+
+
+def random_trials(world: SimWorld, size: str, n: int, seed: int) -> list[PickPlaceResult]:
+    """n oracle pick-carry-place trials of one cube size: random start spot and yaw (+-45 deg), random place
+    spot at least 80 mm away. Deterministic for a seed."""
+    from rx200_learn.sim.layout import BlockSpec, Layout, PlacedBlock
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        (x, y), yaw = random_spot(rng), rng.uniform(-math.pi / 4, math.pi / 4)
+        while True:
+            px, py = random_spot(rng)
+            if math.hypot(px - x, py - y) > 80:
+                break
+        world.reset(Layout.of([PlacedBlock(BlockSpec("cube", size, "red"), x, y, yaw=yaw)]), seed=k)
+        out.append(pick_and_place(world, 0, (px, py)))
+    return out

@@ -3,40 +3,15 @@ allow, place it. Acceptance: slip under 1 mm while carried in >= 99 of 100 rando
 (position on the board and yaw +-45 deg randomised). The picks read the true block pose (an oracle): this
 tests the physics, not perception."""
 
-import math
-
 import numpy as np
 import pytest
 
-from rx200_learn.sim import BlockSpec, Layout, PlacedBlock
-from rx200_learn.sim.pick_place import pick_and_place
-
-
-def _spot(rng):
-    """A random board spot the gripper reaches pointing straight down at carry height."""
-    while True:
-        x, y = rng.uniform(-300, 300), rng.uniform(80, 340)
-        if 150 < math.hypot(x, y) < 330:
-            return x, y
-
-
-def _trials(world, size, n, seed):
-    rng = np.random.default_rng(seed)
-    out = []
-    for k in range(n):
-        (x, y), yaw = _spot(rng), rng.uniform(-math.pi / 4, math.pi / 4)
-        while True:
-            px, py = _spot(rng)
-            if math.hypot(px - x, py - y) > 80:
-                break
-        world.reset(Layout.of([PlacedBlock(BlockSpec("cube", size, "red"), x, y, yaw=yaw)]), seed=k)
-        out.append(pick_and_place(world, 0, (px, py)))
-    return out
+from rx200_learn.sim.pick_place import random_trials
 
 
 @pytest.mark.parametrize("size", ["small", "large"])
 def test_pick_carry_place_quick(world, size):
-    results = _trials(world, size, 8, seed=7)
+    results = random_trials(world, size, 8, seed=7)
     assert all(r.grasped for r in results)
     assert all(r.slip_mm < 1.0 for r in results), [round(r.slip_mm, 3) for r in results]
     assert all(r.upright and r.place_error_mm < 5.0 for r in results)
@@ -45,7 +20,7 @@ def test_pick_carry_place_quick(world, size):
 @pytest.mark.slow
 @pytest.mark.parametrize("size", ["small", "large"])
 def test_slip_under_1mm_in_99_of_100_trials(world, size):
-    results = _trials(world, size, 100, seed=2024)
+    results = random_trials(world, size, 100, seed=2024)
     slips = np.array([r.slip_mm for r in results])
     assert all(r.grasped for r in results)
     assert (slips < 1.0).sum() >= 99, np.sort(slips)[-5:]

@@ -1,0 +1,49 @@
+"""Grasp acceptance figures -> JSON: oracle pick, carry through the fastest move, place; slip statistics per cube
+size over randomised trials (the acceptance test's protocol: start spot and yaw +-45 deg random).
+
+    MUJOCO_GL=egl python benchmarks/grasp.py --trials=100 --seed=2024 --output=outputs/benchmarks/grasp.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rx200_learn.sim import SimWorld
+from rx200_learn.sim.pick_place import random_trials
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--output", default="outputs/benchmarks/grasp.json")
+    ap.add_argument("--trials", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=2024)
+    args = ap.parse_args(argv)
+    result = {"trials_per_size": args.trials, "seed": args.seed}
+    with SimWorld() as world:
+        for size in ("small", "large"):
+            t0 = time.perf_counter()
+            rs = random_trials(world, size, args.trials, args.seed)
+            slip = np.array([r.slip_mm for r in rs])
+            result[size] = {
+                "grasped": int(sum(r.grasped for r in rs)), "upright": int(sum(r.upright for r in rs)),
+                "slip_mm": {"mean": float(slip.mean()), "p99": float(np.percentile(slip, 99)),
+                            "max": float(slip.max()), "under_1mm": int((slip < 1.0).sum())},
+                "slip_deg_max": float(max(r.slip_deg for r in rs)),
+                "place_error_mm_median": float(np.median([r.place_error_mm for r in rs])),
+                "carry_time_s_median": float(np.median([r.carry_time for r in rs])),
+                "wall_s": time.perf_counter() - t0,
+            }
+    path = Path(args.output)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
