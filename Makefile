@@ -24,6 +24,7 @@ bench: setup
 	$(PY) benchmarks/kinematics.py --output=outputs/benchmarks/kinematics.json
 	$(PY) benchmarks/sim.py --output=outputs/benchmarks/sim.json
 	$(PY) benchmarks/perception.py --output=outputs/benchmarks/perception.json
+	$(PY) benchmarks/grasp.py --output=outputs/benchmarks/grasp.json
 
 clean:
 	rm -rf .venv outputs .pytest_cache .hypothesis
