@@ -4,4 +4,6 @@ Layers (imports point down only): eval / data / policies -> scripted_experts -> 
 -> vision / robot. Units: millimetres and radians in every public API.
 """
 
+from rx200_learn.envs import registration as _env_registration  # noqa: F401  (gym ids rx200_learn/*-v0)
+
 __version__ = "0.1.0"

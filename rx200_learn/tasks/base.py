@@ -22,7 +22,7 @@ from rx200_learn.vision.board import BoardSpec, load_board
 
 LEVELS = (1, 2, 3, 4)
 AT_REST_MM_S = 5.0  # mm/s: a block slower than this is at rest
-RELEASED_GAP_MM = 45.0  # jaw gap above which the gripper holds nothing
+RELEASED_GAP_MM = 45.0  # success needs the jaws open wider than this (mm): the gripper let go of everything
 
 
 class TaskError(RX200Error, ValueError):
@@ -49,9 +49,12 @@ class BlockObservation:
         return self.kind == "cube"
 
     def bottom(self, catalog: BlockCatalog | None = None) -> float:
+        """Height (mm) of the block's bottom face (its centre minus half its height)."""
+        from rx200_learn.sim.layout import BlockSpec
+
         cat = catalog or default_block_catalog()
-        h = cat.cube_edge[self.size] if self.is_cube else 0.0
-        return float(self.position[2] - h / 2)
+        spec = BlockSpec(self.kind, self.size or "large", self.colour)
+        return float(self.position[2] - spec.dimensions(cat)[2] / 2)
 
 
 @dataclass(frozen=True)
@@ -92,7 +95,7 @@ class Task(ABC):
     max_episode_seconds: ClassVar[float] = 180.0
 
     def __init__(self, level: int = 1, board: BoardSpec | None = None, catalog: BlockCatalog | None = None):
-        if level not in LEVELS:
+        if isinstance(level, bool) or not isinstance(level, int | np.integer) or level not in LEVELS:
             raise TaskError(f"{self.name}: level must be one of {list(LEVELS)}, got {level!r}")
         self.level = level
         self.board = board or load_board()

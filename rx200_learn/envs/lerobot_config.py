@@ -1,0 +1,95 @@
+"""LeRobot ``EnvConfig`` ``rx200``: ``lerobot-eval --env.type=rx200 --env.task=pick_and_sort --env.level=2``.
+
+Without the packaged plugin (a ``lerobot_env_*`` distribution), load it with
+``--env.discover_packages_path=rx200_learn.envs`` (LeRobot imports that package and every submodule; it must be a
+package, not a module). The stock ``EnvConfig.create_envs`` builds ``gym.make(gym_id, **gym_kwargs)``; this config
+overrides ``gym_id`` (``rx200_learn/<EnvName>-v0`` instead of ``gym_rx200/<task>``) and ``package_name``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+from rx200_learn.envs import registration
+from rx200_learn.envs.rx200_env import ACTION_NAMES, BLOCK_FIELDS, MAX_BLOCKS, resolve_task, state_size
+from rx200_learn.errors import ConfigError
+from rx200_learn.sim.world import CAMERA, Randomization
+
+PIXELS_KEY = f"pixels/{CAMERA}"
+IMAGE_KEY = f"{OBS_IMAGES}.{CAMERA}"  # observation.images.overhead
+
+
+def _features_map() -> dict[str, str]:
+    return {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE, PIXELS_KEY: IMAGE_KEY}
+
+
+@EnvConfig.register_subclass("rx200")
+@dataclass
+class RX200EnvConfig(EnvConfig):
+    """The RX200 sim envs for LeRobot. ``task``: a task name (``pick_and_sort``, ...) or a ``module:Class`` path to
+    a Task subclass; ``fps`` is the control rate (Hz); camera obs_width x obs_height (16:9); episode length
+    ``max_episode_seconds`` (default: the task's)."""
+
+    task: str | None = "pick_and_sort"
+    level: int = 1
+    fps: int = 30
+    obs_width: int = 320
+    obs_height: int = 180
+    shadows: bool = False
+    multisample: int = 0
+    max_episode_seconds: float | None = None
+    max_blocks: int = MAX_BLOCKS  # block slots in environment_state
+    reward: str = "delta"  # "delta": score increase per step; "score": the score itself
+    render_mode: str = "rgb_array"
+    randomization: Randomization = field(default_factory=Randomization)  # domain randomisation (off)
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=_features_map)
+
+    def __post_init__(self):
+        if not self.task:
+            raise ConfigError(f"env.task is required: one of {registration.task_names()} or 'module:Class'")
+        try:
+            self.gym_id  # noqa: B018  (registers module:Class tasks; fails early on unknown names)
+        except KeyError as e:
+            raise ConfigError(f"env.task: {e.args[0]}") from e
+        size = state_size(resolve_task(self.task, self.level), self.max_blocks)
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(ACTION_NAMES),)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(size,)),
+            PIXELS_KEY: PolicyFeature(type=FeatureType.VISUAL, shape=(self.obs_height, self.obs_width, 3)),
+        }
+
+    @property
+    def package_name(self) -> str:
+        return "rx200_learn.envs"
+
+    @property
+    def gym_id(self) -> str:
+        """``rx200_learn/<EnvName>-v0`` (evaluated in every env worker, so ``module:Class`` tasks register there)."""
+        return registration.env_id(self.task)
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {"level": self.level, "control_hz": self.fps, "obs_width": self.obs_width,
+                "obs_height": self.obs_height, "shadows": self.shadows, "multisample": self.multisample,
+                "max_episode_seconds": self.max_episode_seconds, "max_blocks": self.max_blocks, "reward": self.reward,
+                "render_mode": self.render_mode, "randomization": self.randomization}
+
+    def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
+        """LeRobotDataset features with names (for recorders): image, state, environment_state and action."""
+        size = self.features["environment_state"].shape[0]
+        blocks = [f"block{i}.{f}" for i in range(self.max_blocks) for f in BLOCK_FIELDS]
+        goal = [f"goal.{i}" for i in range(size - len(blocks))]
+        vec = {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)}
+        return {
+            IMAGE_KEY: {"dtype": "video" if use_video else "image", "shape": (self.obs_height, self.obs_width, 3),
+                        "names": ["height", "width", "channels"]},
+            OBS_STATE: dict(vec),
+            OBS_ENV_STATE: {"dtype": "float32", "shape": (size,), "names": blocks + goal},
+            ACTION: dict(vec),
+        }

@@ -1,0 +1,249 @@
+"""RX200Env: a gymnasium env = one SimWorld + one Task, observed and driven like the real arm.
+
+Observation (LeRobot's env convention):
+  pixels/overhead    uint8 (H, W, 3) overhead camera at obs_width x obs_height
+  agent_pos          float32 (6,): measured joint angles (rad) + measured gripper opening (0 closed .. 1 open)
+  environment_state  float32 (5 * max_blocks + G,): per layout block [x, y, z (mm, centre), yaw (rad),
+                     present (1/0)], zero-padded to max_blocks (default 12), then the task's goal_vector (G)
+  depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
+Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
+[0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
+Ground truth (environment_state, the score) is for policies' training signal and judging; scripted experts see
+only pixels and agent_pos.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from rx200_learn.envs.registration import extra_task_path, load_class
+from rx200_learn.sim.world import CAMERA, Randomization, SimConfig, SimWorld
+from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
+
+MAX_BLOCKS = 16  # default block slots in environment_state (level 4 layouts have up to 15 blocks)
+BLOCK_FIELDS = ("x", "y", "z", "yaw", "present")
+JOINT_FEATURES = ("waist.pos", "shoulder.pos", "elbow.pos", "wrist_angle.pos", "wrist_rotate.pos")
+ACTION_NAMES = (*JOINT_FEATURES, "gripper.pos")  # names of action and agent_pos (observation.state)
+STATE_BOUND = 1e5  # mm: |environment_state| bound declared in the observation space
+REWARDS = ("delta", "score")
+
+
+def resolve_task(task: str | type[Task] | Task, level: int | None = None) -> Task:
+    """A Task from a registry name (``pick_and_sort``), a ``module:Class`` path, a Task subclass or an instance,
+    at ``level`` (default 1; an instance keeps its own level, which ``level`` must then match)."""
+    if isinstance(task, Task):
+        if level is not None and level != task.level:
+            raise TaskError(f"{task.name}: the task instance has level {task.level}, not {level}")
+        return task
+    level = 1 if level is None else level
+    if isinstance(task, type) and issubclass(task, Task):
+        return task(level=level)
+    if not isinstance(task, str):
+        raise TaskError(f"task must be a task name, a 'module:Class' path or a Task, got {task!r}")
+    task = extra_task_path(task) or task
+    if ":" in task:
+        cls = load_class(task)
+        if not (isinstance(cls, type) and issubclass(cls, Task)):
+            raise TaskError(f"{task!r} is not a rx200_learn.tasks.Task subclass")
+        return cls(level=level)
+    try:
+        from rx200_learn.tasks.registry import TASKS, make_task
+    except ModuleNotFoundError as e:
+        if e.name != "rx200_learn.tasks.registry":
+            raise
+        raise TaskError(f"task {task!r}: the task registry (rx200_learn.tasks.registry) is not available; pass a "
+                        f"Task subclass or a 'module:Class' path instead") from e
+    if task not in TASKS:
+        raise TaskError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
+    return make_task(task, level)
+
+
+def goal_vector(task: Task, episode: Episode) -> np.ndarray:
+    """The task's goal_vector(episode) as float32 (empty when the task has none)."""
+    fn = getattr(task, "goal_vector", None)
+    return np.zeros(0, np.float32) if fn is None else np.asarray(fn(episode), np.float32).ravel()
+
+
+def goal_size(task: Task) -> int:
+    """Length of the task's goal vector (measured on the episode of seed 0)."""
+    return len(goal_vector(task, task.sample_episode(np.random.default_rng(0))))
+
+
+def state_size(task: Task, max_blocks: int = MAX_BLOCKS) -> int:
+    """Length of environment_state for a task: 5 per block slot + the goal vector."""
+    return len(BLOCK_FIELDS) * max_blocks + goal_size(task)
+
+
+class RX200Env(gym.Env):
+    """The RX200 on the Armlab board doing one task. One SimWorld (one render context) per instance.
+
+    Experts and recorders use ``env.unwrapped.world`` (SimWorld), ``.episode`` (Episode), ``.task`` (Task) and
+    ``.last_result`` (TaskResult). ``reset(seed)`` samples the episode with ``np.random.default_rng(seed)``;
+    ``reset(options={"episode": ep})`` replays a given episode. Every step holds the action for 1/control_hz s
+    (sim time advances on the 1/control_hz grid, to the nearest physics step)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, task: str | type[Task] | Task = "pick_and_sort", level: int | None = None, obs_width: int = 320,
+                 obs_height: int = 180, shadows: bool = False, multisample: int = 0, control_hz: float = 30.0,
+                 include_depth: bool = False, render_mode: str | None = "rgb_array", reward: str = "delta",
+                 max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
+                 randomization: Randomization | None = None):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
+                             f"{render_mode!r}")
+        if reward not in REWARDS:
+            raise ValueError(f"reward must be one of {list(REWARDS)}, got {reward!r}")
+        if not (isinstance(control_hz, int | float) and math.isfinite(control_hz) and control_hz > 0):
+            raise ValueError(f"control_hz must be a positive number (Hz), got {control_hz!r}")
+        self.task = resolve_task(task, level)
+        self.control_hz = float(control_hz)
+        seconds = self.task.max_episode_seconds if max_episode_seconds is None else float(max_episode_seconds)
+        if not seconds > 0:
+            raise ValueError(f"max_episode_seconds must be > 0, got {max_episode_seconds!r}")
+        self.max_episode_seconds = seconds
+        if not (isinstance(max_blocks, int) and max_blocks > 0):
+            raise ValueError(f"max_blocks must be a positive int, got {max_blocks!r}")
+        self.max_blocks = max_blocks
+        self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
+        self.include_depth = bool(include_depth)
+        self.render_mode = render_mode
+        self.reward_type = reward
+        self.metadata = {**type(self).metadata, "render_fps": control_hz}
+        self.goal_size = goal_size(self.task)
+        cfg = SimConfig(obs_width=int(obs_width), obs_height=int(obs_height), shadows=bool(shadows),
+                        multisample=int(multisample), randomization=randomization or Randomization())
+        self.world = SimWorld(cfg)
+        physics_hz = 1.0 / self.world.model.opt.timestep
+        if self.control_hz > physics_hz:
+            self.world.close()
+            raise ValueError(f"control_hz={control_hz} exceeds the physics rate ({physics_hz:g} Hz)")
+        self.observation_space, self.action_space = self._spaces()
+        self.episode: Episode | None = None
+        self.last_result: TaskResult | None = None
+        self._steps = 0
+        self._image: np.ndarray | None = None
+        self._instruction = ""
+
+    # ------------------------------------------------------------------------------------------- spaces
+    def _spaces(self) -> tuple[spaces.Dict, spaces.Box]:
+        r = self.world.robot
+        h, w = self.world.config.obs_height, self.world.config.obs_width
+        two_pi = 2 * math.pi
+        obs = {
+            "pixels": spaces.Dict({CAMERA: spaces.Box(0, 255, (h, w, 3), np.uint8)}),
+            "agent_pos": spaces.Box(np.array([-two_pi] * 5 + [0.0], np.float32),
+                                    np.array([two_pi] * 5 + [1.0], np.float32), dtype=np.float32),
+            "environment_state": spaces.Box(-STATE_BOUND, STATE_BOUND, (self.state_size,), np.float32),
+        }
+        if self.include_depth:
+            obs["depth"] = spaces.Dict({CAMERA: spaces.Box(0, 65535, (h, w, 1), np.uint16)})
+        act = spaces.Box(np.append(r.joint_lower, 0.0).astype(np.float32),
+                         np.append(r.joint_upper, 1.0).astype(np.float32), dtype=np.float32)
+        return spaces.Dict(obs), act
+
+    @property
+    def state_size(self) -> int:
+        """Length of environment_state: 5 per block slot + the goal vector."""
+        return len(BLOCK_FIELDS) * self.max_blocks + self.goal_size
+
+    @property
+    def task_description(self) -> str:
+        """The episode's language instruction (LeRobot reads it as the frame's task)."""
+        return self._instruction
+
+    # ---------------------------------------------------------------------------------------------- api
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """New episode from the env's RNG (re-seeded with ``seed``), arm at the sleep pose, gripper open."""
+        super().reset(seed=seed)
+        rng = self.np_random  # == np.random.default_rng(seed) right after seeding
+        episode = (options or {}).get("episode")
+        if episode is None:
+            episode = self.task.sample_episode(rng)
+            if seed is not None and episode.seed is None:
+                episode = dataclasses.replace(episode, seed=seed)
+        if len(episode.layout.blocks) > self.max_blocks:
+            raise TaskError(f"{self.task.name} level {self.task.level}: the episode has {len(episode.layout.blocks)}"
+                            f" blocks but environment_state holds max_blocks={self.max_blocks}; make the env with a "
+                            f"larger max_blocks (LeRobot: --env.max_blocks)")
+        world_seed = int(rng.integers(2**63))  # depth noise and domain randomisation
+        self.world.reset(episode.layout, seed=world_seed, gripper=1.0)
+        self.episode, self._steps = episode, 0
+        self._instruction = self.task.instruction(episode)
+        self.last_result = self.task.evaluate(episode, observe_world(self.world))
+        return self._observation(), self._info(self.last_result)
+
+    def step(self, action):
+        if self.episode is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (6,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be 6 finite values (5 joint angles in rad + gripper in [0, 1]), got "
+                             f"{action!r}")
+        w = self.world
+        w.set_joint_targets(np.clip(a[:5], w.robot.joint_lower, w.robot.joint_upper))
+        w.set_gripper(float(np.clip(a[5], 0.0, 1.0)))
+        self._steps += 1
+        w.step(self._steps / self.control_hz - w.time)
+        previous = self.last_result.score
+        self.last_result = result = self.task.evaluate(self.episode, observe_world(w))
+        reward = result.score - previous if self.reward_type == "delta" else result.score
+        return self._observation(), float(reward), bool(result.success), False, self._info(result)
+
+    def render(self) -> np.ndarray | None:
+        """The last observation image (H, W, 3) uint8 (rgb_array mode)."""
+        if self.render_mode is None:
+            return None
+        if self._image is None:
+            self._image = self.world.render_observation()
+        return self._image.copy()
+
+    def close(self) -> None:
+        self.world.close()
+
+    # ------------------------------------------------------------------------------------------ helpers
+    def _observation(self) -> dict[str, Any]:
+        w = self.world
+        self._image = w.render_observation()
+        state = np.zeros(self.state_size, np.float32)
+        for b in w.block_states():
+            state[5 * b.index:5 * b.index + 5] = (*b.position, b.yaw, 1.0)
+        goal = goal_vector(self.task, self.episode)
+        if goal.shape != (self.goal_size,):
+            raise TaskError(f"{self.task.name}.goal_vector returned {goal.shape[0]} values, expected {self.goal_size}"
+                            f" (it must have a fixed length per task)")
+        state[len(BLOCK_FIELDS) * self.max_blocks:] = goal
+        obs = {
+            "pixels": {CAMERA: self._image.copy()},
+            "agent_pos": np.append(w.joint_positions(), w.gripper_position()).astype(np.float32),
+            "environment_state": state,
+        }
+        if self.include_depth:
+            c = w.config
+            obs["depth"] = {CAMERA: w.render_depth(c.obs_width, c.obs_height)[..., None]}
+        return obs
+
+    def _info(self, result: TaskResult) -> dict[str, Any]:
+        return {"is_success": bool(result.success), "score": float(result.score), "reason": str(result.reason),
+                "task": self.task_description}
+
+
+_ENV_KWARGS = frozenset(inspect.signature(RX200Env.__init__).parameters) - {"self"}
+
+
+def make_env(task: str | type[Task] | Task = "pick_and_sort", **kwargs) -> gym.Env:
+    """The gym entry point: RX200Env wrapped in TimeLimit(ceil(max_episode_seconds * control_hz)).
+
+    ``task`` is a registry name, a ``module:Class`` path, a Task subclass or instance; kwargs are RX200Env's."""
+    unknown = sorted(set(kwargs) - _ENV_KWARGS)
+    if unknown:
+        raise TypeError(f"unknown rx200 env argument(s) {unknown}; valid: {sorted(_ENV_KWARGS - {'task'})}")
+    env = RX200Env(task, **kwargs)
+    return gym.wrappers.TimeLimit(env, env.max_episode_steps)
