@@ -105,7 +105,11 @@ class ScriptedExpert:
             yield self._action()
 
     def _ik(self, x, y, z, roll) -> np.ndarray:
-        return inverse([x, y, z], -math.pi / 2, roll, q_ref=self._cmd, model=self.robot)[0]
+        """Straight down if it reaches, else the steepest tilt that does (high stacks far from the base)."""
+        try:
+            return inverse([x, y, z], -math.pi / 2, roll, q_ref=self._cmd, model=self.robot)[0]
+        except UnreachableError:
+            return inverse([x, y, z], None, roll, q_ref=self._cmd, model=self.robot)[0]
 
     def _ik_high(self, x, y, z_want, z_min, roll) -> np.ndarray:
         """A waypoint above (x, y) as high as possible in [z_min, z_want] mm: straight down if it reaches, else
