@@ -104,3 +104,20 @@ def test_calibrate_cli(tmp_path):
     real = subprocess.run([sys.executable, "-m", "rx200_learn.calibrate_cli", "--backend=real"],
                           capture_output=True, text=True, cwd=ROOT)
     assert real.returncode == 2 and "hardware" in real.stderr
+
+
+def test_eval_cli_writes_lerobot_style_results(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--policy.type=expert", "--task=click_to_grab",
+                          "--level=1", "--episodes=2", "--seed=5", f"--output_dir={tmp_path}"],
+                         capture_output=True, text=True, check=True, cwd=ROOT)
+    assert "click_to_grab/level1" in out.stdout
+    info = json.loads((tmp_path / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 2 and info["overall"]["pc_success"] == 100.0
+    assert info["per_task"][0]["metrics"]["successes"] == [True, True]
+    assert "wilson95" in info["per_group"]["click_to_grab/level1"]
+    eps = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert [e["seed"] for e in eps] == [5, 6]
+    assert all({"success", "score", "steps", "sim_seconds", "wall_seconds", "reason"} <= set(e) for e in eps)
+    bad = subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--task=juggle"], capture_output=True,
+                         text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "unknown task" in bad.stderr
