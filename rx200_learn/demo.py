@@ -49,6 +49,8 @@ class DemoConfig:
     video_width: int = 640
     video_height: int = 360
     profile: str = "fast"  # "fast" (joint limits) or "paper" (the paper's timing rule) for the sim replay
+    task: str = "pick_and_sort"  # the task the scripted expert then solves through the camera ("" to skip)
+    level: int = 2
 
 
 def _solve(p, yaw, q_ref):
@@ -131,6 +133,47 @@ def run(cfg: DemoConfig) -> dict:
     del q_samples
     if cfg.sim:
         result["sim"] = run_in_sim(cfg, wps, Path(cfg.output_dir))
+        if cfg.task:
+            result["expert"] = run_expert(cfg, Path(cfg.output_dir))
+    return result
+
+
+def run_expert(cfg: DemoConfig, out_dir: Path) -> dict:
+    """One seeded episode of ``cfg.task`` solved by the scripted expert through the camera (calibrate, detect,
+    plan, act), judged by the task from the world state; a video of it."""
+    import cv2
+    import gymnasium as gym
+
+    from rx200_learn.envs.registration import env_id
+    from scripted_experts.runner import run_episode
+
+    env = gym.make(env_id(cfg.task), level=cfg.level)
+    frames = []
+
+    steps = [0]
+
+    def grab(obs, action, info):
+        steps[0] += 1
+        if cfg.video and steps[0] % 2 == 0:  # a 15 fps video
+            frames.append(env.unwrapped.world.render_rgb(cfg.video_width, cfg.video_height))
+
+    try:
+        rec = run_episode(env, cfg.seed, on_step=grab)
+        instruction = env.unwrapped.task.instruction(env.unwrapped.episode)
+    finally:
+        env.close()
+    result = {"task": cfg.task, "level": cfg.level, "seed": cfg.seed, "instruction": instruction,
+              "success": rec.success, "score": rec.score, "sim_seconds": rec.sim_seconds,
+              "wall_seconds": rec.wall_seconds, "reason": rec.reason}
+    if frames:
+        path = out_dir / f"expert_{cfg.task}.mp4"
+        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 15.0,
+                                 (cfg.video_width, cfg.video_height))
+        for f in frames:
+            writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+        writer.release()
+        cv2.imwrite(str(out_dir / f"expert_{cfg.task}_last.png"), cv2.cvtColor(frames[-1], cv2.COLOR_RGB2BGR))
+        result["video"] = str(path)
     return result
 
 
@@ -240,8 +283,16 @@ def main(argv: list[str] | None = None) -> int:
               f"(red {sim['red_error_mm']:.1f} mm, blue {sim['blue_error_mm']:.1f} mm from their new spots)")
         if "video" in sim:
             print(f"  video: {sim['video']}")
+    if "expert" in result:
+        e = result["expert"]
+        verdict = "solved" if e["success"] else f"NOT solved ({e['reason']})"
+        print(f"  scripted expert, {e['task']} level {e['level']} seed {e['seed']} (\"{e['instruction']}\"): "
+              f"{verdict} in {e['sim_seconds']:.1f} simulated s ({e['wall_seconds']:.1f} s wall)")
+        if "video" in e:
+            print(f"  video: {e['video']}")
     print(f"wrote {path}")
-    return 0 if result.get("sim", {}).get("swapped", True) else 1
+    ok = result.get("sim", {}).get("swapped", True) and result.get("expert", {}).get("success", True)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

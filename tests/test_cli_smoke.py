@@ -24,6 +24,9 @@ def test_demo_cli_writes_json(tmp_path):
     assert sim["swapped"], sim  # judged from the simulator's block poses
     assert (tmp_path / "teach_and_repeat.mp4").stat().st_size > 10_000
     assert (tmp_path / "last_frame.png").exists()
+    expert = result["expert"]
+    assert expert["success"], expert  # the scripted expert solved the task through the camera
+    assert (tmp_path / "expert_pick_and_sort.mp4").stat().st_size > 10_000
 
 
 def test_demo_rejects_unknown_flag(tmp_path):
