@@ -28,6 +28,7 @@ COLOURS = ("red", "orange", "yellow", "green", "blue", "violet")
 TOP_FACE_TOL = 5.0  # mm below the region's top that still counts as the top face
 HEIGHT_TOL = 3.5  # mm: a cube's top face lies this close to a sum of cube edges
 FOOTPRINT_TOL = 6.0  # mm the region's footprint may exceed its top face (depth noise at the edges)
+FOOTPRINT_BAND = 15.0  # mm below the top over which the footprint is measured (less than one cube edge)
 
 
 @dataclass(frozen=True)
@@ -284,9 +285,12 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
     if height_err > HEIGHT_TOL:
         rejected.append(Rejection(colour, pos, f"top face at {z_face:.1f} mm is no stack height of cubes", shape))
         return
-    # the whole region's footprint (side faces included) must match the top face: curved tops do not
+    # the region's footprint down to FOOTPRINT_BAND below the top (side faces included) must match the top face:
+    # curved tops do not; a same-coloured block underneath (its face 25 or 38 mm lower) is left out
     c, s_ = math.cos(math.radians(ang)), math.sin(math.radians(ang))
-    along, across = (px - cx) * c + (py - cy) * s_, -(px - cx) * s_ + (py - cy) * c
+    band = z >= z_top - FOOTPRINT_BAND
+    fx, fy = px[band] - cx, py[band] - cy
+    along, across = fx * c + fy * s_, -fx * s_ + fy * c
     foot = np.array([np.ptp(along), np.ptp(across)]) + px_mm
     if np.max(foot - [rw, rh]) > FOOTPRINT_TOL:
         rejected.append(Rejection(colour, pos, "footprint larger than the top face (curved or sloped top)",

@@ -74,6 +74,17 @@ def test_stacks_report_the_top_block_with_height_and_level(world):
         assert abs(cand[0].height - 25 * level) < 2.0
 
 
+def test_same_coloured_stacks_report_their_top_block(world):
+    layout = Layout.of(Layout.stack([BlockSpec("cube", "large", "yellow"), BlockSpec("cube", "small", "yellow")],
+                                    -200, 100) + Layout.stack([BlockSpec("cube", "large", "blue")] * 2, 150, 250))
+    det = _detect(world, layout)
+    assert len(det.blocks) == 2
+    tops = sorted(det.blocks, key=lambda b: b.position[0])
+    assert (tops[0].colour, tops[0].size, tops[0].level) == ("yellow", "small", 2)
+    assert abs(tops[0].height - 63) < 2
+    assert (tops[1].colour, tops[1].size, tops[1].level) == ("blue", "large", 2)
+
+
 def test_touching_blocks_are_separated(world):
     layout = Layout.of([
         PlacedBlock(BlockSpec("cube", "large", "red"), 0, 250),
