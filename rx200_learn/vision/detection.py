@@ -321,6 +321,29 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
     blocks.append(_block(colour, size, edge, pos, _outline_yaw(hull.reshape(-1, 2)), side, camera, conf))
 
 
+_EDGES_FOR_LEVEL = {"large": 38.0, "small": 25.0}
+
+
+def stack_level(height: float, top_size: str, top_edge: float, camera_edges=None) -> int:
+    """Blocks in a stack whose top face is at ``height`` mm with a ``top_size`` cube on top: a stack of that size
+    alone if its height fits within HEIGHT_TOL, else the fewest cubes of both sizes that add up to it (heights
+    alone cannot always tell, e.g. 6 x 25 = 150 mm against 2 x 38 + 3 x 25 = 151 mm)."""
+    edges = dict(camera_edges or _EDGES_FOR_LEVEL)
+    edges[top_size] = top_edge
+    k = max(1, int(round(height / top_edge)))
+    if abs(k * top_edge - height) <= HEIGHT_TOL:
+        return k
+    other = "small" if top_size == "large" else "large"
+    best = None
+    rest_max = int(height // min(edges.values())) + 1
+    for n_top in range(1, rest_max + 1):
+        for n_other in range(0, rest_max + 1):
+            h = n_top * edges[top_size] + n_other * edges[other]
+            if abs(h - height) <= HEIGHT_TOL and (best is None or n_top + n_other < best):
+                best = n_top + n_other
+    return best if best is not None else max(1, int(round(height / top_edge)))
+
+
 @lru_cache(maxsize=8)
 def _heights_cached(edges: tuple) -> np.ndarray:
     return stack_heights(edges)
@@ -339,5 +362,5 @@ def z_face_distance(camera: CameraModel, x: float, y: float, z: float) -> float:
 def _block(colour, size, edge, pos, yaw, side, camera, conf) -> Block:
     yaw = (yaw + math.pi / 4) % (math.pi / 2) - math.pi / 4
     uv, _ = camera.project(np.array([pos]))
-    level = max(1, int(round(pos[2] / edge)))
+    level = stack_level(pos[2], size, edge, camera_edges=_EDGES_FOR_LEVEL)
     return Block(colour, size, pos, yaw, pos[2], level, float(side), (float(uv[0, 0]), float(uv[0, 1])), conf)
