@@ -110,29 +110,37 @@ class RainbowStacks:
         self.placed: dict[str, list[str]] = {s: [] for s in sizes}
 
     def next_move(self, blocks, expert):
+        at_base = {size: [b for b in blocks if _dist(b, self.bases[size]) <= NEAR_MM] for size in self.sizes}
+        # first take every other stack apart, so that no block the stacks need stays hidden
+        covering = sorted((b for b in blocks if b.level > 1 and all(_dist(b, xy) > NEAR_MM
+                                                                     for xy in self.bases.values())),
+                          key=lambda b: -b.height)
+        if covering:
+            b = covering[0]
+            if b.size in self.sizes and not self.ordered:
+                return PickPlace(b, self.bases[b.size], yaw=0.0)
+            spot = _park_spot(blocks, expert, list(self.bases.values()))
+            if spot is not None:
+                return PickPlace(b, spot)
         for size in self.sizes:
-            base = self.bases[size]
-            loose = [b for b in blocks if b.size == size and _dist(b, base) > NEAR_MM]
+            loose = [b for b in blocks if b.size == size and _dist(b, self.bases[size]) > NEAR_MM]
             if not loose:
                 continue
             if self.ordered:
-                top = max((b for b in blocks if _dist(b, base) <= NEAR_MM), key=lambda b: b.height, default=None)
+                top = max(at_base[size], key=lambda b: b.height, default=None)
                 floor = RAINBOW[top.colour] if top is not None else -1
+                if any(RAINBOW[b.colour] < floor for b in loose):
+                    # a lower colour turned up after a higher one was stacked: take the stack's top off again
+                    spot = _park_spot(blocks, expert, list(self.bases.values()))
+                    if spot is not None:
+                        return PickPlace(top, spot)
                 wanted = sorted((b for b in loose if RAINBOW[b.colour] > floor), key=lambda b: RAINBOW[b.colour])
                 if not wanted:
                     continue
                 pick = wanted[0]
-                # the next colour may be hidden under another block: set the covering block aside first
-                hidden = any(b.level > 1 and RAINBOW[b.colour] > RAINBOW[pick.colour] for b in loose)
-                if hidden and pick.level == 1:
-                    cover = next(b for b in loose if b.level > 1)
-                    spot = _park_spot(blocks, expert, list(self.bases.values()))
-                    if spot is not None:
-                        return PickPlace(cover, spot)
             else:
                 pick = max(loose, key=lambda b: b.height)
-            return PickPlace(pick, base, yaw=0.0)
-        # blocks of the other sizes that still cover a needed block are left alone: nothing more to do
+            return PickPlace(pick, self.bases[size], yaw=0.0)
         return None
 
 
