@@ -151,6 +151,16 @@ class RainbowLines:
         self.lines = lines  # size -> list of 6 slot (x, y) in rainbow order
 
     def next_move(self, blocks, expert):
+        slots_all = [xy for slots in self.lines.values() for xy in slots]
+        # take stacks apart first: blocks on others go to their slot (line blocks) or aside
+        for b in sorted((b for b in blocks if b.level > 1), key=lambda b: -b.height):
+            if b.size in self.lines:
+                xy = self.lines[b.size][COLOURS.index(b.colour)]
+                if not any(_dist(o, xy) < NEAR_MM for o in blocks):
+                    return PickPlace(b, xy, yaw=0.0)
+            spot = _park_spot(blocks, expert, slots_all)
+            if spot is not None:
+                return PickPlace(b, spot)
         for size, slots in self.lines.items():
             for colour, xy in zip(COLOURS, slots, strict=True):
                 cands = [b for b in blocks if b.size == size and b.colour == colour]

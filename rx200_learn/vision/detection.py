@@ -217,6 +217,13 @@ def detect_blocks(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, board
                 raw = cv2.medianBlur(raw, 3)
             _measure_region((raw > 0) & (region > 0), x0 + fx0, y0 + fy0, depth, maps, colour, camera, board, p,
                             blocks, rejected)
+    # a block with another one on it shows only a ring of its top face: not graspable, not reported as a block
+    covered = [b for b in blocks if any(o is not b and o.height > b.height + 10.0 and
+                                        math.hypot(o.position[0] - b.position[0], o.position[1] - b.position[1])
+                                        < b.side_mm / 2 for o in blocks)]
+    for b in covered:
+        rejected.append(Rejection(b.colour, b.position, "covered by another block", "irregular"))
+    blocks = [b for b in blocks if b not in covered]
     blocks.sort(key=lambda b: -b.confidence)
     return Detections(blocks, rejected)
 
