@@ -7,11 +7,10 @@ size over randomised trials (the acceptance test's protocol: start spot and yaw 
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from pathlib import Path
 
 import numpy as np
+from _results import write_result
 
 from rx200_learn.sim import SimWorld
 from rx200_learn.sim.pick_place import random_trials
@@ -38,10 +37,7 @@ def main(argv=None) -> int:
                 "carry_time_s_median": float(np.median([r.carry_time for r in rs])),
                 "wall_s": time.perf_counter() - t0,
             }
-    path = Path(args.output)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    write_result(result, args.output)
     return 0
 
 

@@ -14,13 +14,12 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+from _results import write_result  # noqa: E402
 
 from rx200_learn.eval.perception import GRID_Y, grid_points  # noqa: E402
 from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, SimConfig, SimWorld  # noqa: E402
@@ -89,10 +88,7 @@ def main(argv=None) -> int:
                         "cpu": platform.machine()},
         }
     result["goals"] = {"typical_frame_le_10ms": result["typical_frame"]["ms_median"] <= 10.0}
-    path = Path(args.output)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    write_result(result, args.output)
     return 0
 
 

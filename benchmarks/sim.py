@@ -8,14 +8,13 @@ scene, and the real-time factor of an oracle pick-and-place observed by a 30 fps
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
+from _results import write_result
 
 from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, SimConfig, SimWorld
 from rx200_learn.sim.params import COLOURS
@@ -149,10 +148,7 @@ def main(argv=None) -> int:
         "render_observation_ge_0.8x_raw": result["render_observation"]["ratio"] >= 0.8,
     }
     world.close()
-    path = Path(args.output)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    write_result(result, args.output)
     return 0
 
 

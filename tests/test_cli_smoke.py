@@ -124,3 +124,12 @@ def test_eval_cli_writes_lerobot_style_results(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--task=juggle"], capture_output=True,
                          text=True, cwd=ROOT)
     assert bad.returncode == 2 and "unknown task" in bad.stderr
+
+
+def test_grasp_benchmark_small_run(tmp_path):
+    path = tmp_path / "grasp.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "grasp.py"), f"--output={path}", "--trials=2"],
+                   capture_output=True, text=True, check=True, cwd=ROOT)
+    r = json.loads(path.read_text())
+    for size in ("small", "large"):
+        assert r[size]["grasped"] == 2 and r[size]["slip_mm"]["under_1mm"] == 2
