@@ -206,7 +206,7 @@ def strategy_for(task, episode):
     if name == "stack_them_high":
         return RainbowStacks({"large": (170.0, -60.0), "small": (-170.0, -60.0)}, tuple(task.sizes))
     if name == "to_the_sky":
-        return RainbowStacks({"large": (0.0, 170.0)}, ("large",), ordered=False)
+        return RainbowStacks({"large": (150.0, -90.0)}, ("large",), ordered=False)  # clear of the start area
     if name == "line_them_up":
         lines = {"large": [(85.0 + 45.0 * i, -110.0) for i in range(6)],
                  "small": [(-310.0 + 36.0 * i, -110.0) for i in range(6)]}
