@@ -46,7 +46,6 @@ def _best(fn, repeats: int) -> float:
 def physics(world: SimWorld, seconds: float, repeats: int) -> dict:
     layout = full_layout()
     q_goal = np.array([0.6, 0.3, 0.2, 1.0, 0.5])
-    n_steps = int(round(seconds / world.model.opt.timestep))
 
     def ours():
         world.reset(layout, seed=0)
@@ -54,11 +53,26 @@ def physics(world: SimWorld, seconds: float, repeats: int) -> dict:
         for _ in range(int(round(seconds * 30))):
             world.step(1 / 30)
 
+    # the raw loop replays exactly the controls SimWorld.step applied, so both step the same motion
+    recorded = []
+    real_step = mujoco.mj_step
+
+    def recording_step(m, d, *args):
+        recorded.append(d.ctrl.copy())
+        real_step(m, d, *args)
+
+    mujoco.mj_step = recording_step
+    try:
+        ours()
+    finally:
+        mujoco.mj_step = real_step
+    n_steps = len(recorded)
+
     def raw():
         world.reset(layout, seed=0)
         m, d = world.model, world.data
-        d.ctrl[world._arm_act] = q_goal
-        for _ in range(n_steps):
+        for c in recorded:
+            d.ctrl[:] = c
             mujoco.mj_step(m, d)
 
     t_ours, t_raw = _best(ours, repeats), _best(raw, repeats)
