@@ -116,7 +116,7 @@ def run(cfg: DemoConfig) -> dict:
     wps = teach_and_repeat_waypoints(cfg, rng)
     qs = [np.array(w["q"]) for w in wps]
     paper, fast = plan_paper(qs), plan_fast(qs)
-    t, q_samples = fast.sample(cfg.rate_hz)
+    t, _ = fast.sample(cfg.rate_hz)
     result = {
         "seed": cfg.seed,
         "teach_and_repeat": {
@@ -130,7 +130,6 @@ def run(cfg: DemoConfig) -> dict:
         "reach": [reach_map(19.0), reach_map(100.0)],
         "calibration": calibration_example(rng),
     }
-    del q_samples
     if cfg.sim:
         result["sim"] = run_in_sim(cfg, wps, Path(cfg.output_dir))
         if cfg.task:

@@ -8,8 +8,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
-
 from rx200_learn.configio import ConfigReader, config_path, load_yaml_mapping
 from rx200_learn.robot.model import JOINT_NAMES
 
@@ -69,8 +67,7 @@ class BlockCatalog:
 
     def rgb(self, colour: str) -> tuple[float, float, float]:
         """RGB in [0, 1] of a colour name."""
-        h, s, v = self.colours_hsv[colour]
-        return colorsys.hsv_to_rgb(h / 180.0, s / 255.0, v / 255.0)
+        return hsv_to_rgb(*self.colours_hsv[colour])
 
 
 @dataclass(frozen=True)
@@ -189,6 +186,6 @@ def default_depth_noise() -> DepthNoise:
     return parse_depth_noise(load_yaml_mapping(path), path)
 
 
-def hsv_to_rgb255(hsv) -> np.ndarray:
-    h, s, v = hsv
-    return np.array(colorsys.hsv_to_rgb(h / 180.0, s / 255.0, v / 255.0)) * 255.0
+def hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
+    """OpenCV HSV (H 0..180, S and V 0..255) -> RGB in [0, 1]."""
+    return colorsys.hsv_to_rgb(h / 180.0, s / 255.0, v / 255.0)

@@ -26,6 +26,7 @@ from rx200_learn.sim.params import (
     default_block_catalog,
     default_depth_noise,
     default_sim_params,
+    hsv_to_rgb,
 )
 from rx200_learn.sim.textures import board_texture
 from rx200_learn.vision.board import BoardSpec, load_board
@@ -231,8 +232,7 @@ class SimWorld:
             for b, i in zip(self._layout.blocks, self._active, strict=True):
                 h, s, v = self.catalog.colours_hsv[b.spec.colour]
                 h = (h + rng.uniform(-r.colour_hue, r.colour_hue)) % 180
-                import colorsys
-                m.geom_rgba[self._slot_geoms[i]] = (*colorsys.hsv_to_rgb(h / 180, s / 255, v / 255), 1.0)
+                m.geom_rgba[self._slot_geoms[i]] = (*hsv_to_rgb(h, s, v), 1.0)
         if r.board_tint > 0:
             m.mat_rgba[m.material("board").id][:3] = np.clip(1 + rng.uniform(-r.board_tint, r.board_tint, 3), 0, 1)
         if r.camera_position_mm > 0 or r.camera_rotation_deg > 0:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +46,9 @@ class CameraModel:
     intrinsics: Intrinsics
     world_to_camera: np.ndarray
 
-    @property
+    @cached_property
     def camera_to_world(self) -> np.ndarray:
+        """Inverse of world_to_camera (computed once: it sits on the reconstruction path)."""
         return np.linalg.inv(self.world_to_camera)
 
     @property
