@@ -8,6 +8,8 @@ Observation (LeRobot's env convention):
   depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
+With render_pixels=False the overhead frame is all zeros (no render): for policies that do not look at it, e.g.
+the scripted expert, which renders its own calibrated camera; it saves ~60 % of the step time.
 Ground truth (environment_state, the score) is for policies' training signal and judging; scripted experts see
 only pixels and agent_pos.
 """
@@ -95,7 +97,7 @@ class RX200Env(gym.Env):
                  obs_height: int = 180, shadows: bool = False, multisample: int = 0, control_hz: float = 30.0,
                  include_depth: bool = False, render_mode: str | None = "rgb_array", reward: str = "delta",
                  max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
-                 randomization: Randomization | None = None):
+                 randomization: Randomization | None = None, render_pixels: bool = True):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                              f"{render_mode!r}")
@@ -114,6 +116,7 @@ class RX200Env(gym.Env):
         self.max_blocks = max_blocks
         self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
         self.include_depth = bool(include_depth)
+        self.render_pixels = bool(render_pixels)
         self.render_mode = render_mode
         self.reward_type = reward
         self.metadata = {**type(self).metadata, "render_fps": control_hz}
@@ -211,7 +214,10 @@ class RX200Env(gym.Env):
     # ------------------------------------------------------------------------------------------ helpers
     def _observation(self) -> dict[str, Any]:
         w = self.world
-        self._image = w.render_observation()
+        self._image = w.render_observation() if self.render_pixels else None
+        # render_pixels=False: policies that never look at the env's camera (the scripted expert renders its own)
+        pixels = self._image.copy() if self._image is not None else np.zeros(
+            (w.config.obs_height, w.config.obs_width, 3), np.uint8)
         state = np.zeros(self.state_size, np.float32)
         for b in w.block_states():
             state[5 * b.index:5 * b.index + 5] = (*b.position, b.yaw, 1.0)
@@ -221,7 +227,7 @@ class RX200Env(gym.Env):
                             f" (it must have a fixed length per task)")
         state[len(BLOCK_FIELDS) * self.max_blocks:] = goal
         obs = {
-            "pixels": {CAMERA: self._image.copy()},
+            "pixels": {CAMERA: pixels},
             "agent_pos": np.append(w.joint_positions(), w.gripper_position()).astype(np.float32),
             "environment_state": state,
         }

@@ -77,7 +77,7 @@ def _run_chunk(task: str, level: int, seeds: list[int], oracle: bool) -> list[di
     from rx200_learn.envs.registration import env_id
     from scripted_experts.runner import run_episode
 
-    env = gym.make(env_id(task), level=level)
+    env = gym.make(env_id(task), level=level, render_pixels=False)  # the expert renders its own camera
     out = []
     try:
         for s in seeds:
