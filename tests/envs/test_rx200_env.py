@@ -282,10 +282,10 @@ def test_render_pixels_false_skips_the_observation_render_but_render_still_works
 
     import rx200_learn  # noqa: F401
 
-    env = gym.make("rx200_learn/ClickToGrab-v0", render_pixels=False, obs_width=64, obs_height=48)
+    env = gym.make("rx200_learn/ClickToGrab-v0", render_pixels=False, obs_width=64, obs_height=36)
     try:
         obs, _ = env.reset(seed=3)
-        assert obs["pixels"]["overhead"].shape == (48, 64, 3)
+        assert obs["pixels"]["overhead"].shape == (36, 64, 3)
         assert not obs["pixels"]["overhead"].any()
         assert env.render().any()  # render() draws the scene on demand
         assert env.observation_space.contains(obs)
