@@ -1,0 +1,105 @@
+"""Timed moves on the real arm and the safe stop: hold, go to the sleep pose, torque off only once resting.
+
+A move is one Dynamixel time-based profile timed by the paper's rule (``plan_paper``: at least 2 s, 1/6 ramps),
+scaled slower if asked. The clock is injectable so the fake bus can run in virtual time in the tests.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rx200_learn.hardware.errors import HardwareError, ServoError
+from rx200_learn.robot.timing import paper_move_time
+
+logger = logging.getLogger(__name__)
+
+REST_TOLERANCE = 0.08  # rad: the arm counts as resting at a pose within this of it
+SETTLE_TIMEOUT_S = 3.0  # extra time a move may take beyond its profile before it counts as blocked
+POLL_S = 0.02
+
+
+@dataclass
+class Clock:
+    """Monotonic time (s) and sleep; the tests substitute a virtual one."""
+
+    now: callable = field(default=time.monotonic)
+    sleep: callable = field(default=time.sleep)
+
+
+def move_time(q0, q1, slow_factor: float = 1.0) -> tuple[float, float]:
+    """(move time, ramp time) s for a move q0 -> q1 (rad): the paper's rule, stretched by ``slow_factor`` >= 1."""
+    if not slow_factor >= 1.0:
+        raise ValueError(f"slow_factor must be >= 1, got {slow_factor}")
+    T, ta = paper_move_time(q0, q1)
+    return T * slow_factor, ta * slow_factor
+
+
+def move_to(arm, q_goal, clock: Clock, slow_factor: float = 1.0, gripper: float | None = None,
+            tolerance: float = REST_TOLERANCE) -> np.ndarray:
+    """Move the arm (an RX200Bus) to ``q_goal`` (5,) rad in one time-based profile and wait until it is there.
+
+    Raises ServoError on a servo error or HardwareError when the arm does not arrive (blocked, too weak); the
+    arm is then held where it is. Returns the reached joints (rad)."""
+    q0 = arm.joints()
+    goal = arm.safe_goal(q_goal)
+    T, ta = move_time(q0, goal, slow_factor)
+    arm.set_profile(T, ta)
+    arm.write_goal(goal)
+    t0 = clock.now()
+    while True:
+        clock.sleep(POLL_S)
+        ticks = arm.present_ticks()
+        if gripper is not None:
+            arm.write_gripper(gripper, arm.gripper(ticks))
+        q = arm.joints(ticks)
+        elapsed = clock.now() - t0
+        if elapsed >= T and np.max(np.abs(q - goal)) <= tolerance and not arm.moving():
+            return q
+        if elapsed > T + SETTLE_TIMEOUT_S:
+            arm.check_errors()
+            arm.hold()
+            worst = int(np.argmax(np.abs(q - goal)))
+            raise HardwareError(f"the arm did not reach its goal within {T + SETTLE_TIMEOUT_S:.1f} s: joint "
+                                f"{arm.arm[worst]} is at {q[worst]:.3f} rad, goal {goal[worst]:.3f} rad (blocked or "
+                                f"overloaded?); holding it there")
+        arm.check_errors()
+
+
+@dataclass(frozen=True)
+class StopReport:
+    """What the safe stop did: where it held, whether it reached the sleep pose, whether torque is off."""
+
+    held_at: np.ndarray
+    resting: bool
+    torque_off: bool
+    message: str
+
+
+def stop_and_rest(arm, sleep_pose, clock: Clock, slow_factor: float = 1.5) -> StopReport:
+    """Stop and hold, move slowly to the sleep pose, and turn the torque off only once the arm rests there.
+
+    Never raises: if the arm cannot get to rest (servo error, blocked), torque stays on where it can hold, and
+    the report says to support the arm before powering it off."""
+    try:
+        held = arm.hold()
+    except Exception as e:  # the bus itself failed: nothing more can be done from here
+        return StopReport(np.full(5, np.nan), False, False,
+                          f"could not even hold the arm ({e}); support the arm and switch its power off")
+    try:
+        q = move_to(arm, sleep_pose, clock, slow_factor=slow_factor, gripper=None)
+        resting = bool(np.max(np.abs(q - np.asarray(sleep_pose))) <= REST_TOLERANCE)
+    except (HardwareError, ServoError) as e:
+        try:
+            arm.hold()
+        except Exception:  # noqa: BLE001 - best effort, the report says what to do
+            pass
+        return StopReport(held, False, False, f"could not reach the sleep pose ({e}); torque left on where the "
+                                              f"servos still hold: support the arm, then switch its power off")
+    if not resting:
+        return StopReport(held, False, False, "the arm is not at the sleep pose; torque left on")
+    arm.torque_off()
+    return StopReport(held, True, True, "stopped, moved to the sleep pose and turned the torque off")

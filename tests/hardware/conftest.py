@@ -1,0 +1,68 @@
+"""Fixtures: a fake RX200 (protocol level) on a fake port, and followers calibrated against it in virtual time."""
+
+import numpy as np
+import pytest
+from fake_dynamixel import FakeRX200, VirtualClock, install
+
+from rx200_learn.hardware.motion import Clock
+
+PORT = "/dev/fake_rx200"
+
+
+@pytest.fixture
+def vclock():
+    return VirtualClock()
+
+
+@pytest.fixture
+def fake_arm(vclock, monkeypatch):
+    arm = FakeRX200(vclock)
+    install(monkeypatch, {PORT: arm})
+    return arm
+
+
+class ZeroPoseHelper:
+    """Plays the person at the calibration prompts: zero pose + closed gripper, then the sleep pose + open."""
+
+    def __init__(self, arm: FakeRX200, sleep=(0.0, -1.80, 1.55, 0.8, 0.0)):
+        self.arm, self.sleep, self.calls = arm, sleep, 0
+
+    def __call__(self, message: str):
+        joints = ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")
+        if self.calls == 0:
+            for j in joints:
+                self.arm.move_by_hand(j, 0.0)
+            self.arm.move_by_hand("gripper", self.arm.gripper_limits[0])
+        else:
+            for j, q in zip(joints, self.sleep, strict=True):
+                self.arm.move_by_hand(j, q)
+            self.arm.move_by_hand("gripper", self.arm.gripper_limits[1])
+        self.calls += 1
+
+
+@pytest.fixture
+def make_follower(fake_arm, vclock, tmp_path):
+    """Factory: an RX200Follower on the fake arm (calibrated at the zero pose on first connect)."""
+    from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
+    from rx200_learn.hardware.rx200_follower import RX200Follower
+
+    def make(**kw):
+        cfg = RX200FollowerConfig(port=PORT, id="test", calibration_dir=tmp_path / "cal", **kw)
+        return RX200Follower(cfg, clock=Clock(vclock.now, vclock.sleep), prompt=ZeroPoseHelper(fake_arm))
+
+    return make
+
+
+@pytest.fixture
+def follower(make_follower):
+    robot = make_follower()
+    robot.connect()
+    yield robot
+    if robot.is_connected:
+        robot.config.sleep_on_disconnect = False
+        robot.disconnect()
+
+
+def joints_of(arm: FakeRX200) -> np.ndarray:
+    arm.update()
+    return np.array([arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")])

@@ -1,0 +1,129 @@
+"""RX200Follower on the protocol-level fake: ids, models, drive modes, shadow, conversions, limits, errors."""
+
+import numpy as np
+import pytest
+from conftest import joints_of
+
+from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.hardware.errors import HardwareError, ServoError, UnsafeMotionError
+
+
+def test_features_match_the_sim_env(make_follower):
+    robot = make_follower()
+    assert tuple(robot.action_features) == ACTION_NAMES
+    assert tuple(robot.observation_features) == ACTION_NAMES
+
+
+def test_connect_calibrates_at_the_zero_pose_and_sets_up_the_servos(follower, fake_arm):
+    s = fake_arm.servos
+    assert [s[i].get("Model_Number") for i in range(1, 8)] == [1060, 1020, 1020, 1020, 1060, 1060, 1060]
+    assert [s[i].get("Drive_Mode") for i in range(1, 8)] == [4, 4, 5, 5, 5, 4, 4]  # time-based + reversed
+    assert [s[i].get("Operating_Mode") for i in range(1, 8)] == [3] * 6 + [16]  # gripper in PWM mode
+    assert s[3].get("Secondary_ID") == 2 and all(s[i].get("Secondary_ID") == 255 for i in (1, 2, 4, 5, 6, 7))
+    assert (s[2].get("Min_Position_Limit"), s[2].get("Max_Position_Limit")) == (820, 3333)
+    assert (s[4].get("Min_Position_Limit"), s[4].get("Max_Position_Limit")) == (820, 3106)
+    assert all(s[i].get("Torque_Enable") == 1 for i in range(1, 8))
+    # the fitted offsets cancel the arm's assembly errors, so the measured joints are the true ones
+    obs = follower.get_observation()
+    np.testing.assert_allclose([obs[k] for k in ACTION_NAMES[:5]], joints_of(fake_arm), atol=2e-3)
+    assert obs["gripper.pos"] > 0.95
+    assert not fake_arm.rejected
+
+
+GOAL = 116  # Goal_Position address
+
+
+def test_torque_on_does_not_move_the_arm(make_follower, fake_arm):
+    before = joints_of(fake_arm)
+    robot = make_follower()
+    robot.connect()
+    fake_arm.clock.sleep(1.0)
+    np.testing.assert_allclose(joints_of(fake_arm), before, atol=2e-3)
+
+
+def test_actions_move_the_arm_and_the_shadow_is_never_commanded_on_its_own(follower, fake_arm):
+    target = np.array([0.3, -1.6, 1.3, 0.6, -0.2])
+    for _ in range(40):  # 40 streamed goals at 30 Hz
+        follower.send_action({**dict(zip(ACTION_NAMES[:5], target, strict=True)), "gripper.pos": 1.0})
+        fake_arm.clock.sleep(1 / 30)
+    np.testing.assert_allclose(joints_of(fake_arm), target, atol=3e-3)
+    assert not [a for a in fake_arm.addressed if a[1] == 3 and a[2] == GOAL]  # never Goal_Position to id 3
+    s2, s3 = fake_arm.servos[2], fake_arm.servos[3]
+    assert s3.get("Torque_Enable") and not s3.get("Hardware_Error_Status")  # no fight
+    assert abs(s3.joint_from_present(s3.get("Goal_Position")) - target[1]) < 2e-3  # followed id 2 via Secondary_ID
+    assert s2.get("Profile_Velocity") == 100 and s2.get("Profile_Acceleration") == 30
+
+
+def test_actions_are_clipped_to_the_joint_limits_and_per_step(follower, fake_arm):
+    start = joints_of(fake_arm)
+    sent = follower.send_action({**dict(zip(ACTION_NAMES[:5], [0.0, 3.0, 1.55, 0.8, 0.0], strict=True)),
+                                 "gripper.pos": 2.0})
+    step = follower.max_step
+    assert sent["shoulder.pos"] == pytest.approx(start[1] + step[1], abs=2e-3)  # one step toward the goal, no more
+    assert sent["gripper.pos"] == 1.0
+    for _ in range(200):
+        sent = follower.send_action({**dict(zip(ACTION_NAMES[:5], [0.0, 3.0, 1.55, 0.8, 0.0], strict=True)),
+                                     "gripper.pos": 1.0})
+        fake_arm.clock.sleep(0.1)
+    assert sent["shoulder.pos"] == pytest.approx(1.97222, abs=2e-3)  # stops at the limit
+    assert joints_of(fake_arm)[1] <= 1.97222 + 1e-3
+    assert not fake_arm.rejected  # the servo never had to refuse a goal
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_non_finite_actions_are_refused_before_anything_is_sent(follower, fake_arm, bad):
+    n = len(fake_arm.addressed)
+    action = {k: 0.0 for k in ACTION_NAMES} | {"elbow.pos": bad}
+    with pytest.raises(UnsafeMotionError, match="non-finite"):
+        follower.send_action(action)
+    with pytest.raises(UnsafeMotionError, match="lacks"):
+        follower.send_action({"waist.pos": 0.0})
+    assert len(fake_arm.addressed) == n
+
+
+def test_a_servo_error_is_reported_by_name(follower, fake_arm):
+    fake_arm.inject_error(4)
+    with pytest.raises(ServoError, match=r"elbow \(id 4\): overload"):
+        follower.get_observation()
+
+
+def test_a_missing_servo_is_named_at_connect(make_follower, fake_arm):
+    fake_arm.missing = {5}
+    with pytest.raises(HardwareError, match=r"Missing motor IDs:\n  - 5"):
+        make_follower().connect()
+
+
+def test_factory_offsets_leave_shoulder_and_shadow_apart_and_torque_off(make_follower, fake_arm):
+    robot = make_follower(calibration_mode="factory")
+    with pytest.raises(HardwareError, match="would fight"):
+        robot.connect()
+    assert not any(fake_arm.servos[i].get("Torque_Enable") for i in range(1, 8))
+
+
+def test_a_wrongly_reversed_servo_is_caught_by_the_sleep_pose_check(make_follower, fake_arm):
+    robot = make_follower(reversed_joints=["wrist_angle"])  # the elbow is reversed on the arm
+    with pytest.raises(HardwareError, match="elbow reads .* counts the wrong way"):
+        robot.connect()
+
+
+def test_disconnect_goes_to_sleep_then_turns_the_torque_off(follower, fake_arm):
+    follower.move_to([0.2, -0.5, 0.5, 0.3, 0.1])
+    np.testing.assert_allclose(joints_of(fake_arm), [0.2, -0.5, 0.5, 0.3, 0.1], atol=0.08)
+    follower.disconnect()
+    np.testing.assert_allclose(joints_of(fake_arm), [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+    torque_offs = [t for t, _, reg, v in fake_arm.log if reg == "Torque_Enable" and v == 0]
+    last_goal = max(t for t, _, reg, _ in fake_arm.log if reg == "Goal_Position")
+    assert torque_offs and min(torque_offs[-7:]) > last_goal  # torque off only after the last move ended ...
+    assert not any(fake_arm.servos[i].get("Torque_Enable") for i in range(1, 8))  # ... and on every servo
+
+
+def test_the_gripper_closes_on_a_block_in_pwm_mode_and_reads_like_the_sim(follower, fake_arm):
+    from rx200_learn.hardware.servos import horn_from_finger
+
+    fake_arm.object_horn = float(horn_from_finger(25.0 / 2 + 9.0))  # a 25 mm cube between the pads
+    q = joints_of(fake_arm)
+    for _ in range(30):
+        follower.send_action({**dict(zip(ACTION_NAMES[:5], q, strict=True)), "gripper.pos": 0.0})
+        fake_arm.clock.sleep(1 / 30)
+    assert fake_arm.servos[7].get("Goal_PWM") == -250  # keeps squeezing at 150 + 200 * 0.5
+    assert follower.get_observation()["gripper.pos"] == pytest.approx((25 - 12) / 44, abs=0.01)
