@@ -1,0 +1,3 @@
+from rx200_learn.gui.server import main
+
+raise SystemExit(main())

@@ -1,0 +1,847 @@
+"""The control panel's engine: one arm-loop thread owns the backend (sim or real arm) and runs it at the control
+rate; a perception thread encodes frames, detects blocks and calibrates; HTTP handlers only read published
+snapshots and queue work, so the page never waits for the arm.
+
+Units: mm and rad inside; the page gets degrees where it shows angles. Pixels are those of the panel's camera
+frames (``camera_width`` x ``camera_height``).
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from rx200_learn.errors import RX200Error
+from rx200_learn.gui.backend import BackendUnavailable, make_backend
+from rx200_learn.gui.motion import (
+    GRIP_SECONDS,
+    SNAP_MM,
+    Plan,
+    PlanError,
+    RunRecord,
+    Stage,
+    nearest_block,
+    plan_drop,
+    plan_grab,
+    plan_repeat,
+    stage_samples,
+    tool_summary,
+)
+from rx200_learn.gui.recording import Recorder
+from rx200_learn.vision.calibration import Calibration, calibrate, save_calibration
+from rx200_learn.vision.detection import Block, detect_blocks
+from rx200_learn.vision.reconstruction import pixel_to_world
+from scripted_experts.perception import CameraPerception
+
+JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")
+VIEWS = ("colour", "depth", "rectified")
+WATCH_SECONDS = 3.0  # frames are rendered while a page fetched one this recently
+HELD_MARGIN_MM = 6.0  # a grasp holds when the measured jaw gap is within this of the cube's edge
+
+
+@dataclass
+class GuiConfig:
+    """rx200-gui settings (``--host=127.0.0.1 --port=8000 --backend=sim``)."""
+
+    host: str = "127.0.0.1"
+    port: int = 8000  # 0 picks a free port (printed)
+    backend: str = "sim"  # sim | real (rx200_learn.hardware)
+    task: str = "click_to_grab"  # the sim scene: a seeded episode of this task
+    level: int = 2
+    seed: int = 0
+    camera_width: int = 1280  # panel camera frames (px); 640x360 halves the CPU load
+    camera_height: int = 720
+    fps: float = 10.0  # camera frames per second sent to the page
+    control_hz: float = 30.0  # arm loop rate (Hz)
+    speed: float = 1.0  # sim only: at most this many simulated seconds per wall second
+    output_dir: str = "outputs/gui"  # calibration.yaml, datasets recorded from the panel
+    real_port: str = ""  # serial port of the real arm (passed to RealArmBackend as port=)
+    calibrate_on_start: bool = False
+
+
+class GuiError(RX200Error):
+    """A request the panel cannot do now; ``status`` is the HTTP status to answer with."""
+
+    status = 400
+
+
+class Busy(GuiError):
+    status = 409
+
+
+class NotReady(GuiError):
+    status = 409
+
+
+class Cancelled(Exception):
+    """The running job was stopped from the page."""
+
+
+class _LatestFrames:
+    """The latest panel frames as a Camera (for CameraPerception's depth helpers)."""
+
+    def __init__(self, controller: Controller):
+        self._c = controller
+
+    @property
+    def intrinsics(self):
+        return self._c.backend.intrinsics
+
+    def colour(self) -> np.ndarray:
+        return self._c._latest[0]
+
+    def depth(self) -> np.ndarray:
+        return self._c._latest[1]
+
+
+def _jpeg(rgb: np.ndarray, quality: int = 80) -> bytes:
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    return buf.tobytes()
+
+
+def depth_colour(depth: np.ndarray) -> np.ndarray:
+    """Depth (H, W) uint16 mm as an RGB image: near bright (turbo colour map, 1-99 % range), no return black."""
+    valid = depth > 0
+    out = np.zeros((*depth.shape, 3), np.uint8)
+    if not valid.any():
+        return out
+    lo, hi = np.percentile(depth[valid], [1, 99])
+    norm = np.clip((hi - depth.astype(np.float32)) / max(hi - lo, 1.0) * 255, 0, 255).astype(np.uint8)
+    out = cv2.cvtColor(cv2.applyColorMap(norm, cv2.COLORMAP_TURBO), cv2.COLOR_BGR2RGB)
+    out[~valid] = 0
+    return out
+
+
+def _r(a, nd=1) -> list:
+    return np.round(np.asarray(a, float), nd).tolist()
+
+
+class Controller:
+    """Owns the arm loop and perception threads; every public method is safe to call from any thread and returns
+    at once (or after a bounded wait for a perception result)."""
+
+    def __init__(self, cfg: GuiConfig, backend_factory: Callable = make_backend):
+        if not cfg.control_hz > 0 or not cfg.fps > 0 or not cfg.speed > 0:
+            raise GuiError(f"control_hz, fps and speed must be positive, got {cfg.control_hz}, {cfg.fps}, "
+                           f"{cfg.speed}")
+        self.cfg = cfg
+        self._factory = backend_factory
+        self._lock = threading.RLock()
+        self._commands: queue.Queue = queue.Queue()
+        self._quit = threading.Event()
+        self._cancel = threading.Event()
+        self._ready = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="rx200-arm-loop", daemon=True)
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="rx200-perception")
+        self._pending_frame: Future | None = None
+        self.backend = None
+        self.backend_error = ""
+        self._dt = 1.0 / cfg.control_hz
+        self._next = 0.0
+        self._next_frame = 0.0
+        self._watch_until = time.monotonic() + WATCH_SECONDS
+        self._arm: dict = {}
+        self._frames: dict[str, tuple[int, bytes]] = {}
+        self._seq = 0
+        self._latest: tuple[np.ndarray, np.ndarray] | None = None
+        self._depth_seq = 0
+        self._cal: Calibration | None = None
+        self._cal_info: dict | None = None
+        self._grid: dict | None = None
+        self._blocks: list[Block] = []
+        self._detections: dict = {"seq": 0, "blocks": [], "rejected": []}
+        self._perception = CameraPerception(_LatestFrames(self), None)
+        self._plan: Plan | None = None
+        self._plan_info: dict | None = None
+        self._held: tuple[float, float] | None = None  # (edge mm, yaw rad) of the cube in the gripper
+        self._teach: list[dict] = []
+        self._job: str | None = None
+        self._pending: tuple[str, Callable] | None = None
+        self._progress: dict = {}
+        self._run: RunRecord | None = None
+        self._last_run: RunRecord | None = None
+        self._runs = 0
+        self._plots: dict[tuple[str, int], bytes] = {}
+        self._scene: dict = {}
+        self._log: deque = deque(maxlen=60)
+        self._torque = True
+        self.recorder = Recorder(Path(cfg.output_dir) / "datasets")
+        from rx200_learn.tasks.registry import task_names
+
+        self._tasks = task_names()
+
+    # ------------------------------------------------------------------------------------------ lifecycle
+    def start(self, timeout: float = 120.0) -> Controller:
+        """Start the threads and wait until the backend is up (or has failed, with the reason logged)."""
+        self._thread.start()
+        if not self._ready.wait(timeout):
+            raise GuiError(f"the {self.cfg.backend} backend did not start within {timeout:.0f} s")
+        if self.backend is None:
+            raise GuiError(f"no backend could be started: {self.backend_error}")
+        return self
+
+    def close(self) -> None:
+        self._cancel.set()
+        self._quit.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=15)
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self.recorder.stop()
+
+    def log(self, message: str, level: str = "info") -> None:
+        with self._lock:
+            self._log.append({"time": time.strftime("%H:%M:%S"), "level": level, "message": message})
+
+    # ------------------------------------------------------------------------------------------ arm loop
+    def _open(self, name: str):
+        c = self.cfg
+        kwargs = {"width": c.camera_width, "height": c.camera_height}
+        if name == "sim":
+            kwargs.update(task=c.task, level=c.level, seed=c.seed)
+        else:
+            kwargs["fps"] = c.control_hz
+            if c.real_port:
+                kwargs["port"] = c.real_port
+        return self._factory(name, **kwargs)
+
+    def _loop(self) -> None:
+        try:
+            self.backend = self._open(self.cfg.backend)
+        except (BackendUnavailable, RX200Error, ValueError) as exc:
+            self.backend_error = str(exc)
+            self.log(f"{self.cfg.backend} backend unavailable: {exc}", "error")
+            if self.cfg.backend != "sim":
+                try:
+                    self.backend = self._open("sim")
+                    self.log("running the sim backend instead", "warning")
+                except Exception as exc2:  # noqa: BLE001  (reported, then the panel reports no backend)
+                    self.backend_error += f"; the sim failed too: {exc2}"
+        except Exception as exc:  # noqa: BLE001
+            self.backend_error = f"{type(exc).__name__}: {exc}"
+            traceback.print_exc()
+        if self.backend is None:
+            self._ready.set()
+            return
+        self._backend_changed()
+        self._ready.set()
+        if self.cfg.calibrate_on_start:
+            self._commands.put(self._capture_and_calibrate)
+        self._next = time.perf_counter()
+        try:
+            while not self._quit.is_set():
+                with self._lock:
+                    job, self._pending = self._pending, None
+                if job is not None:
+                    self._run_job(*job)
+                else:
+                    self.backend.step(self._dt)
+                    self._tick()
+        except Cancelled:
+            pass
+        finally:
+            self.backend.close()
+
+    def _backend_changed(self) -> None:
+        b = self.backend
+        with self._lock:
+            self._cal, self._cal_info, self._grid, self._plan, self._plan_info = None, None, None, None, None
+            self._blocks, self._detections, self._frames, self._latest = [], {"seq": 0, "blocks": [],
+                                                                              "rejected": []}, {}, None
+            self._held = None
+            self._perception.board = b.board
+            self._scene = self._scene_info()
+        self._publish_arm()
+        self.log(f"{b.name} backend ready: camera {b.intrinsics.width}x{b.intrinsics.height}")
+
+    def _scene_info(self) -> dict:
+        b = self.backend
+        if getattr(b, "env", None) is None:
+            return {}
+        return {"task": b.task_name, "level": b.level, "seed": b.seed, "instruction": b.instruction}
+
+    def _publish_arm(self) -> None:
+        b = self.backend
+        q = b.joint_positions()
+        arm = {"t": round(b.time, 3), "q_rad": _r(q, 4), "q_deg": _r(np.degrees(q), 2),
+               "target_deg": _r(np.degrees(b.joint_targets()), 2), "gripper_command": round(b.gripper_command(), 3),
+               "gripper_measured": round(b.gripper_position(), 3), "gripper_gap_mm": round(b.gripper_gap(), 1),
+               "tool": tool_summary(q)}
+        with self._lock:
+            self._arm = arm
+
+    def _tick(self) -> None:
+        """After every control step: record, publish, serve queued commands, send frames, keep time; raises
+        Cancelled when the page pressed Stop during a job."""
+        b = self.backend
+        if self._run is not None:
+            self._run.add(b.time, b.joint_positions(), b.gripper_position())
+        self._publish_arm()
+        while True:
+            try:
+                cmd = self._commands.get_nowait()
+            except queue.Empty:
+                break
+            cmd()
+        self._maybe_frame()
+        self._pace()
+        if self._quit.is_set() or (self._run is not None and self._cancel.is_set()):
+            raise Cancelled
+
+    def _pace(self) -> None:
+        speed = 1.0 if self.backend.realtime else self.cfg.speed
+        self._next += self._dt / speed
+        delay = self._next - time.perf_counter()
+        if delay > 0:
+            self._quit.wait(delay)
+        elif delay < -0.25:  # fell behind (rendering, perception): do not try to catch up
+            self._next = time.perf_counter()
+
+    def _maybe_frame(self) -> None:
+        now = time.monotonic()
+        if now < self._next_frame or (now > self._watch_until and self._frames):
+            return
+        if self._pending_frame is not None and not self._pending_frame.done():
+            return  # perception still busy with the last one: skip a frame
+        self._next_frame = now + 1.0 / self.cfg.fps
+        rgb, depth = self.backend.capture()
+        self._seq += 1
+        self._latest = (rgb, depth)
+        self._pending_frame = self._pool.submit(self._process_frame, rgb, depth, self._seq)
+
+    # ------------------------------------------------------------------------------------------ perception
+    def _process_frame(self, rgb: np.ndarray, depth: np.ndarray, seq: int) -> None:
+        try:
+            cal = self._cal
+            frames = {"colour": (seq, _jpeg(rgb)), "depth": (seq, _jpeg(depth_colour(depth)))}
+            det = None
+            if cal is not None:
+                frames["rectified"] = (seq, _jpeg(cal.rectify(rgb)))
+                found = detect_blocks(rgb, depth, cal.camera, self.backend.board)
+                det = {"seq": seq, "blocks": [self._block_json(b, cal) for b in found.blocks],
+                       "rejected": [{"colour": r.colour, "reason": r.reason, "shape": r.shape,
+                                     "position_mm": _r(r.position)} for r in found.rejected]}
+            with self._lock:
+                self._frames.update(frames)
+                self._depth_seq = seq
+                if det is not None and cal is self._cal:
+                    self._blocks, self._detections = found.blocks, det
+        except Exception as exc:  # noqa: BLE001  (a bad frame must not stop the panel; say why)
+            self.log(f"frame processing failed: {type(exc).__name__}: {exc}", "error")
+
+    def _block_json(self, b: Block, cal: Calibration) -> dict:
+        x, y, z = b.position
+        h = b.side_mm / 2
+        c, s = math.cos(b.yaw), math.sin(b.yaw)
+        corners = np.array([[x + c * dx - s * dy, y + s * dx + c * dy, z]
+                            for dx, dy in ((-h, -h), (h, -h), (h, h), (-h, h))])
+        px, _ = cal.camera.project(corners)
+        return {"colour": b.colour, "size": b.size, "position_mm": _r(b.position), "yaw_deg": round(
+            math.degrees(b.yaw), 1), "level": b.level, "side_mm": round(b.side_mm, 1), "pixel": _r(b.pixel),
+            "corners_px": _r(px), "rect_px": _r(cal.world_to_rectified_px([x, y])),
+            "rect_corners_px": _r(cal.world_to_rectified_px(corners)), "confidence": round(b.confidence, 2)}
+
+    def _capture_and_calibrate(self, future: Future | None = None) -> None:
+        """(arm loop) Take a fresh frame and calibrate on it in the perception thread."""
+        b = self.backend
+        rgb, depth = b.capture()
+        truth = b.true_camera()
+        fut = self._pool.submit(self._calibrate_frame, rgb, truth)
+        if future is not None:
+            fut.add_done_callback(lambda f: future.set_exception(f.exception()) if f.exception()
+                                  else future.set_result(f.result()))
+
+    def _calibrate_frame(self, rgb: np.ndarray, truth) -> dict:
+        b = self.backend
+        try:
+            cal = calibrate(rgb, b.board, b.intrinsics)
+        except (RX200Error, ValueError) as exc:
+            self.log(f"calibration failed: {exc}", "error")
+            raise
+        tags = []
+        for d in cal.detections:
+            reproj, _ = cal.camera.project(b.board.tags.corners(d.tag_id))
+            err = np.linalg.norm(reproj - d.corners, axis=1)
+            tags.append({"id": int(d.tag_id), "corners_px": _r(d.corners), "centre_px": _r(d.centre),
+                         "reprojected_px": _r(reproj), "error_px": round(float(err.mean()), 3),
+                         "decision_margin": round(float(d.decision_margin), 1)})
+        cam = cal.camera
+        info = {"timestamp": cal.timestamp, "tag_family": cal.tag_family, "tag_ids": [int(i) for i in cal.tag_ids],
+                "reprojection_rms_px": round(cal.reprojection_rms_px, 3),
+                "reprojection_max_px": round(cal.reprojection_max_px, 3), "tags": tags,
+                "camera_position_mm": _r(cam.position), "camera_tilt_deg": round(
+                    float(np.degrees(np.arccos(np.clip(-cam.camera_to_world[2, 2], -1, 1)))), 2),
+                "rectified_size": list(cal.rectified_size)}
+        if truth is not None:
+            dt, dr = cal.camera_pose_error(truth)
+            info["sim_truth_error"] = {"position_mm": round(dt, 2), "rotation_deg": round(dr, 3)}
+        try:
+            info["file"] = str(save_calibration(cal, Path(self.cfg.output_dir) / "calibration.yaml"))
+        except OSError as exc:
+            self.log(f"calibration not saved: {exc}", "warning")
+        grid = self._grid_points(cal, b.board)
+        with self._lock:
+            self._cal, self._cal_info, self._grid = cal, info, grid
+            self._perception.calibration = cal
+        self.log(f"calibrated: {len(tags)} tags {info['tag_ids']}, reprojection rms "
+                 f"{info['reprojection_rms_px']:.3f} px")
+        return info
+
+    @staticmethod
+    def _grid_points(cal: Calibration, board) -> dict:
+        """Fig. 6: the board's grid intersections (z = 0) projected into the image and the rectified view."""
+        (x0, x1), (y0, y1) = board.x_range, board.y_range
+        s = board.grid_spacing
+        xs = np.arange(math.ceil(x0 / s) * s, x1 + 1e-9, s)
+        ys = np.arange(math.ceil(y0 / s) * s, y1 + 1e-9, s)
+        pts = np.array([(x, y, 0.0) for y in ys for x in xs])
+        px, _ = cal.camera.project(pts)
+        return {"spacing_mm": s, "world_mm": _r(pts[:, :2], 0), "image_px": _r(px),
+                "rect_px": _r(cal.world_to_rectified_px(pts))}
+
+    # ------------------------------------------------------------------------------------------ jobs
+    def _submit(self, name: str, fn: Callable, plan: Plan | None = None) -> None:
+        with self._lock:
+            if self.backend is None:
+                raise NotReady(f"no backend is running: {self.backend_error}")
+            if self._job is not None:
+                raise Busy(f"the arm is busy ({self._job}); wait for it or press Stop")
+            self._job, self._pending, self._progress = name, (name, fn), {"stage": "starting"}
+            if plan is not None:
+                self._plan = plan
+                self._plan_info = self._plan_json(plan)
+            self._cancel.clear()
+
+    def _plan_json(self, plan: Plan) -> dict:
+        cal = self._cal
+        info = plan.summary(None if cal is None else (lambda p: cal.camera.project(p)[0]))
+        if cal is not None:
+            for s in info["stages"]:
+                s["rect_px"] = _r(cal.world_to_rectified_px(s["tool_mm"]))
+            traj = self._path_preview(plan)
+            if len(traj):
+                info["path_px"] = _r(cal.camera.project(traj)[0])
+                info["path_rect_px"] = _r(cal.world_to_rectified_px(traj))
+        return info
+
+    def _path_preview(self, plan: Plan) -> np.ndarray:
+        """FK tool points (N, 3) mm along the planned joint motion, from the current targets, at 10 Hz."""
+        from rx200_learn.robot import forward_batch
+
+        with self._lock:
+            q = np.radians(self._arm.get("target_deg", np.zeros(5)))
+        qs = []
+        robot = self.backend.robot
+        for st in plan.stages:
+            if not np.allclose(q, st.q, atol=1e-6):
+                qs.append(stage_samples(q, st, 10.0, robot))
+            q = st.q
+        return forward_batch(np.concatenate(qs))[:, :3, 3] if qs else np.zeros((0, 3))
+
+    def _run_job(self, name: str, fn: Callable) -> None:
+        self._runs += 1
+        rec = RunRecord(name, self._runs)
+        self._run = rec
+        self.log(f"{name}: started")
+        try:
+            result = fn() or {}
+            rec.result = {"status": "done", **result}
+            self.log(f"{name}: done" + (f" ({result['message']})" if result.get("message") else ""))
+        except Cancelled:
+            rec.result = {"status": "stopped"}
+            self.log(f"{name}: stopped", "warning")
+            if not self._quit.is_set():
+                self._hold()
+        except (RX200Error, ValueError) as exc:
+            rec.result = {"status": "failed", "error": str(exc)}
+            self.log(f"{name}: failed: {exc}", "error")
+            self._hold()
+        except Exception as exc:  # noqa: BLE001  (the loop must survive a bug in one job; the trace is printed)
+            traceback.print_exc()
+            rec.result = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+            self.log(f"{name}: failed: {type(exc).__name__}: {exc}", "error")
+            self._hold()
+        finally:
+            with self._lock:
+                self._run, self._job, self._progress = None, None, {}
+                if len(rec.t) > 1:
+                    self._last_run = rec
+            self._cancel.clear()
+
+    def _hold(self) -> None:
+        b = self.backend
+        b.command(b.joint_positions(), b.gripper_command())
+
+    def _execute(self, plan: Plan) -> dict:
+        """(arm loop) Move through the plan's stages at the control rate; gripper changes wait GRIP_SECONDS."""
+        b, hz = self.backend, self.cfg.control_hz
+        q, grip = b.joint_targets(), b.gripper_command()
+        n = len(plan.stages)
+        for i, st in enumerate(plan.stages):
+            with self._lock:
+                self._progress = {"stage": st.label, "index": i + 1, "of": n, "fraction": i / n}
+            if not np.allclose(q, st.q, atol=1e-6):
+                for qk in stage_samples(q, st, hz, b.robot):
+                    b.command(qk, grip)
+                    b.step(self._dt)
+                    self._tick()
+            q = st.q
+            self._run.mark(st.label)
+            if st.gripper is not None and st.gripper != grip:
+                grip = st.gripper
+                b.command(q, grip)
+                for _ in range(round(GRIP_SECONDS * hz)):
+                    b.step(self._dt)
+                    self._tick()
+                self._run.mark("close" if grip < 0.5 else "open")
+        return self._after(plan)
+
+    def _after(self, plan: Plan) -> dict:
+        b = self.backend
+        if plan.kind == "grab":
+            gap = b.gripper_gap()
+            edge = plan.edge_mm
+            if edge is not None and gap > edge - HELD_MARGIN_MM:
+                self._held = (edge, plan.block.yaw if plan.block else 0.0)
+                return {"message": f"holding the cube (jaw gap {gap:.0f} mm)", "held": True}
+            if edge is None and gap > 15.0:
+                self._held = (None, 0.0)
+                return {"message": f"holding something (jaw gap {gap:.0f} mm)", "held": True}
+            b.command(b.joint_targets(), 1.0)  # missed: open again, so the next click grabs
+            self._held = None
+            return {"message": f"missed: the jaws closed to {gap:.0f} mm; gripper opened again", "held": False}
+        if plan.kind == "drop":
+            self._held = None
+        return {}
+
+    # ------------------------------------------------------------------------------------------ page API
+    def state(self) -> dict:
+        """Everything the page shows, as JSON-ready values (no arm access)."""
+        rec = self.recorder.status()
+        with self._lock:
+            self._watch_until = time.monotonic() + WATCH_SECONDS  # a page is looking: keep frames coming
+            b = self.backend
+            last = self._last_run.summary() if self._last_run is not None else None
+            return {
+                "backend": {"name": b.name if b else None, "error": self.backend_error,
+                            "realtime": bool(b.realtime) if b else None, "torque": self._torque,
+                            "camera": [b.intrinsics.width, b.intrinsics.height] if b else None},
+                "arm": self._arm, "joint_names": list(JOINT_NAMES),
+                "joint_limits_deg": _r(np.degrees([b.robot.joint_lower, b.robot.joint_upper]), 1) if b else None,
+                "busy": self._job, "progress": self._progress,
+                "frames": {k: v[0] for k, v in self._frames.items()},
+                "calibration": self._cal_info, "grid": self._grid, "detections": self._detections,
+                "plan": self._plan_info, "holding": self._held is not None,
+                "teach": self._teach_json(), "scene": self._scene, "tasks": self._tasks, "last_run": last,
+                "record": rec, "log": list(self._log),
+            }
+
+    def _teach_json(self) -> list[dict]:
+        cal = self._cal
+        out = []
+        for i, w in enumerate(self._teach):
+            d = {"index": i + 1, "q_deg": _r(np.degrees(w["q"]), 1), "gripper": w["gripper"], "tool": w["tool"]}
+            if cal is not None:
+                p = [w["tool"]["x"], w["tool"]["y"], w["tool"]["z"]]
+                d["pixel"] = _r(cal.camera.project(np.array([p]))[0][0])
+            out.append(d)
+        return out
+
+    def frame(self, view: str) -> tuple[int, bytes] | None:
+        """Latest JPEG of a view (colour, depth, rectified) and its sequence number; None before the first."""
+        if view not in VIEWS:
+            raise GuiError(f"unknown view {view!r}; expected one of {list(VIEWS)}")
+        with self._lock:
+            self._watch_until = time.monotonic() + WATCH_SECONDS
+            return self._frames.get(view)
+
+    def _calibrated(self) -> tuple[Calibration, np.ndarray]:
+        with self._lock:
+            cal, latest = self._cal, self._latest
+        if cal is None:
+            raise NotReady("not calibrated yet: press Calibrate first (it finds the AprilTags on the board)")
+        if latest is None:
+            raise NotReady("no camera frame yet; wait a moment")
+        return cal, latest[1]
+
+    def world_at(self, view: str, u: float, v: float) -> dict:
+        """The world point (mm) under pixel (u, v) of a view (the paper's Fig. 5): the depth image backprojected
+        through the calibrated camera; on the rectified view, (x, y) from the homography and z from depth."""
+        cal, depth = self._calibrated()
+        if not (math.isfinite(u) and math.isfinite(v)):
+            raise GuiError(f"pixel must be finite numbers, got ({u}, {v})")
+        if view in ("colour", "depth"):
+            h, w = depth.shape
+            if not (0 <= u < w and 0 <= v < h):
+                raise GuiError(f"pixel ({u:.0f}, {v:.0f}) is outside the {w}x{h} image")
+            p = pixel_to_world([[u, v]], depth, cal.camera, window=5)[0]
+            if not np.all(np.isfinite(p)):
+                raise PlanError(f"no depth reading around pixel ({u:.0f}, {v:.0f})")
+        elif view == "rectified":
+            x, y = cal.rectified_to_world([u, v])[:2]
+            p = np.array([x, y, self._perception.surface_height(depth, float(x), float(y))])
+        else:
+            raise GuiError(f"unknown view {view!r}; expected one of {list(VIEWS)}")
+        with self._lock:
+            blocks = list(self._blocks)
+        b = nearest_block(blocks, p[:2], SNAP_MM)
+        board = self.backend.board
+        return {"x": round(float(p[0]), 1), "y": round(float(p[1]), 1), "z": round(float(p[2]), 1),
+                "on_board": bool(board.contains(p[0], p[1])),
+                "block": None if b is None else f"{b.size} {b.colour} (level {b.level})"}
+
+    def calibrate(self, wait: float = 20.0) -> dict:
+        """The paper's Calibrate: detect the tags in a fresh frame, solve the camera pose, the homography and the
+        grid; waits up to ``wait`` s for the result (the arm keeps running meanwhile)."""
+        with self._lock:
+            if self.backend is None:
+                raise NotReady(f"no backend is running: {self.backend_error}")
+        fut: Future = Future()
+        self._commands.put(lambda: self._capture_and_calibrate(fut))
+        try:
+            return fut.result(timeout=wait)
+        except TimeoutError:
+            return {"pending": True, "message": "still calibrating; the result will appear on the page"}
+        except (RX200Error, ValueError) as exc:
+            raise GuiError(f"calibration failed: {exc}") from exc
+
+    def click(self, view: str, u: float, v: float) -> dict:
+        """The paper's click event: with the gripper open, grab at the clicked point (snapping to a detected cube);
+        holding a cube, drop it there. Plans at once (errors come back now) and runs in the arm loop."""
+        point = self.world_at(view, u, v)
+        if not point["on_board"]:
+            raise PlanError(f"({point['x']:.0f}, {point['y']:.0f}) mm is off the board; click on the board")
+        cal, depth = self._calibrated()
+        with self._lock:
+            blocks, held = list(self._blocks), self._held
+            q_now = np.radians(self._arm["target_deg"])
+            grip_open = self._arm["gripper_command"] > 0.5
+        robot = self.backend.robot
+        xyz = (point["x"], point["y"], point["z"])
+        if grip_open:
+            plan = plan_grab(xyz, blocks, q_now, robot)
+        else:
+            surface = self._perception.surface_height(depth, point["x"], point["y"])
+            edge, yaw = held if held is not None else (None, 0.0)
+            plan = plan_drop(xyz, surface, edge, q_now, robot, yaw)
+        self._submit(f"click to {plan.kind}", lambda: self._execute(plan), plan)
+        return self._plan_info
+
+    def teach(self) -> dict:
+        """The paper's Teach: record the arm's measured joints and the gripper command as the next waypoint."""
+        with self._lock:
+            if not self._arm:
+                raise NotReady("no arm state yet")
+            q = np.radians(self._arm["q_deg"])
+            w = {"q": q, "gripper": 0.0 if self._arm["gripper_command"] < 0.5 else 1.0, "tool": tool_summary(q)}
+            self._teach.append(w)
+            n = len(self._teach)
+        self.log(f"taught waypoint {n}: tool at ({w['tool']['x']:.0f}, {w['tool']['y']:.0f}, "
+                 f"{w['tool']['z']:.0f}) mm, gripper {'open' if w['gripper'] else 'closed'}")
+        return {"waypoints": n}
+
+    def clear_teach(self) -> dict:
+        with self._lock:
+            self._teach.clear()
+        self.log("waypoints cleared")
+        return {"waypoints": 0}
+
+    def repeat(self) -> dict:
+        """The paper's Repeat: move through the taught waypoints with the motion profile."""
+        with self._lock:
+            wps = list(self._teach)
+        plan = plan_repeat(wps)
+        self._submit("repeat", lambda: self._execute(plan), plan)
+        return self._plan_info
+
+    def move_joints(self, q_deg) -> dict:
+        """Move to joint angles (5,) in degrees, inside the limits."""
+        try:
+            q = np.radians(np.asarray(q_deg, float))
+        except (TypeError, ValueError) as exc:
+            raise GuiError(f"joints must be 5 numbers in degrees, got {q_deg!r}") from exc
+        if q.shape != (5,) or not np.all(np.isfinite(q)):
+            raise GuiError(f"joints must be 5 finite numbers in degrees, got {q_deg!r}")
+        r = self.backend.robot
+        bad = [f"{n} {math.degrees(v):.1f} deg (limits {math.degrees(lo):.1f} .. {math.degrees(hi):.1f})"
+               for n, v, lo, hi in zip(JOINT_NAMES, q, r.joint_lower, r.joint_upper, strict=True)
+               if not lo <= v <= hi]
+        if bad:
+            raise GuiError("outside the joint limits: " + "; ".join(bad))
+        tool = tool_summary(q)
+        plan = Plan("move", (tool["x"], tool["y"], tool["z"]), (Stage("goal", q),))
+        self._submit("move joints", lambda: self._execute(plan), plan)
+        return self._plan_info
+
+    def sleep_pose(self) -> dict:
+        return self.move_joints(np.degrees(self.backend.robot.sleep_pose))
+
+    def set_gripper(self, open_: bool) -> dict:
+        with self._lock:
+            q = np.radians(self._arm["target_deg"])
+        plan = Plan("gripper", tuple(tool_summary(q)[k] for k in "xyz"), (Stage("gripper", q, 1.0 if open_ else 0.0),))
+        self._submit("open gripper" if open_ else "close gripper", lambda: self._execute(plan))
+        if open_:
+            self._held = None
+        return {"gripper": "open" if open_ else "closed"}
+
+    def set_torque(self, on: bool) -> dict:
+        """Real arm only: torque off to move the arm by hand (teach), on to hold."""
+        b = self.backend
+        if not hasattr(b, "set_torque"):
+            raise GuiError("torque control is for the real arm; in the sim move the arm with the joint controls")
+        with self._lock:
+            if self._job is not None:
+                raise Busy(f"the arm is busy ({self._job}); stop it first")
+        done: Future = Future()
+
+        def cmd():
+            try:
+                b.set_torque(on)
+                self._torque = bool(on)
+                done.set_result(None)
+            except Exception as exc:  # noqa: BLE001  (handed to the request)
+                done.set_exception(exc)
+
+        self._commands.put(cmd)
+        try:
+            done.result(timeout=5)
+        except TimeoutError as exc:
+            raise GuiError("the arm loop did not answer within 5 s") from exc
+        except (RX200Error, ValueError) as exc:
+            raise GuiError(str(exc)) from exc
+        self.log(f"torque {'on' if on else 'off: move the arm by hand and press Teach'}")
+        return {"torque": self._torque}
+
+    def stop(self) -> dict:
+        """Stop the running job; the arm holds where it is."""
+        with self._lock:
+            job = self._job
+        if job is not None:
+            self._cancel.set()
+        return {"stopping": job}
+
+    def _check_sim(self, what: str):
+        b = self.backend
+        if getattr(b, "env", None) is None:
+            raise GuiError(f"{what} needs the sim backend (the real arm runs tasks with rx200-record "
+                           f"--backend=real)")
+        return b
+
+    @staticmethod
+    def _task_args(task: str, level, seed) -> tuple[str, int, int]:
+        from rx200_learn.tasks.base import LEVELS
+        from rx200_learn.tasks.registry import task_names
+
+        if task not in task_names():
+            raise GuiError(f"unknown task {task!r}; expected one of {task_names()}")
+        try:
+            level, seed = int(level), int(seed)
+        except (TypeError, ValueError) as exc:
+            raise GuiError(f"level and seed must be integers, got {level!r}, {seed!r}") from exc
+        if level not in LEVELS:
+            raise GuiError(f"level must be one of {list(LEVELS)}, got {level}")
+        return task, level, seed
+
+    def reset_scene(self, task: str, level, seed) -> dict:
+        """Sim: a new seeded episode of a task as the scene (the arm at its sleep pose)."""
+        b = self._check_sim("a new scene")
+        task, level, seed = self._task_args(task, level, seed)
+
+        def job():
+            b.reset_scene(task, level, seed)
+            with self._lock:
+                self._scene, self._held, self._plan, self._plan_info = self._scene_info(), None, None, None
+                self._blocks, self._detections = [], {"seq": 0, "blocks": [], "rejected": []}
+            return {"message": self._scene["instruction"]}
+
+        self._submit(f"new scene {task} L{level} seed {seed}", job)
+        return {"task": task, "level": level, "seed": seed}
+
+    def run_task(self, task: str, level, seed) -> dict:
+        """Sim: the scripted expert solves a seeded episode (through the camera), judged by the task."""
+        b = self._check_sim("running a task with the expert")
+        task, level, seed = self._task_args(task, level, seed)
+
+        def job():
+            from scripted_experts.runner import run_episode
+
+            if (task, level) != (b.task_name, b.level):
+                b.reset_scene(task, level, seed)
+            b.seed = seed
+            env = b.env
+            limit = env.unwrapped.max_episode_seconds
+            state = {"grip": None, "first": True}
+
+            def on_step(obs, action, info):
+                if state["first"]:
+                    state["first"] = False
+                    with self._lock:
+                        self._scene = self._scene_info()
+                g = float(action[5]) < 0.5
+                if state["grip"] is not None and g != state["grip"]:
+                    self._run.mark("close" if g else "open")
+                state["grip"] = g
+                t = env.unwrapped.world.time
+                with self._lock:
+                    self._progress = {"stage": f"sim {t:.1f} / {limit:.0f} s", "fraction": min(t / limit, 1.0),
+                                      "score": round(info["score"], 3), "success": bool(info["is_success"])}
+                self._tick()
+
+            rec = run_episode(env, seed, on_step=on_step)
+            with self._lock:
+                self._held = None
+            verdict = "success" if rec.success else f"failure: {rec.reason}"
+            return {"message": f"{task} L{level} seed {seed}: {verdict} (score {rec.score:.2f}, "
+                               f"{rec.sim_seconds:.1f} sim s)", "episode": asdict(rec)}
+
+        self._submit(f"expert {task} L{level} seed {seed}", job)
+        return {"task": task, "level": level, "seed": seed}
+
+    def select_backend(self, name: str) -> dict:
+        """Switch between the sim and the real arm (the new one is opened before the old one is closed)."""
+        if name not in ("sim", "real"):
+            raise GuiError(f"backend must be 'sim' or 'real', got {name!r}")
+        if self.backend is not None and self.backend.name == name:
+            return {"backend": name}
+
+        def job():
+            try:
+                new = self._open(name)
+            except (BackendUnavailable, RX200Error, OSError) as exc:
+                self.backend_error = str(exc)
+                raise GuiError(f"{name} backend unavailable: {exc}") from exc
+            old, self.backend = self.backend, new
+            self.backend_error = ""
+            self._run = None  # the record belongs to the old backend's clock
+            old.close()
+            self._backend_changed()
+            return {"message": f"switched to {name}"}
+
+        self._submit(f"switch to {name}", job)
+        return {"backend": name, "pending": True}
+
+    def last_run(self) -> RunRecord | None:
+        with self._lock:
+            return self._last_run
+
+    def record(self, task: str, level, seed, episodes) -> dict:
+        """Record expert episodes of a task to a LeRobot dataset (rx200-record in its own process)."""
+        task, level, seed = self._task_args(task, level, seed)
+        try:
+            episodes = int(episodes)
+        except (TypeError, ValueError) as exc:
+            raise GuiError(f"episodes must be an integer, got {episodes!r}") from exc
+        if not 1 <= episodes <= 1000:
+            raise GuiError(f"episodes must be in 1..1000, got {episodes}")
+        return self.recorder.start(task, level, seed, episodes)

@@ -1,0 +1,244 @@
+"""rx200-gui: the Armlab paper's GUI as a web page, for the simulated and the real arm.
+
+    rx200-gui --host=127.0.0.1 --port=8000 [--backend=sim|real] [--task=click_to_grab --level=2 --seed=0]
+              [--camera_width=1280 --camera_height=720 --fps=10 --speed=1.0 --output_dir=outputs/gui]
+
+Open the printed address in a browser. The HTTP server (stdlib ThreadingHTTPServer, one thread per request) only
+reads the controller's published state and queues work; the arm loop runs in its own thread. JSON API under /api
+(see ``Handler.routes``); errors come back as {"error": message} with a 4xx status.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from urllib.parse import parse_qs, urlparse
+
+import draccus
+
+from rx200_learn.errors import RX200Error
+from rx200_learn.gui import plots
+from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
+
+STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; charset=utf-8",
+          "style.css": "text/css; charset=utf-8"}
+MAX_BODY = 64 * 1024
+
+
+def _static(name: str) -> bytes:
+    return resources.files("rx200_learn.gui").joinpath("static", name).read_bytes()
+
+
+def _number(q: dict, key: str) -> float:
+    try:
+        v = float(q[key][0])
+    except (KeyError, IndexError, ValueError) as exc:
+        raise GuiError(f"query parameter {key!r} must be a number") from exc
+    if not math.isfinite(v):
+        raise GuiError(f"query parameter {key!r} must be finite")
+    return v
+
+
+class Handler(BaseHTTPRequestHandler):
+    """Routes: GET /, /static/*, /api/state, /api/frame/<view>.jpg, /api/world?view=&u=&v=,
+    /api/plot/<joints|path>.png; POST /api/<calibrate|click|teach|repeat|clear|joints|gripper|sleep|stop|scene|
+    task|backend|torque|record> with a JSON body."""
+
+    controller: Controller  # set on the subclass made by make_server
+    server_version = "rx200-gui/0.1"
+    protocol_version = "HTTP/1.1"
+
+    def log_message(self, format, *args):  # noqa: A002  (quiet: the page polls several times a second)
+        pass
+
+    # --------------------------------------------------------------------------------------- responses
+    def _send(self, status: int, body: bytes, ctype: str, cache: bool = False) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "max-age=60" if cache else "no-store")
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)
+
+    def _json(self, obj, status: int = 200) -> None:
+        self._send(status, json.dumps(obj).encode(), "application/json")
+
+    def _error(self, status: int, message: str) -> None:
+        self._json({"error": message}, status)
+
+    def _guarded(self, fn) -> None:
+        try:
+            fn()
+        except GuiError as exc:
+            self._error(exc.status, str(exc))
+        except (RX200Error, ValueError) as exc:
+            self._error(HTTPStatus.BAD_REQUEST, str(exc))
+        except (BrokenPipeError, ConnectionResetError):
+            pass
+        except Exception as exc:  # noqa: BLE001  (a bug must answer 500 with the reason, not drop the connection)
+            import traceback
+
+            traceback.print_exc()
+            self._error(HTTPStatus.INTERNAL_SERVER_ERROR, f"{type(exc).__name__}: {exc}")
+
+    # ------------------------------------------------------------------------------------------- GET
+    def do_GET(self) -> None:  # noqa: N802
+        self._guarded(self._get)
+
+    do_HEAD = do_GET
+
+    def _get(self) -> None:
+        url = urlparse(self.path)
+        path, q = url.path, parse_qs(url.query)
+        c = self.controller
+        if path in ("/", "/index.html"):
+            return self._send(200, _static("index.html"), STATIC["index.html"])
+        if path.startswith("/static/"):
+            name = path[len("/static/"):]
+            if name not in STATIC:
+                return self._error(404, f"no static file {name!r}")
+            return self._send(200, _static(name), STATIC[name])
+        if path == "/api/state":
+            return self._json(c.state())
+        if path.startswith("/api/frame/") and path.endswith(".jpg"):
+            view = path[len("/api/frame/"):-4]
+            got = c.frame(view)
+            if got is None:
+                msg = "calibrate first: the rectified view needs the homography" if view == "rectified" else \
+                    "no camera frame yet"
+                return self._error(404, msg)
+            self._send(200, got[1], "image/jpeg")
+            return None
+        if path == "/api/world":
+            return self._json(c.world_at(q.get("view", ["colour"])[0], _number(q, "u"), _number(q, "v")))
+        if path in ("/api/plot/joints.png", "/api/plot/path.png"):
+            run = c.last_run()
+            png = plots.joints_png(run) if path.endswith("joints.png") else plots.path_png(run)
+            return self._send(200, png, "image/png")
+        return self._error(404, f"no such page {path!r}")
+
+    # ------------------------------------------------------------------------------------------ POST
+    def do_POST(self) -> None:  # noqa: N802
+        self._guarded(self._post)
+
+    def _body(self) -> dict:
+        n = int(self.headers.get("Content-Length") or 0)
+        if n > MAX_BODY:
+            raise GuiError(f"request body too large ({n} bytes)")
+        raw = self.rfile.read(n) if n else b""
+        if not raw.strip():
+            return {}
+        try:
+            body = json.loads(raw)
+        except json.JSONDecodeError as exc:
+            raise GuiError(f"the request body is not JSON: {exc}") from exc
+        if not isinstance(body, dict):
+            raise GuiError("the request body must be a JSON object")
+        return body
+
+    def _post(self) -> None:
+        path = urlparse(self.path).path
+        body = self._body()
+        c = self.controller
+
+        def need(key):
+            if key not in body:
+                raise GuiError(f"{path}: missing {key!r} in the JSON body")
+            return body[key]
+
+        routes = {
+            "/api/calibrate": lambda: c.calibrate(),
+            "/api/click": lambda: c.click(body.get("view", "colour"), float(need("u")), float(need("v"))),
+            "/api/teach": c.teach,
+            "/api/repeat": c.repeat,
+            "/api/clear": c.clear_teach,
+            "/api/joints": lambda: c.move_joints(need("deg")),
+            "/api/gripper": lambda: c.set_gripper(bool(need("open"))),
+            "/api/sleep": c.sleep_pose,
+            "/api/stop": c.stop,
+            "/api/scene": lambda: c.reset_scene(need("task"), body.get("level", 1), body.get("seed", 0)),
+            "/api/task": lambda: c.run_task(need("task"), body.get("level", 1), body.get("seed", 0)),
+            "/api/backend": lambda: c.select_backend(need("name")),
+            "/api/torque": lambda: c.set_torque(bool(need("on"))),
+            "/api/record": lambda: c.record(need("task"), body.get("level", 1), body.get("seed", 0),
+                                            body.get("episodes", 1)),
+        }
+        fn = routes.get(path)
+        if fn is None:
+            return self._error(404, f"no such action {path!r}")
+        try:
+            result = fn()
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, RX200Error):
+                raise
+            raise GuiError(f"{path}: bad value in the request: {exc}") from exc
+        return self._json(result if result is not None else {"ok": True})
+
+
+def make_server(controller: Controller, host: str, port: int) -> ThreadingHTTPServer:
+    """An HTTP server bound to (host, port) serving the panel of ``controller`` (port 0: a free one)."""
+    handler = type("PanelHandler", (Handler,), {"controller": controller})
+    server = ThreadingHTTPServer((host, port), handler)
+    server.daemon_threads = True
+    return server
+
+
+class Panel:
+    """Controller + HTTP server in background threads (for tests and embedding): ``with Panel(cfg) as p: p.url``."""
+
+    def __init__(self, cfg: GuiConfig, **controller_kw):
+        self.controller = Controller(cfg, **controller_kw).start()
+        try:
+            self.server = make_server(self.controller, cfg.host, cfg.port)
+        except OSError:
+            self.controller.close()
+            raise
+        host, port = self.server.server_address[:2]
+        self.url = f"http://{host}:{port}"
+        self._thread = threading.Thread(target=self.server.serve_forever, name="rx200-http", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+        self.controller.close()
+
+    def __enter__(self) -> Panel:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def main(argv=None) -> int:
+    cfg = draccus.parse(GuiConfig, args=argv)
+    try:
+        panel = Panel(cfg)
+    except OSError as exc:
+        print(f"rx200-gui: cannot listen on {cfg.host}:{cfg.port}: {exc}. Pick another --port (0 = any free).",
+              file=sys.stderr)
+        return 2
+    except RX200Error as exc:
+        print(f"rx200-gui: {exc}", file=sys.stderr)
+        return 2
+    c = panel.controller
+    if c.backend_error:
+        print(f"rx200-gui: {c.backend_error}", file=sys.stderr)
+    print(f"rx200-gui: {c.backend.name} backend; open {panel.url}/ (Ctrl-C to quit)", flush=True)
+    try:
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        print("rx200-gui: stopping", flush=True)
+    finally:
+        panel.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
