@@ -20,7 +20,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from rx200_learn.errors import UnreachableError
-from rx200_learn.robot import default_model, inverse, plan_fast, top_down_roll
+from rx200_learn.robot import default_model, forward_batch, inverse, plan_fast, top_down_roll
+from rx200_learn.robot.fk import tool_roll
 from rx200_learn.vision.detection import Block
 
 GRASP_FRACTION = 0.3  # fingertips this fraction of the cube's height above its bottom when grasping
@@ -35,6 +36,8 @@ class ExpertConfig:
     grip_seconds: float = 0.5
     release_seconds: float = 0.4
     max_failures: int = 4  # failed grasps before the expert gives up
+    pregrasp_mm: float = 14.0  # jaw gap this much wider than the cube when approaching and releasing
+    sweep_margin_mm: float = 25.0  # transits keep the fingers (and a held cube) this far above anything seen
 
 
 class PickPlace(NamedTuple):
@@ -70,6 +73,7 @@ class ScriptedExpert:
         self._grip = 1.0
         self.last_depth = None
         self.last_blocks: list[Block] = []
+        self._placed: list[tuple[float, float, float, float]] = []  # (x, y, top z, edge) mm placed since the look
 
     # ---------------------------------------------------------------------------------------------- policy
     def reset(self, seed: int | None = None) -> None:
@@ -126,8 +130,87 @@ class ScriptedExpert:
                                        f"{z_want:.0f} mm")
             z = max(z_min, z - 10.0)
 
+    def _obstacles(self) -> np.ndarray:
+        """(K, 4) columns to keep clear of: x, y, top z, footprint radius (mm), from the last look + places."""
+        cols = [(b.position[0], b.position[1], b.height, self.edges[b.size] * 0.75) for b in self.last_blocks]
+        cols += [(x, y, z, e * 0.75) for x, y, z, e in self._placed]
+        return np.array(cols, float).reshape(-1, 4)
+
+    def _sweep_points(self, qs: np.ndarray, held_edge: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """Points (N, P, 3) mm of the gripper along a joint path (N, 5) and their radii (P,) mm: both fingertips,
+        the gripper body and, when holding a cube of ``held_edge`` mm, the cube's bottom corners."""
+        T = forward_batch(qs, self.robot)
+        tip, jaw, approach = T[:, :3, 3], T[:, :3, 0], T[:, :3, 1]
+        half = self.robot.gripper.jaw_gap[1] / 2 + 8.0 if held_edge is None else held_edge / 2 + 8.0
+        pts = [tip + half * jaw, tip - half * jaw, tip - 45.0 * approach]
+        radii = [10.0, 10.0, 30.0]
+        if held_edge is not None:
+            pts.append(tip + GRASP_FRACTION * held_edge * approach)
+            radii.append(held_edge * 0.71)
+        return np.stack(pts, 1), np.array(radii)
+
+    def path_clearance(self, q0, q1, held_edge: float | None = None) -> float:
+        """Smallest height (mm) of the gripper (and a held cube) above any seen column it passes over, along the
+        joint-space path q0 -> q1 (the fast profile moves along the straight joint line); +inf if it passes none."""
+        cols = self._obstacles()
+        if not len(cols):
+            return math.inf
+        s = np.linspace(0.0, 1.0, 25)[:, None]
+        qs = (1 - s) * np.asarray(q0, float) + s * np.asarray(q1, float)
+        pts, radii = self._sweep_points(qs, held_edge)
+        d = np.hypot(pts[:, :, None, 0] - cols[None, None, :, 0], pts[:, :, None, 1] - cols[None, None, :, 1])
+        over = d < cols[None, None, :, 3] + radii[None, :, None]
+        gap = pts[:, :, None, 2] - cols[None, None, :, 2]
+        return float(np.min(np.where(over, gap, np.inf)))
+
+    def _open_for(self, edge: float) -> float:
+        """Gripper command for a jaw gap ``pregrasp_mm`` wider than a cube of ``edge`` mm (fingers stay clear of
+        its neighbours)."""
+        return float(self.robot.gripper.command_from_gap(edge + self.config.pregrasp_mm))
+
+    def _jaw_roll(self, x: float, y: float, yaw: float, edge: float) -> float:
+        """Wrist roll (rad) for a straight-down grasp or place of a cube (``yaw`` rad, ``edge`` mm) at (x, y):
+        of the two jaw directions that fit the cube's faces, the one whose open fingers are farther from the
+        other columns seen (the one with less wrist rotation unless the other is clearly freer)."""
+        base = top_down_roll((x, y), yaw)
+        cols = self._obstacles()
+        cols = cols[np.hypot(cols[:, 0] - x, cols[:, 1] - y) > 15.0]
+        if not len(cols):
+            return base
+        waist = math.atan2(-x, y)
+        half = (edge + self.config.pregrasp_mm) / 2 + 10.0
+        best, best_gap = base, -math.inf
+        for r in (base, base - math.copysign(math.pi / 2, base or 1.0)):
+            phi = waist - r
+            fingers = np.array([[x + k * half * math.cos(phi), y + k * half * math.sin(phi)] for k in (-1, 1)])
+            d = np.hypot(fingers[:, None, 0] - cols[None, :, 0], fingers[:, None, 1] - cols[None, :, 1])
+            gap = float(np.min(d - cols[None, :, 3] - 5.0))
+            if gap > best_gap + (10.0 if best_gap > 0 else 0.0):
+                best, best_gap = r, gap
+        return best
+
+    def _transit(self, q_goal, held_edge: float | None = None) -> Iterator[np.ndarray]:
+        """A carry move that never sweeps through a stack: straight if the path clears every seen column by
+        sweep_margin_mm, else up over everything, across, and down."""
+        q_goal = np.asarray(q_goal, float)
+        m = self.config.sweep_margin_mm
+        if self.path_clearance(self._cmd, q_goal, held_edge) >= m:
+            yield from self._move(q_goal)
+            return
+        z_safe = self.tallest() + m + 45.0 + (held_edge or 0.0)
+        vias = []
+        for q in (self._cmd, q_goal):
+            T = forward_batch(q[None], self.robot)[0]
+            x, y, z = T[:3, 3]
+            try:
+                vias.append(self._ik_high(x, y, max(z, z_safe), z, float(tool_roll(T))))
+            except UnreachableError:
+                pass
+        for q in (*vias, q_goal):
+            yield from self._move(q)
+
     def tallest(self) -> float:
-        return max([0.0] + [b.height for b in self.last_blocks])
+        return max([0.0] + [b.height for b in self.last_blocks] + [z for _, _, z, _ in self._placed])
 
     def reachable(self, x: float, y: float, z: float) -> bool:
         """True if a straight-down grasp reaches (x, y) with the hover above z (mm)."""
@@ -144,10 +227,10 @@ class ScriptedExpert:
         yield from self._move(survey)
         while True:
             blocks, depth = self.perception.look()
-            self.last_blocks, self.last_depth = blocks, depth
+            self.last_blocks, self.last_depth, self._placed = blocks, depth, []
             move = None if self.failures >= self.config.max_failures else self.strategy.next_move(blocks, self)
             if move is None:
-                self.done = True
+                self.done, self._grip = True, 1.0
                 while True:
                     yield self._action()
             try:
@@ -163,7 +246,7 @@ class ScriptedExpert:
                 self.failures += 1
                 self.log.append(f"unreachable: {exc}")
                 self._grip = 1.0
-            yield from self._move(survey)
+            yield from self._transit(survey)
 
     def _carry_z(self, extra: float) -> float:
         return self.tallest() + self.config.clearance_mm + extra
@@ -173,19 +256,19 @@ class ScriptedExpert:
         edge = self.edges[b.size]
         x, y, top = b.position
         z_grip = top - edge + GRASP_FRACTION * edge
-        roll = top_down_roll((x, y), b.yaw)
+        roll = self._jaw_roll(x, y, b.yaw, edge)
         q_carry = self._ik_high(x, y, max(self._carry_z(0.0), top + c.hover_mm), top + c.hover_mm, roll)
         q_above = self._ik(x, y, top + c.hover_mm * 0.5, roll)
         q_grip = self._ik(x, y, z_grip, roll)
-        self._grip = 1.0
-        yield from self._move(q_carry)
+        self._grip = self._open_for(edge)
+        yield from self._transit(q_carry)
         yield from self._move(q_above)
         yield from self._move(q_grip, c.approach_scale)
         self._grip = 0.0
         yield from self._wait(c.grip_seconds)
         held = self._measured_gap() > edge - 6.0
         if not held:
-            self._grip = 1.0
+            self._grip = self._open_for(edge)
             yield from self._wait(c.release_seconds)
         yield from self._move(q_above, c.approach_scale * 1.5)
         if held:
@@ -201,14 +284,17 @@ class ScriptedExpert:
         yaw = b.yaw if m.yaw is None else m.yaw
         surface = self.perception.surface_height(self.last_depth, px, py)
         z_tip = surface + GRASP_FRACTION * edge + 1.5
-        roll = top_down_roll((px, py), yaw)
+        roll = self._jaw_roll(px, py, yaw, edge)
         q_carry = self._ik_high(px, py, max(self._carry_z(edge), surface + edge + c.hover_mm),
                                 surface + edge + c.hover_mm, roll)
         q_above = self._ik(px, py, surface + edge + c.hover_mm * 0.5, roll)
         q_place = self._ik(px, py, z_tip, roll)
-        yield from self._move(q_carry)
+        yield from self._transit(q_carry, edge)
         yield from self._move(q_above)
         yield from self._move(q_place, c.approach_scale)
-        self._grip = 1.0
+        self._grip = self._open_for(edge)
         yield from self._wait(c.release_seconds)
+        self._placed.append((px, py, surface + edge, edge))
         yield from self._move(q_above, c.approach_scale * 1.5)
+        yield from self._move(q_carry)  # straight up before any sideways move
+        self._grip = 1.0

@@ -88,7 +88,9 @@ def _run_chunk(task: str, level: int, seeds: list[int], oracle: bool) -> list[di
     return out
 
 
-def run(cfg: EvalConfig) -> dict:
+def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
+    """Every cell's episodes (in parallel with workers > 1); each finished episode is also appended to
+    ``journal`` (JSON lines) as it completes, so an interrupted run keeps what it did."""
     cells = _cells(cfg)
     seeds = [cfg.seed + i for i in range(cfg.episodes)]
     chunk = max(1, min(10, -(-cfg.episodes // max(1, cfg.workers))))
@@ -96,19 +98,30 @@ def run(cfg: EvalConfig) -> dict:
     t0 = time.perf_counter()
     records: list[dict] = []
     bar = tqdm(total=len(cells) * cfg.episodes, desc="episodes", unit="ep", disable=not sys.stderr.isatty())
-    if cfg.workers <= 1:
-        for t, lv, ss in jobs:
-            for s in ss:
-                records += _run_chunk(t, lv, [s], cfg.policy.oracle)
-                bar.update(1)
-    else:
-        with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
-            futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy.oracle) for t, lv, ss in jobs]
-            for f in as_completed(futs):
-                got = f.result()
-                records += got
-                bar.update(len(got))
-    bar.close()
+    log = open(journal, "a") if journal is not None else None
+
+    def done(got: list[dict]) -> None:
+        records.extend(got)
+        bar.update(len(got))
+        bar.set_postfix(success=f"{sum(r['success'] for r in records)}/{len(records)}")
+        if log:
+            log.writelines(json.dumps(r) + "\n" for r in got)
+            log.flush()
+
+    try:
+        if cfg.workers <= 1:
+            for t, lv, ss in jobs:
+                for s in ss:
+                    done(_run_chunk(t, lv, [s], cfg.policy.oracle))
+        else:
+            with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
+                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy.oracle) for t, lv, ss in jobs]
+                for f in as_completed(futs):
+                    done(f.result())
+    finally:
+        bar.close()
+        if log:
+            log.close()
     records.sort(key=lambda r: (r["task"], r["level"], r["seed"]))
     return summarise(cfg, records, time.perf_counter() - t0)
 
@@ -127,7 +140,8 @@ def summarise(cfg: EvalConfig, records: list[dict], seconds: float) -> dict:
             "pc_success": 100.0 * k / len(rs), "avg_sum_reward": sum(r["score"] for r in rs) / len(rs),
             "n_episodes": len(rs), "wilson95": [100 * lo, 100 * hi],
             "avg_sim_seconds": sum(r["sim_seconds"] for r in rs) / len(rs),
-            "avg_wall_seconds": sum(r["wall_seconds"] for r in rs) / len(rs)}
+            "avg_wall_seconds": sum(r["wall_seconds"] for r in rs) / len(rs),
+            "max_sim_seconds": max(r["sim_seconds"] for r in rs), "limit_seconds": _limit(t)}
     n = len(records)
     k = sum(r["success"] for r in records)
     lo, hi = wilson_interval(k, n)
@@ -137,12 +151,21 @@ def summarise(cfg: EvalConfig, records: list[dict], seconds: float) -> dict:
         "config": asdict(cfg), "episodes": records}
 
 
+def _limit(task: str) -> float:
+    """The task's episode time limit (simulated s; the course's 180 s sort, 600 s line-up)."""
+    from rx200_learn.tasks.registry import TASKS
+
+    return float(TASKS[task].max_episode_seconds)
+
+
 def table(result: dict) -> str:
-    lines = ["| task / level | success % | Wilson 95 % | score | sim s | episodes |", "|---|---|---|---|---|---|"]
+    lines = ["| task / level | success % | Wilson 95 % | score | sim s mean / max / limit | episodes |",
+             "|---|---|---|---|---|---|"]
     for g, v in result["per_group"].items():
         lo, hi = v["wilson95"]
         lines.append(f"| {g} | {v['pc_success']:.1f} | {lo:.1f}-{hi:.1f} | {v['avg_sum_reward']:.3f} | "
-                     f"{v['avg_sim_seconds']:.1f} | {v['n_episodes']} |")
+                     f"{v['avg_sim_seconds']:.1f} / {v['max_sim_seconds']:.1f} / {v['limit_seconds']:.0f} | "
+                     f"{v['n_episodes']} |")
     o = result["overall"]
     lines.append(f"| overall | {o['pc_success']:.1f} | {o['wilson95'][0]:.1f}-{o['wilson95'][1]:.1f} | "
                  f"{o['avg_sum_reward']:.3f} | | {o['n_episodes']} |")
@@ -151,13 +174,20 @@ def table(result: dict) -> str:
 
 def main(argv=None) -> int:
     cfg = draccus.parse(EvalConfig, args=argv)
+    out = Path(cfg.output_dir)
+    journal = out / "episodes.partial.jsonl"
     try:
-        result = run(cfg)
+        _cells(cfg)
+        out.mkdir(parents=True, exist_ok=True)
+        journal.unlink(missing_ok=True)
+        result = run(cfg, journal)
     except ValueError as exc:
         print(f"rx200-eval: {exc}", file=sys.stderr)
         return 2
-    out = Path(cfg.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"rx200-eval: cannot write to {out}: {exc}", file=sys.stderr)
+        return 2
+    journal.unlink(missing_ok=True)
     episodes = result.pop("episodes")
     (out / "eval_info.json").write_text(json.dumps(result, indent=2))
     with open(out / "episodes.jsonl", "w") as f:
