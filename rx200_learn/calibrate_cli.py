@@ -2,6 +2,7 @@
 solvePnP, compute the homography that rectifies the board, print the result and save it.
 
     rx200-calibrate --backend=sim --output_dir=outputs/calibration [--intrinsics=checkerboard] [--seed=0]
+    rx200-calibrate --backend=real [--camera=SERIAL_OR_NAME]     # the L515, with the device's own intrinsics
 
 Writes calibration.yaml (load it with rx200_learn.vision.calibration.load_calibration, or as a camera config
 with rx200_learn.vision.camera.load_camera), tags.png (detections drawn) and rectified.png (the top-down board).
@@ -25,7 +26,8 @@ from rx200_learn.errors import CalibrationError, RX200Error
 
 @dataclass
 class CalibrateConfig:
-    backend: str = "sim"  # sim | real (the real camera comes with the hardware work)
+    backend: str = "sim"  # sim | real (the L515 through LeRobot's RealSense camera, its own intrinsics)
+    camera: str = "Intel RealSense L515"  # --backend=real: the RealSense serial number or name
     output_dir: str = "outputs/calibration"
     intrinsics: str = "factory"  # factory | checkerboard
     views: int = 15  # checkerboard views for --intrinsics=checkerboard
@@ -47,19 +49,49 @@ def _draw_tags(rgb: np.ndarray, cal) -> np.ndarray:
 
 
 def run(cfg: CalibrateConfig) -> dict:
-    if cfg.backend == "real":
-        raise RX200Error("--backend=real needs the RealSense camera support, which arrives with the hardware "
-                         "work (issue 8); use --backend=sim for now")
-    if cfg.backend != "sim":
+    if cfg.backend == "real" and cfg.intrinsics != "factory":
+        raise RX200Error("--backend=real uses the camera's own intrinsics; --intrinsics=checkerboard needs rendered "
+                         "views (sim only)")
+    if cfg.backend not in ("sim", "real"):
         raise RX200Error(f"--backend must be sim or real, got {cfg.backend!r}")
     if cfg.intrinsics not in ("factory", "checkerboard"):
         raise RX200Error(f"--intrinsics must be factory or checkerboard, got {cfg.intrinsics!r}")
-    from rx200_learn.sim import Layout, SimConfig, SimWorld
-    from rx200_learn.vision.calibration import calibrate, calibrate_intrinsics, save_calibration
+    from rx200_learn.vision.calibration import calibrate, save_calibration
 
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     result: dict = {"backend": cfg.backend, "intrinsics": cfg.intrinsics}
+    if cfg.backend == "real":
+        from rx200_learn.hardware.realsense import capture_for_calibration
+
+        rgb, intr, board = capture_for_calibration(cfg.camera, cfg.tag_family)
+        cal = calibrate(rgb, board, intr, None)
+    else:
+        cal = _calibrate_sim(cfg, result)
+        rgb = result.pop("_rgb")
+    path = save_calibration(cal, out / "calibration.yaml")
+    cv2.imwrite(str(out / "tags.png"), _draw_tags(rgb, cal))
+    cv2.imwrite(str(out / "rectified.png"), cv2.cvtColor(cal.rectify(rgb), cv2.COLOR_RGB2BGR))
+    cam = cal.camera
+    tilt = float(np.degrees(np.arccos(-cam.camera_to_world[2, 2])))
+    result.update({
+        "tags": list(cal.tag_ids), "tag_family": cal.tag_family,
+        "reprojection_rms_px": cal.reprojection_rms_px, "reprojection_max_px": cal.reprojection_max_px,
+        "camera_position_mm": np.round(cam.position, 2).tolist(), "camera_tilt_deg": tilt,
+        "world_to_camera": np.round(cam.world_to_camera, 5).tolist(),
+        "homography": np.round(cal.homography, 6).tolist(),
+        "file": str(path),
+    })
+    (out / "calibration_summary.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _calibrate_sim(cfg: CalibrateConfig, result: dict):
+    """Calibrate on a rendered frame; adds the checkerboard fit, the error against the simulator's truth and the
+    frame (``_rgb``) to ``result``."""
+    from rx200_learn.sim import Layout, SimConfig, SimWorld
+    from rx200_learn.vision.calibration import calibrate, calibrate_intrinsics
+
     with SimWorld(SimConfig(tag_family=cfg.tag_family)) as world:
         world.reset(Layout(), seed=cfg.seed)
         rgb = world.render_rgb()
@@ -74,22 +106,9 @@ def run(cfg: CalibrateConfig) -> dict:
                                       "K": np.round(intr.K, 3).tolist(), "distortion": np.round(dist, 5).tolist()}
         cal = calibrate(rgb, world.board, intr, dist)
         dt, dr = cal.camera_pose_error(world.camera_model())
-    path = save_calibration(cal, out / "calibration.yaml")
-    cv2.imwrite(str(out / "tags.png"), _draw_tags(rgb, cal))
-    cv2.imwrite(str(out / "rectified.png"), cv2.cvtColor(cal.rectify(rgb), cv2.COLOR_RGB2BGR))
-    cam = cal.camera
-    tilt = float(np.degrees(np.arccos(-cam.camera_to_world[2, 2])))
-    result.update({
-        "tags": list(cal.tag_ids), "tag_family": cal.tag_family,
-        "reprojection_rms_px": cal.reprojection_rms_px, "reprojection_max_px": cal.reprojection_max_px,
-        "camera_position_mm": np.round(cam.position, 2).tolist(), "camera_tilt_deg": tilt,
-        "world_to_camera": np.round(cam.world_to_camera, 5).tolist(),
-        "homography": np.round(cal.homography, 6).tolist(),
-        "sim_truth_error": {"position_mm": dt, "rotation_deg": dr},
-        "file": str(path),
-    })
-    (out / "calibration_summary.json").write_text(json.dumps(result, indent=2))
-    return result
+    result["sim_truth_error"] = {"position_mm": dt, "rotation_deg": dr}
+    result["_rgb"] = rgb
+    return cal
 
 
 def main(argv=None) -> int:
@@ -106,8 +125,9 @@ def main(argv=None) -> int:
     print("world -> camera:")
     for row in r["world_to_camera"]:
         print("   " + "  ".join(f"{v:10.4f}" for v in row))
-    e = r["sim_truth_error"]
-    print(f"against the simulator's truth: {e['position_mm']:.2f} mm, {e['rotation_deg']:.3f} deg")
+    if "sim_truth_error" in r:
+        e = r["sim_truth_error"]
+        print(f"against the simulator's truth: {e['position_mm']:.2f} mm, {e['rotation_deg']:.3f} deg")
     print(f"saved {r['file']} (+ tags.png, rectified.png)")
     return 0
 
