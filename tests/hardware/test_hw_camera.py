@@ -1,4 +1,4 @@
-"""The L515 through LeRobot's RealSenseCamera: aligned depth in mm, device intrinsics, rx200-calibrate --backend=real."""
+"""The L515 through LeRobot's RealSenseCamera: aligned depth in mm, device intrinsics, rx200-calibrate (real)."""
 
 import json
 
