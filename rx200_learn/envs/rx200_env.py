@@ -8,6 +8,7 @@ Observation (LeRobot's env convention):
   depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
+obs_crop=True renders at obs_height with the camera's 16:9 aspect and centre-crops to obs_width (e.g. 320x240).
 With render_pixels=False the overhead frame is all zeros (no render): for policies that do not look at it, e.g.
 the scripted expert, which renders its own calibrated camera; it saves ~60 % of the step time.
 Ground truth (environment_state, the score) is for policies' training signal and judging; scripted experts see
@@ -97,7 +98,7 @@ class RX200Env(gym.Env):
                  obs_height: int = 180, shadows: bool = False, multisample: int = 0, control_hz: float = 30.0,
                  include_depth: bool = False, render_mode: str | None = "rgb_array", reward: str = "delta",
                  max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
-                 randomization: Randomization | None = None, render_pixels: bool = True):
+                 randomization: Randomization | None = None, render_pixels: bool = True, obs_crop: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                              f"{render_mode!r}")
@@ -121,8 +122,9 @@ class RX200Env(gym.Env):
         self.reward_type = reward
         self.metadata = {**type(self).metadata, "render_fps": control_hz}
         self.goal_size = goal_size(self.task)
-        cfg = SimConfig(obs_width=int(obs_width), obs_height=int(obs_height), shadows=bool(shadows),
-                        multisample=int(multisample), randomization=randomization or Randomization())
+        cfg = SimConfig(obs_width=int(obs_width), obs_height=int(obs_height), obs_crop=bool(obs_crop),
+                        shadows=bool(shadows), multisample=int(multisample),
+                        randomization=randomization or Randomization())
         self.world = SimWorld(cfg)
         physics_hz = 1.0 / self.world.model.opt.timestep
         if self.control_hz > physics_hz:
@@ -232,8 +234,7 @@ class RX200Env(gym.Env):
             "environment_state": state,
         }
         if self.include_depth:
-            c = w.config
-            obs["depth"] = {CAMERA: w.render_depth(c.obs_width, c.obs_height)[..., None]}
+            obs["depth"] = {CAMERA: w.render_observation_depth()[..., None]}
         return obs
 
     def _info(self, result: TaskResult) -> dict[str, Any]:

@@ -30,7 +30,7 @@ from rx200_learn.sim.params import (
 )
 from rx200_learn.sim.textures import board_texture
 from rx200_learn.vision.board import BoardSpec, load_board
-from rx200_learn.vision.camera import CameraModel, load_camera
+from rx200_learn.vision.camera import CameraModel, Intrinsics, load_camera
 
 CAMERA = "overhead"
 _LIVE_WORLDS: weakref.WeakSet = weakref.WeakSet()
@@ -65,6 +65,7 @@ class SimConfig:
 
     obs_width: int = 320  # dataset camera resolution (same optics as the 1280x720 colour stream, scaled)
     obs_height: int = 180
+    obs_crop: bool = False  # True: render at obs_height with the camera's aspect, centre-crop to obs_width (4:3)
     shadows: bool = False  # render quality: shadows cost ~10x in software rendering
     multisample: int = 0  # MSAA samples (0 = off)
     tag_family: str | None = None  # None: configs/scene/board.yaml's family
@@ -109,7 +110,7 @@ class SimWorld:
         self.board = board or load_board(family=self.config.tag_family)
         self.camera = camera or load_camera()
         self.depth_model = depth or default_depth_noise()
-        self.camera.intrinsics.scaled(self.config.obs_width, self.config.obs_height)  # fail early on bad aspect
+        self.observation_intrinsics()  # fail early on a bad aspect
         c = self.config
         self.pool = mjcf.default_pool(c.pool_large, c.pool_small, c.pool_each_distractor)
         texture = board_texture(self.board, c.board_px_per_mm)
@@ -379,9 +380,34 @@ class SimWorld:
         r.update_scene(self.data, camera=self._cam_id)
         return r.render()
 
+    def observation_intrinsics(self) -> Intrinsics:
+        """Intrinsics of the dataset camera image (obs_width x obs_height, centre-cropped with obs_crop)."""
+        c = self.config
+        if c.obs_crop:
+            return self.camera.intrinsics.centre_cropped(c.obs_width, c.obs_height)[0]
+        return self.camera.intrinsics.scaled(c.obs_width, c.obs_height)
+
+    def _observation_window(self) -> tuple[int, int]:
+        """(render width, first column kept) of the dataset image."""
+        c = self.config
+        if not c.obs_crop:
+            return c.obs_width, 0
+        _, render_w, x0 = self.camera.intrinsics.centre_cropped(c.obs_width, c.obs_height)
+        return render_w, x0
+
     def render_observation(self) -> np.ndarray:
-        """The dataset camera image at SimConfig.obs_width x obs_height."""
-        return self.render_rgb(self.config.obs_width, self.config.obs_height)
+        """The dataset camera image (obs_height, obs_width, 3) uint8 (centre-cropped with obs_crop)."""
+        c = self.config
+        render_w, x0 = self._observation_window()
+        rgb = self.render_rgb(render_w, c.obs_height)
+        return rgb if not c.obs_crop else np.ascontiguousarray(rgb[:, x0:x0 + c.obs_width])
+
+    def render_observation_depth(self) -> np.ndarray:
+        """Depth (obs_height, obs_width) uint16 mm aligned with ``render_observation``."""
+        c = self.config
+        render_w, x0 = self._observation_window()
+        depth = self.render_depth(render_w, c.obs_height)
+        return depth if not c.obs_crop else np.ascontiguousarray(depth[:, x0:x0 + c.obs_width])
 
     def render_depth(self, width: int | None = None, height: int | None = None, noise: bool | None = None
                      ) -> np.ndarray:

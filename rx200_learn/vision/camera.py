@@ -38,6 +38,18 @@ class Intrinsics:
         return Intrinsics(width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
                           (self.cy + 0.5) * sy - 0.5)
 
+    def centre_cropped(self, width: int, height: int) -> tuple[Intrinsics, int, int]:
+        """The camera scaled to ``height`` rows (aspect kept) and centre-cropped to ``width`` columns, e.g. 320x240
+        from a 427x240 render of a 16:9 camera. Returns (intrinsics of the cropped image, render width, first
+        column kept); cx moves left by that column."""
+        render_w = round(self.width * height / self.height)
+        if width > render_w:
+            raise ValueError(f"{width}x{height}: a centre crop needs width <= {render_w} (the camera's "
+                             f"{self.width}x{self.height} aspect at {height} rows)")
+        full = self.scaled(render_w, height)
+        x0 = (render_w - width) // 2
+        return replace(full, width=width, cx=full.cx - x0), render_w, x0
+
 
 @dataclass(frozen=True)
 class CameraModel:

@@ -1,0 +1,61 @@
+"""Backends: what a Source drives. ``sim``: the gym env ``rx200_learn/<Task>-v0``; ``real``: the arm through
+``rx200_learn.hardware.backend:RealArmBackend`` (imported only when asked for). Both have reset(seed=None) ->
+(obs, info), step(action) -> (obs, reward, terminated, truncated, info) and close(); the real arm's obs have the
+sim's keys minus ``environment_state``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rx200_learn.errors import ConfigError
+
+BACKENDS = ("sim", "real")
+REAL_BACKEND = "rx200_learn.hardware.backend:RealArmBackend"
+
+
+@dataclass(frozen=True)
+class BackendSpec:
+    """What to build: task and level (sim), camera size (pixels), control rate (Hz), depth, episode limit (s)."""
+
+    type: str
+    task: str
+    level: int
+    obs_width: int
+    obs_height: int
+    fps: int
+    include_depth: bool = False
+    obs_crop: bool = False
+    max_episode_seconds: float | None = None
+
+
+def make_backend(spec: BackendSpec):
+    """The backend of a spec; errors say what to change."""
+    if spec.type == "sim":
+        import gymnasium as gym
+
+        import rx200_learn  # noqa: F401  (registers the envs)
+        from rx200_learn.envs.registration import env_id
+
+        kw = {"level": spec.level, "obs_width": spec.obs_width, "obs_height": spec.obs_height,
+              "control_hz": float(spec.fps), "include_depth": spec.include_depth, "obs_crop": spec.obs_crop}
+        if spec.max_episode_seconds is not None:
+            kw["max_episode_seconds"] = float(spec.max_episode_seconds)
+        return gym.make(env_id(spec.task), **kw)
+    if spec.type == "real":
+        try:
+            from rx200_learn.hardware.backend import RealArmBackend
+        except ImportError as exc:
+            raise ConfigError(f"--backend=real needs {REAL_BACKEND} (the real-arm work), which cannot be imported "
+                              f"here: {exc}. Use --backend=sim, or install the hardware extras.") from exc
+        try:
+            return RealArmBackend(obs_width=spec.obs_width, obs_height=spec.obs_height, fps=spec.fps,
+                                  include_depth=spec.include_depth)
+        except TypeError as exc:
+            raise ConfigError(f"{REAL_BACKEND} does not take (obs_width, obs_height, fps, include_depth): {exc}") \
+                from exc
+    raise ConfigError(f"--backend must be one of {list(BACKENDS)}, got {spec.type!r}")
+
+
+def is_sim(backend) -> bool:
+    """True for the simulated env (it has a SimWorld)."""
+    return hasattr(getattr(backend, "unwrapped", backend), "world")

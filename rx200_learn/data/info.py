@@ -1,0 +1,63 @@
+"""rx200-dataset-info DIR [--json]: what a recorded dataset holds (LeRobot info + rx200 episode records)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rx200_learn.data.store import DROPPED_FILE, is_dataset, read_records
+
+
+def dataset_info(root: str | Path) -> dict:
+    """fps, robot type, features (shape), totals, tasks, per-episode records, dropped episodes and recording runs."""
+    root = Path(root)
+    if not is_dataset(root):
+        raise FileNotFoundError(f"{root}: not a LeRobot dataset (no meta/info.json)")
+    info = json.loads((root / "meta" / "info.json").read_text())
+    runs_path = root / "meta" / "rx200_recording.json"
+    records = read_records(root)
+    return {
+        "root": str(root), "codebase_version": info.get("codebase_version"), "fps": info.get("fps"),
+        "robot_type": info.get("robot_type"), "total_episodes": info.get("total_episodes"),
+        "total_frames": info.get("total_frames"),
+        "features": {k: {"dtype": v["dtype"], "shape": list(v["shape"])} for k, v in info["features"].items()},
+        "tasks": sorted({r["instruction"] for r in records if r.get("instruction")}),
+        "episodes": records, "dropped": read_records(root, DROPPED_FILE),
+        "runs": json.loads(runs_path.read_text())["runs"] if runs_path.is_file() else [],
+    }
+
+
+def format_info(d: dict) -> str:
+    eps = d["episodes"]
+    ok = sum(bool(r["success"]) for r in eps)
+    lines = [f"{d['root']}: LeRobot {d['codebase_version']}, {d['total_episodes']} episodes, {d['total_frames']} "
+             f"frames at {d['fps']} fps, robot {d['robot_type']}",
+             "features: " + ", ".join(f"{k} {v['dtype']}{tuple(v['shape'])}" for k, v in d["features"].items()),
+             f"episodes with rx200 records: {len(eps)} ({ok} successful); dropped failures: {len(d['dropped'])}; "
+             f"recording runs: {len(d['runs'])}",
+             "| episode | seed | task | level | source | success | score | frames | sim s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in eps:
+        lines.append(f"| {r['episode_index']} | {r['seed']} | {r['task']} | {r['level']} | {r['source']} | "
+                     f"{r['success']} | {r['score']:.3f} | {r['frames']} | {r['sim_seconds']:.1f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="rx200-dataset-info", description=__doc__)
+    ap.add_argument("root", help="the dataset folder")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    a = ap.parse_args(argv)
+    try:
+        d = dataset_info(a.root)
+    except FileNotFoundError as exc:
+        print(f"rx200-dataset-info: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(d, indent=2) if a.json else format_info(d))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

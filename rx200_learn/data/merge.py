@@ -1,0 +1,65 @@
+"""Merging recorded shards into one dataset with LeRobot's ``aggregate_datasets``, rx200 records included."""
+
+from __future__ import annotations
+
+import shutil
+import uuid
+from pathlib import Path
+
+from rx200_learn.data.store import DROPPED_FILE, RECORDS_FILE, append_lines, is_dataset, read_records, swap_in
+
+
+def _unique_by_seed(records: list[dict]) -> list[dict]:
+    seen, out = set(), []
+    for r in records:
+        if r["seed"] not in seen:
+            seen.add(r["seed"])
+            out.append(r)
+    return out
+
+
+def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped: list[dict] | None = None) -> int:
+    """Append the datasets ``parts`` (in the order given) to the dataset at ``root`` (created when absent) and
+    delete them; episode records are renumbered in the merged order, dropped-episode records joined. Returns
+    the number of episodes added."""
+    root, work = Path(root), Path(work)
+    parts = [Path(p) for p in parts]
+    full = [p for p in parts if is_dataset(p)]
+    dropped_all = _unique_by_seed(read_records(root, DROPPED_FILE)
+                                  + [r for p in parts for r in read_records(p, DROPPED_FILE)] + list(dropped or []))
+    added = sum(len(read_records(p)) for p in full)
+    if not full and not is_dataset(root):
+        return 0
+    work.mkdir(parents=True, exist_ok=True)
+    merged = work / f"merged-{uuid.uuid4().hex[:8]}"
+    sources = ([root] if is_dataset(root) else []) + full
+    if len(sources) == 1 and sources[0] != root:
+        shutil.move(str(sources[0]), str(merged))
+    else:
+        from lerobot.datasets.aggregate import aggregate_datasets
+
+        if full:
+            aggregate_datasets(repo_ids=[repo_id] * len(sources), aggr_repo_id=repo_id, roots=sources,
+                               aggr_root=merged)
+        else:  # only dropped records to add
+            from rx200_learn.data.store import link_tree
+
+            link_tree(root, merged)
+        records = []
+        for src in sources:
+            records += read_records(src)
+        for i, r in enumerate(records):
+            r["episode_index"] = i
+        (merged / RECORDS_FILE).unlink(missing_ok=True)
+        append_lines(merged / RECORDS_FILE, records)
+        for name in ("meta/rx200_recording.json", "README.md"):
+            if (sources[0] / name).is_file() and not (merged / name).exists():
+                shutil.copy2(sources[0] / name, merged / name)
+    (merged / DROPPED_FILE).unlink(missing_ok=True)
+    if dropped_all:
+        append_lines(merged / DROPPED_FILE, dropped_all)
+    swap_in(root, work, merged)
+    for p in parts:
+        shutil.rmtree(p, ignore_errors=True)
+        shutil.rmtree(Path(str(p) + ".work"), ignore_errors=True)
+    return added

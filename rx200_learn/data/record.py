@@ -1,0 +1,489 @@
+"""rx200-record: record demonstration episodes into a LeRobotDataset v3.
+
+    rx200-record --source.type=expert --task=pick_and_sort --level=1 --episodes=50 --seed=0 \\
+        --dataset.repo_id=local/NAME --dataset.root=DIR [--workers=2 | --ray_address=HOST:PORT] [--resume=true]
+
+Episode i is seeded seed + i. Successful episodes are committed to DIR one by one (``rx200_learn.data.store``):
+at any moment DIR loads with every finished episode. Failed episodes are dropped (their seed and reason kept in
+``meta/rx200_dropped.jsonl``) or, with ``--keep_failures=true``, written to DIR-failures. With ``--workers=N``
+(local processes, one render context each) or ``--ray_address`` (a Ray cluster sharing DIR's file system) the
+seeds are split into contiguous shards recorded side by side in ``DIR.rx200-work/shards`` and merged into DIR in
+seed order with LeRobot's ``aggregate_datasets``. ``--resume=true`` merges what an interrupted run left and
+records the seeds still missing. In Python: ``record(RecordConfig(...)) -> summary dict``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import importlib.metadata
+import json
+import math
+import multiprocessing as mp
+import os
+import shutil
+import signal
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import draccus
+
+from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
+from rx200_learn.data.episode import run_episode
+from rx200_learn.data.features import dataset_features
+from rx200_learn.data.merge import merge_into
+from rx200_learn.data.progress import Progress
+from rx200_learn.data.sources import ExpertSourceConfig, ReplayPolicy, SourceConfig
+from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
+from rx200_learn.errors import ConfigError
+
+ROBOT_TYPE = "rx200"
+RECORDING_FILE = "meta/rx200_recording.json"
+VCODECS = ("libsvtav1", "h264", "hevc")
+
+
+@dataclass
+class DatasetConfig:
+    repo_id: str = "local/rx200"
+    root: str = ""  # the dataset folder (required); failures go to ROOT-failures
+    fps: int = 30  # control and dataset rate (Hz)
+    vcodec: str = "libsvtav1"  # RGB video codec: libsvtav1 (LeRobot's default), h264, hevc
+    include_depth: bool = False  # also observation.images.overhead_depth (uint16 mm, lossless video)
+    environment_state: bool = True  # sim: observation.environment_state (block poses + goal)
+
+
+@dataclass
+class RecordConfig:
+    source: SourceConfig = field(default_factory=ExpertSourceConfig)
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    task: str = "pick_and_sort"
+    level: int = 1  # 1..4
+    episodes: int = 10
+    seed: int = 0  # episode i is seeded seed + i
+    backend: str = "sim"  # sim | real (rx200_learn.hardware.backend:RealArmBackend)
+    obs_height: int = 180  # camera image (pixels); a 4:3 size such as 240x320 is centre-cropped from 16:9
+    obs_width: int = 320
+    episode_seconds: float | None = None  # time limit per episode (s); default the task's
+    keep_failures: bool = False
+    workers: int = 1  # local processes
+    ray_address: str | None = None  # e.g. 127.0.0.1:6379 or "auto": shards run as Ray tasks
+    resume: bool = False
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Resolved paths and settings of a recording (checked before any work)."""
+
+    root: Path
+    failures_root: Path
+    work: Path
+    features: dict
+    backend: BackendSpec
+    version: str
+
+
+@dataclass
+class Job:
+    """A contiguous run of (episode index, seed) recorded into ``root`` (and ``failures_root``)."""
+
+    config: RecordConfig
+    plan: Plan
+    items: list[tuple[int, int]]
+    root: Path
+    failures_root: Path
+    work: Path
+
+
+# ------------------------------------------------------------------------------------------------- checks
+def _writable(path: Path) -> None:
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"--dataset.root={path}: cannot write under {probe} (permission denied); choose "
+                          f"another folder")
+
+
+def _crop_for(width: int, height: int) -> bool:
+    """Whether the size needs a centre crop (not the camera's aspect); ConfigError when it cannot be made."""
+    from rx200_learn.vision.camera import load_camera
+
+    k = load_camera().intrinsics
+    try:
+        k.scaled(width, height)
+        return False
+    except ValueError:
+        pass
+    try:
+        k.centre_cropped(width, height)
+        return True
+    except ValueError as exc:
+        raise ConfigError(f"--obs_height={height} --obs_width={width}: {exc}") from None
+
+
+def plan(cfg: RecordConfig) -> Plan:
+    """Check every argument and resolve the paths; raise ConfigError (nothing is written)."""
+    from rx200_learn.tasks.base import LEVELS
+    from rx200_learn.tasks.registry import task_names
+
+    if cfg.task not in task_names():
+        raise ConfigError(f"unknown task {cfg.task!r}; expected one of {task_names()}")
+    if isinstance(cfg.level, bool) or cfg.level not in LEVELS:
+        raise ConfigError(f"--level must be one of {list(LEVELS)}, got {cfg.level!r}")
+    if cfg.episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {cfg.episodes}")
+    if cfg.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {cfg.workers}")
+    if cfg.backend not in BACKENDS:
+        raise ConfigError(f"--backend must be one of {list(BACKENDS)}, got {cfg.backend!r}")
+    if cfg.backend == "real" and cfg.keep_failures:
+        raise ConfigError("--keep_failures=true needs --backend=sim (failures are re-simulated from their actions)")
+    if cfg.backend == "real" and (cfg.workers > 1 or cfg.ray_address):
+        raise ConfigError("there is one real arm: --backend=real records with --workers=1 and no --ray_address")
+    d = cfg.dataset
+    if not isinstance(d.fps, int) or d.fps <= 0:
+        raise ConfigError(f"--dataset.fps must be a positive integer (Hz), got {d.fps!r}")
+    if d.vcodec not in VCODECS:
+        raise ConfigError(f"--dataset.vcodec must be one of {list(VCODECS)}, got {d.vcodec!r}")
+    if cfg.obs_width < 8 or cfg.obs_height < 8:
+        raise ConfigError(f"--obs_height/--obs_width must be >= 8 pixels, got {cfg.obs_height}x{cfg.obs_width}")
+    if cfg.episode_seconds is not None and not cfg.episode_seconds > 0:
+        raise ConfigError(f"--episode_seconds must be > 0, got {cfg.episode_seconds}")
+    crop = _crop_for(cfg.obs_width, cfg.obs_height)
+    if not d.root:
+        raise ConfigError("--dataset.root=DIR is required (the dataset folder to create)")
+    root = Path(d.root).expanduser().absolute()
+    failures_root = Path(f"{root}-failures")
+    work = Path(f"{root}.rx200-work")
+    if root.exists() and not cfg.resume:
+        raise ConfigError(f"--dataset.root={root} already exists; pass --resume=true to add to it, or choose "
+                          f"another folder")
+    if cfg.resume and root.exists() and not is_dataset(root):
+        raise ConfigError(f"--resume=true: {root} exists but is not a LeRobot dataset (no meta/info.json)")
+    if not cfg.resume and work.exists():
+        raise ConfigError(f"{work} is left from an interrupted recording; pass --resume=true to continue it, or "
+                          f"delete it")
+    _writable(root)
+    cfg.source.check(cfg.backend)
+    if cfg.ray_address:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ConfigError("--ray_address needs Ray: pip install 'ray>=2.40'") from None
+    spec = BackendSpec(cfg.backend, cfg.task, cfg.level, cfg.obs_width, cfg.obs_height, d.fps, d.include_depth,
+                       crop, cfg.episode_seconds)
+    features = dataset_features(cfg.obs_height, cfg.obs_width, _env_state_size(cfg) if cfg.backend == "sim"
+                                and d.environment_state else None, _max_blocks(), d.include_depth)
+    if cfg.resume and is_dataset(root):
+        _check_compatible(root, features, d.fps)
+    return Plan(root, failures_root, work, features, spec, importlib.metadata.version("rx200-learn"))
+
+
+def _max_blocks() -> int:
+    from rx200_learn.envs.rx200_env import MAX_BLOCKS
+
+    return MAX_BLOCKS
+
+
+def _env_state_size(cfg: RecordConfig) -> int:
+    from rx200_learn.envs.rx200_env import resolve_task, state_size
+
+    return state_size(resolve_task(cfg.task, cfg.level))
+
+
+def _check_compatible(root: Path, features: dict, fps: int) -> None:
+    info = json.loads((root / "meta" / "info.json").read_text())
+    if info.get("fps") != fps:
+        raise ConfigError(f"--resume=true: {root} was recorded at {info.get('fps')} fps, not {fps}")
+    theirs = {k: tuple(v["shape"]) for k, v in info["features"].items() if k in features}
+    ours = {k: tuple(v["shape"]) for k, v in features.items()}
+    if theirs != ours:
+        raise ConfigError(f"--resume=true: {root} has features {theirs}; this recording would write {ours} "
+                          f"(same task, image size, depth and environment_state needed)")
+
+
+# ---------------------------------------------------------------------------------------------------- jobs
+def _record_of(outcome, cfg: RecordConfig, plan_: Plan, source_name: str, index: int) -> dict:
+    return {"seed": outcome.seed, "index": index, "task": cfg.task, "level": cfg.level,
+            "success": outcome.success, "score": outcome.score, "source": source_name, "backend": cfg.backend,
+            "package_version": plan_.version, "frames": outcome.frames, "sim_seconds": round(outcome.sim_seconds, 4),
+            "wall_seconds": round(outcome.wall_seconds, 4), "reason": outcome.reason,
+            "instruction": outcome.instruction}
+
+
+def _store(root: Path, work: Path, cfg: RecordConfig, plan_: Plan, suffix: str = "") -> EpisodeStore:
+    return EpisodeStore(root, cfg.dataset.repo_id + suffix, plan_.features, cfg.dataset.fps, work,
+                        ROBOT_TYPE, cfg.dataset.vcodec)
+
+
+def done_seeds(root: Path, failures_root: Path) -> set[int]:
+    """Seeds already recorded (kept, dropped or in the failures dataset)."""
+    recs = read_records(root) + read_records(root, "meta/rx200_dropped.jsonl") + read_records(failures_root)
+    return {int(r["seed"]) for r in recs}
+
+
+def run_job(job: Job, queue=None) -> list[dict]:
+    """Record a job's episodes (skipping seeds it already has); returns one record per episode attempted. Runs in
+    the calling process, a worker process or a Ray task; ``queue.put(record)`` after each episode if given."""
+    quiet()
+    cfg, p = job.config, job.plan
+    lock = _lock(job.work)
+    backend = make_backend(p.backend)
+    source = cfg.source.build()
+    store = _store(job.root, job.work, cfg, p)
+    failures = _store(job.failures_root, job.work, cfg, p, "-failures") if cfg.keep_failures else None
+    sim = cfg.backend == "sim"
+    have = done_seeds(job.root, job.failures_root)
+    out: list[dict] = []
+    try:
+        for index, seed0 in job.items:
+            seed = source.seed_for(index, seed0)
+            if seed in have:
+                continue
+            outcome = run_episode(backend, lambda s=seed, i=index: source.policy(backend, s, i), seed,
+                                  cfg.dataset.fps, p.features, store.add_frame)
+            rec = _record_of(outcome, cfg, p, source.name, index)
+            t = time.perf_counter()
+            if outcome.success or not sim:
+                rec = store.commit(rec)
+                rec["kept"] = "dataset"
+            else:
+                store.discard()
+                if failures is not None:
+                    again = run_episode(backend, lambda a=outcome.actions: ReplayPolicy(a), seed, cfg.dataset.fps,
+                                        p.features, failures.add_frame)
+                    rec = failures.commit({**rec, "replayed_success": again.success})
+                    rec["kept"] = "failures"
+                else:
+                    store.note_dropped(rec)
+                    rec = {**rec, "kept": "dropped"}
+            rec["timing"] = {**outcome.timing, "commit_s": time.perf_counter() - t}
+            have.add(seed)
+            out.append(rec)
+            if queue is not None:
+                queue.put(rec)
+    except KeyboardInterrupt:
+        pass  # the episode in progress is dropped; the committed ones stay
+    finally:
+        store.close()
+        if failures is not None:
+            failures.close()
+        backend.close()
+        source.close()
+        lock.close()
+    return out
+
+
+def quiet() -> None:
+    """Headless and offline defaults; silence the AV1 encoder's banner and the datasets progress bars."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    os.environ.setdefault("SVT_LOG", "1")
+    import datasets
+
+    datasets.disable_progress_bars()
+
+
+def _lock(work: Path):
+    """An exclusive lock on ``work`` (held while the returned file is open)."""
+    work.mkdir(parents=True, exist_ok=True)
+    f = open(work / "lock", "w")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise ConfigError(f"{work} is in use by another rx200-record; wait for it or stop it") from None
+    f.write(str(os.getpid()))
+    f.flush()
+    return f
+
+
+def _chunks(items: list, n: int) -> list[list]:
+    size = math.ceil(len(items) / n)
+    return [items[i:i + size] for i in range(0, len(items), size)]
+
+
+# -------------------------------------------------------------------------------------------------- record
+def record(cfg: RecordConfig) -> dict:
+    """Record ``cfg.episodes`` episodes; returns a summary (paths, counts, success rate, throughput, records).
+    Raises ConfigError before any work when an argument is wrong."""
+    quiet()
+    p = plan(cfg)
+    t0 = time.perf_counter()
+    shards = p.work / "shards"
+    main_lock = None
+    records: list[dict] = []
+    interrupted = False
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    bar = Progress(cfg.episodes, cfg.progress)
+    try:
+        main_lock = _lock(p.work / "main")
+        _merge_shards(cfg, p, shards)  # what an interrupted parallel run left
+        have = done_seeds(p.root, p.failures_root)
+        bar.skip(len(have & {cfg.seed + i for i in range(cfg.episodes)}))
+        items = [(i, cfg.seed + i) for i in range(cfg.episodes) if cfg.seed + i not in have]
+        if not items:
+            pass
+        elif cfg.workers == 1 and not cfg.ray_address:
+            records = run_job(Job(cfg, p, items, p.root, p.failures_root, p.work / "direct"), _Callback(bar))
+        else:
+            jobs = [Job(cfg, p, chunk, shards / f"{chunk[0][1]:08d}", shards / f"{chunk[0][1]:08d}-failures",
+                        shards / f"{chunk[0][1]:08d}.work") for chunk in _chunks(items, cfg.workers * 2)]
+            runner = _run_ray if cfg.ray_address else _run_pool
+            try:
+                records = runner(cfg, jobs, bar)
+            finally:
+                _merge_shards(cfg, p, shards)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+        bar.close()
+        if main_lock is not None:
+            main_lock.close()
+    if not interrupted:
+        shutil.rmtree(p.work, ignore_errors=True)
+    summary = summarise(cfg, p, records, time.perf_counter() - t0, interrupted)
+    _note_run(cfg, p, summary)
+    return summary
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+class _Callback:
+    """A queue-like sink that updates the progress bar in-process."""
+
+    def __init__(self, bar: Progress):
+        self.bar = bar
+
+    def put(self, rec: dict) -> None:
+        self.bar.update(rec)
+
+
+def _merge_shards(cfg: RecordConfig, p: Plan, shards: Path) -> None:
+    if not shards.is_dir():
+        return
+    parts = sorted(d for d in shards.iterdir() if d.is_dir() and d.name.isdigit())
+    merge_into(p.root, cfg.dataset.repo_id, parts, p.work)
+    fparts = sorted(d for d in shards.iterdir() if d.is_dir() and d.name.endswith("-failures"))
+    if fparts:
+        merge_into(p.failures_root, cfg.dataset.repo_id + "-failures", fparts, p.work)
+    shutil.rmtree(shards, ignore_errors=True)
+
+
+def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
+    ctx = mp.get_context("spawn")
+    records: list[dict] = []
+    with ctx.Manager() as manager:
+        queue = manager.Queue()
+        pool = ProcessPoolExecutor(cfg.workers, mp_context=ctx)
+        try:
+            futures = [pool.submit(run_job, job, queue) for job in jobs]
+            pending = set(futures)
+            while pending:
+                _, pending = wait(pending, timeout=0.5)
+                while not queue.empty():
+                    bar.update(queue.get())
+            for f in futures:
+                records += f.result()
+            while not queue.empty():
+                bar.update(queue.get())
+        except BaseException:
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                with contextlib.suppress(Exception):
+                    proc.kill()  # shards are crash-safe: every committed episode stays
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+    return records
+
+
+def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
+    import ray
+
+    env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "HF_HUB_OFFLINE": "1"}
+    ray.init(address=cfg.ray_address, runtime_env={"env_vars": env}, log_to_driver=False,
+             ignore_reinit_error=True)
+    try:
+        task = ray.remote(num_cpus=1)(run_job)
+        refs = [task.remote(job) for job in jobs]
+        records: list[dict] = []
+        try:
+            while refs:
+                ready, refs = ray.wait(refs, num_returns=1)
+                for rec in ray.get(ready[0]):
+                    records.append(rec)
+                    bar.update(rec)
+        except BaseException:
+            for r in refs:
+                ray.cancel(r, force=True)
+            raise
+        return sorted(records, key=lambda r: r["index"])
+    finally:
+        ray.shutdown()
+
+
+def _note_run(cfg: RecordConfig, p: Plan, summary: dict) -> None:
+    """Add this run (configuration, command, counts) to the dataset's meta/rx200_recording.json."""
+    for root, records in ((p.root, "kept"), (p.failures_root, "to_failures")):
+        if not is_dataset(root):
+            continue
+        path = root / RECORDING_FILE
+        runs = json.loads(path.read_text())["runs"] if path.is_file() else []
+        runs.append({"package_version": p.version, "command": " ".join(sys.argv), "source": cfg.source.type,
+                     "config": _jsonable(asdict(cfg)), "added": summary[records],
+                     "interrupted": summary["interrupted"], "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps({"runs": runs}, indent=2))
+        os.replace(tmp, path)
+
+
+def _jsonable(x):
+    return json.loads(json.dumps(x, default=str))
+
+
+def summarise(cfg: RecordConfig, p: Plan, records: list[dict], seconds: float, interrupted: bool) -> dict:
+    kept = [r for r in records if r.get("kept") == "dataset"]
+    frames = sum(r["frames"] for r in records)
+    sim_s = sum(r["sim_seconds"] for r in records)
+    total = len(read_records(p.root))
+    return {
+        "root": str(p.root), "repo_id": cfg.dataset.repo_id,
+        "failures_root": str(p.failures_root) if cfg.keep_failures else None,
+        "episodes_in_dataset": total, "attempted": len(records), "kept": len(kept),
+        "successes": sum(bool(r["success"]) for r in records),
+        "dropped": sum(r.get("kept") == "dropped" for r in records),
+        "to_failures": sum(r.get("kept") == "failures" for r in records),
+        "interrupted": interrupted, "wall_seconds": seconds,
+        "episodes_per_minute": 60 * len(records) / seconds if seconds > 0 else 0.0,
+        "frames_per_second": frames / seconds if seconds > 0 else 0.0,
+        "sim_seconds_per_wall_second": sim_s / seconds if seconds > 0 else 0.0,
+        "records": records,
+    }
+
+
+def main(argv=None) -> int:
+    cfg = draccus.parse(RecordConfig, args=argv)
+    try:
+        s = record(cfg)
+    except ConfigError as exc:
+        print(f"rx200-record: {exc}", file=sys.stderr)
+        return 2
+    print(f"{s['episodes_in_dataset']} episodes in {s['root']} ({s['kept']} new of {s['attempted']} attempted, "
+          f"{s['successes']} successful; {s['dropped']} failures dropped, {s['to_failures']} to the failures "
+          f"dataset) in {s['wall_seconds']:.1f} s: {s['episodes_per_minute']:.1f} episodes/min, "
+          f"{s['frames_per_second']:.0f} frames/s, {s['sim_seconds_per_wall_second']:.1f} sim s per wall s")
+    if s["interrupted"]:
+        print("interrupted: every finished episode is in the dataset; --resume=true continues", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,222 @@
+"""Sources of actions for recording, chosen with ``--source.type`` (draccus choice, as LeRobot's configs):
+
+- ``expert``   the scripted expert through the camera (``--source.oracle=true``: true poses, ablations only)
+- ``keyboard`` terminal end-effector teleop through the analytic IK (``rx200_learn.data.teleop``)
+- ``click``    pixel pick/place targets, executed by the expert's motions (``rx200_learn.data.click``)
+- ``policy``   a LeRobot checkpoint (``--source.path=.../pretrained_model``)
+- ``replay``   the actions of episodes of a dataset (``--source.root=DIR``), from the same seed when the dataset
+               has rx200 episode records
+
+``build()`` gives a Source: ``seed_for(i, seed)`` (the seed of the i-th episode to record), ``policy(backend,
+seed)`` (a Policy for the episode, after ``backend.reset``) and ``close()``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import draccus
+import numpy as np
+
+from rx200_learn.data.backend import is_sim
+from rx200_learn.errors import ConfigError
+
+
+@dataclass
+class SourceConfig(draccus.ChoiceRegistry):
+    @property
+    def type(self) -> str:
+        return self.get_choice_name(self.__class__)
+
+    def build(self):
+        raise NotImplementedError
+
+    def check(self, backend_type: str) -> None:
+        """Raise ConfigError for a source that cannot drive this backend (before any work)."""
+
+
+class Source:
+    """Base: one policy per episode, seeds as given."""
+
+    name = "source"
+    needs_sim = False
+
+    def seed_for(self, index: int, seed: int) -> int:
+        return seed
+
+    def policy(self, backend, seed: int, index: int):
+        """The Policy for recording episode ``index`` (seeded ``seed``), called after ``backend.reset``."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+def _require_sim(name: str, backend) -> None:
+    if not is_sim(backend):
+        raise ConfigError(f"--source.type={name} drives the simulated arm only (use --backend=sim)")
+
+
+# ---------------------------------------------------------------------------------------------------- expert
+@SourceConfig.register_subclass("expert")
+@dataclass
+class ExpertSourceConfig(SourceConfig):
+    oracle: bool = False  # true block poses instead of the camera (ablations only)
+
+    def check(self, backend_type: str) -> None:
+        if backend_type != "sim":
+            raise ConfigError("--source.type=expert drives the simulated arm (its camera); use --backend=sim")
+
+    def build(self):
+        return ExpertSource(self.oracle)
+
+
+class ExpertSource(Source):
+    name = "expert"
+
+    def __init__(self, oracle: bool = False):
+        self.oracle = oracle
+        self.name = "expert_oracle" if oracle else "expert"
+
+    def policy(self, backend, seed, index):
+        from scripted_experts.runner import make_expert
+
+        _require_sim(self.name, backend)
+        return make_expert(backend, self.oracle)
+
+
+# ---------------------------------------------------------------------------------------------------- policy
+@SourceConfig.register_subclass("policy")
+@dataclass
+class PolicySourceConfig(SourceConfig):
+    path: str = ""  # a pretrained LeRobot policy directory (lerobot-train's checkpoints/<step>/pretrained_model)
+    device: str = "cpu"
+
+    def check(self, backend_type: str) -> None:
+        if not self.path:
+            raise ConfigError("--source.type=policy needs --source.path=CHECKPOINT/pretrained_model")
+        if not (Path(self.path) / "config.json").is_file():
+            raise ConfigError(f"--source.path={self.path}: no config.json there; pass a pretrained_model folder")
+
+    def build(self):
+        return PolicySource(self.path, self.device)
+
+
+class PolicySource(Source):
+    name = "policy"
+
+    def __init__(self, path: str, device: str = "cpu"):
+        from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+        self.adapter = LeRobotPolicy(path, device)
+        self.name = f"policy:{Path(path).resolve()}"
+
+    def policy(self, backend, seed, index):
+        self.adapter.task = getattr(backend.unwrapped, "task_description", "")
+        return self.adapter
+
+
+# ---------------------------------------------------------------------------------------------------- replay
+@SourceConfig.register_subclass("replay")
+@dataclass
+class ReplaySourceConfig(SourceConfig):
+    root: str = ""  # the dataset whose actions are replayed
+    repo_id: str = "local/replay"
+    episode: int = 0  # first episode replayed; recording episode i replays episode + i
+
+    def check(self, backend_type: str) -> None:
+        from rx200_learn.data.store import is_dataset
+
+        if not self.root or not is_dataset(self.root):
+            raise ConfigError(f"--source.root={self.root!r} is not a LeRobot dataset (no meta/info.json)")
+
+    def build(self):
+        return ReplaySource(self.root, self.repo_id, self.episode)
+
+
+class ReplayPolicy:
+    """Plays a fixed action sequence; done (with no settling) after the last one."""
+
+    settle_steps = 0
+
+    def __init__(self, actions: np.ndarray):
+        self.actions = np.asarray(actions, np.float32)
+        self.i = 0
+        self.done = len(self.actions) == 0
+
+    def reset(self, seed=None):
+        self.i, self.done = 0, len(self.actions) == 0
+
+    def select_action(self, obs):
+        a = self.actions[min(self.i, len(self.actions) - 1)]
+        self.i += 1
+        self.done = self.i >= len(self.actions)
+        return a.copy()
+
+
+def episode_actions(root: str | Path, episode: int, repo_id: str = "local/replay") -> np.ndarray:
+    """The action column (T, 6) of one episode of a dataset, read from its parquet files (no video decoding)."""
+    import pyarrow.dataset as pa_ds
+
+    table = pa_ds.dataset(str(Path(root) / "data"), format="parquet").to_table(
+        columns=["action", "frame_index"], filter=pa_ds.field("episode_index") == episode)
+    if table.num_rows == 0:
+        raise ConfigError(f"{root}: has no episode {episode}")
+    order = np.argsort(table.column("frame_index").to_numpy())
+    return np.stack(table.column("action").to_numpy(zero_copy_only=False))[order].astype(np.float32)
+
+
+class ReplaySource(Source):
+    name = "replay"
+
+    def __init__(self, root: str, repo_id: str, first: int):
+        from rx200_learn.data.store import read_records
+
+        self.root, self.repo_id, self.first = root, repo_id, first
+        self.records = {r["episode_index"]: r for r in read_records(root)}
+        self.name = f"replay:{Path(root).resolve()}"
+
+    def seed_for(self, index, seed):
+        r = self.records.get(self.first + index)
+        return int(r["seed"]) if r is not None else seed
+
+    def policy(self, backend, seed, index):
+        return ReplayPolicy(episode_actions(self.root, self.first + index, self.repo_id))
+
+
+# -------------------------------------------------------------------------------------------- teleop / click
+@SourceConfig.register_subclass("keyboard")
+@dataclass
+class KeyboardSourceConfig(SourceConfig):
+    step_mm: float = 5.0  # per key press
+    step_deg: float = 3.0  # pitch / roll per key press
+    realtime: bool = True  # pace the sim at the control rate (for a person at the keys)
+
+    def build(self):
+        from rx200_learn.data.teleop import KeyboardSource, TerminalKeys
+
+        return KeyboardSource(TerminalKeys(), self.step_mm, self.step_deg, self.realtime)
+
+
+@SourceConfig.register_subclass("click")
+@dataclass
+class ClickSourceConfig(SourceConfig):
+    mode: str = "prompt"  # prompt: type "u1 v1 u2 v2" per move; goal: the task's own clicks (click_to_grab); list
+    clicks: list[list[float]] = field(default_factory=list)  # list mode: [[u1, v1, u2, v2], ...] per move
+    frame_path: str = "outputs/click_frame.png"  # prompt mode: the current camera frame, to read pixels from
+
+    def check(self, backend_type: str) -> None:
+        from rx200_learn.data.click import MODES
+
+        if backend_type != "sim":
+            raise ConfigError("--source.type=click uses the expert's motions in the simulator; use --backend=sim")
+        if self.mode not in MODES:
+            raise ConfigError(f"--source.mode must be one of {list(MODES)}, got {self.mode!r}")
+        if self.mode == "list" and not self.clicks:
+            raise ConfigError("--source.mode=list needs --source.clicks='[[u1,v1,u2,v2],...]' (pixels)")
+
+    def build(self):
+        from rx200_learn.data.click import ClickSource
+
+        return ClickSource(self.mode, [list(map(float, c)) for c in self.clicks], self.frame_path)

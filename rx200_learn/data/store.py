@@ -1,0 +1,216 @@
+"""EpisodeStore: a LeRobotDataset v3 on disk that changes only by whole, committed episodes.
+
+Each episode is written with LeRobot's own writer into a staging copy of the dataset (hard links to the finished
+data, video and episode-metadata files; real copies of the small ``meta/*`` files that the writer rewrites),
+finalized there, and the staging copy then replaces the dataset by two renames recorded in a marker file. So at
+every moment ``root`` is a finalized dataset holding every committed episode: Ctrl-C, kill -9, an encoder or a
+disk error while an episode is written leave it as it was (``recover`` completes or undoes a swap cut short).
+When resuming, LeRobot's writer starts new data / video / episode files, so finished files are never rewritten.
+
+Per-episode records (seed, task, level, success, score, source, package version, ...) are kept beside LeRobot's
+metadata in ``meta/rx200_episodes.jsonl`` (one JSON line per dataset episode, ``episode_index`` first).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import Any
+
+RECORDS_FILE = "meta/rx200_episodes.jsonl"
+DROPPED_FILE = "meta/rx200_dropped.jsonl"  # failed episodes that were not kept (seed, reason, ...)
+SWAP_MARKER = "swap.json"
+
+
+def read_records(root: str | Path, name: str = RECORDS_FILE) -> list[dict]:
+    """The per-episode records of a dataset (empty when it has none)."""
+    path = Path(root) / name
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def is_dataset(root: str | Path) -> bool:
+    return (Path(root) / "meta" / "info.json").is_file()
+
+
+def link_tree(src: Path, dst: Path) -> None:
+    """Copy a dataset folder as hard links, except the files directly in ``meta/`` (rewritten in place by LeRobot's
+    writer), which are copied."""
+    for dirpath, _dirs, files in os.walk(src):
+        d = Path(dirpath)
+        rel = d.relative_to(src)
+        (dst / rel).mkdir(parents=True, exist_ok=True)
+        for f in files:
+            s, t = d / f, dst / rel / f
+            if rel == Path("meta") or rel == Path("."):
+                shutil.copy2(s, t)
+            else:
+                os.link(s, t)
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data))
+    os.replace(tmp, path)
+
+
+def swap_in(root: Path, work: Path, new: Path) -> None:
+    """Replace the dataset at ``root`` by the finalized dataset at ``new`` (same file system): two renames, recorded
+    in a marker so that ``recover`` can complete them after a kill."""
+    old = work / f"old-{uuid.uuid4().hex[:8]}"
+    marker = work / SWAP_MARKER
+    _write_json_atomic(marker, {"new": str(new), "old": str(old)})
+    if root.exists():
+        os.rename(root, old)
+    os.rename(new, root)
+    marker.unlink()
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def append_lines(path: Path, records: list[dict]) -> None:
+    with open(path, "a") as f:
+        for r in records:
+            f.write(json.dumps(r) + "\n")
+
+
+def recover(root: str | Path, work: str | Path) -> None:
+    """Finish or undo a swap cut short (kill -9 between its two renames) and drop stale staging copies."""
+    root, work = Path(root), Path(work)
+    marker = work / SWAP_MARKER
+    if marker.is_file():
+        m = json.loads(marker.read_text())
+        new, old = Path(m["new"]), Path(m["old"])
+        if not root.exists():
+            if is_dataset(new):
+                os.rename(new, root)
+            elif old.exists():
+                os.rename(old, root)
+        marker.unlink()
+    if work.is_dir():
+        for p in work.glob("staging-*"):
+            shutil.rmtree(p, ignore_errors=True)
+        for p in work.glob("old-*"):
+            shutil.rmtree(p, ignore_errors=True)
+
+
+class EpisodeStore:
+    """Write episodes to the LeRobot dataset at ``root`` (created on the first commit), one commit per episode.
+
+    ``work`` is a folder on the same file system for staging copies (created as needed). ``features`` and ``fps``
+    as for ``LeRobotDataset.create``; ``vcodec`` the RGB video codec (``libsvtav1`` LeRobot's default, ``h264``).
+    """
+
+    def __init__(self, root: str | Path, repo_id: str, features: dict, fps: int, work: str | Path,
+                 robot_type: str = "rx200", vcodec: str = "libsvtav1", streaming: bool = True):
+        self.root, self.work = Path(root), Path(work)
+        self.repo_id, self.features, self.fps, self.robot_type = repo_id, features, int(fps), robot_type
+        self.vcodec, self.streaming = vcodec, streaming
+        self._ds = None
+        self._staging: Path | None = None
+        self._frames = 0
+        recover(self.root, self.work)
+        self._records = read_records(self.root)
+        self._dropped = read_records(self.root, DROPPED_FILE)
+        self._pending_dropped: list[dict] = []
+
+    # ------------------------------------------------------------------------------------------------ api
+    @property
+    def records(self) -> list[dict]:
+        """Records of the committed episodes, in dataset order."""
+        return list(self._records)
+
+    @property
+    def dropped(self) -> list[dict]:
+        """Records of failed episodes that were not kept (committed with the next episode or ``flush``)."""
+        return self._dropped + self._pending_dropped
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self._records)
+
+    def note_dropped(self, record: dict) -> None:
+        """Remember a dropped episode (written to ``meta/rx200_dropped.jsonl`` with the next commit)."""
+        self._pending_dropped.append(record)
+
+    def add_frame(self, frame: dict) -> None:
+        """Append a frame (``features.make_frame``) to the episode in progress (opened on the first frame)."""
+        if self._ds is None:
+            self._open()
+        self._ds.add_frame(frame)
+        self._frames += 1
+
+    def commit(self, record: dict) -> dict:
+        """Save the episode in progress and make it part of ``root``; returns its record (with episode_index)."""
+        if self._ds is None or self._frames == 0:
+            raise RuntimeError("commit() without frames: add_frame() first")
+        ds, staging = self._ds, self._staging
+        self._ds, self._staging, self._frames = None, None, 0
+        try:
+            ds.save_episode()
+            ds.finalize()
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        record = {"episode_index": len(self._records), **record}
+        append_lines(staging / RECORDS_FILE, [record])
+        self._commit_dropped(staging)
+        swap_in(self.root, self.work, staging)
+        self._records.append(record)
+        return record
+
+    def flush(self) -> None:
+        """Commit pending dropped-episode records on their own (when the dataset exists)."""
+        if not self._pending_dropped or not is_dataset(self.root):
+            return
+        self.work.mkdir(parents=True, exist_ok=True)
+        staging = self.work / f"staging-{uuid.uuid4().hex[:8]}"
+        link_tree(self.root, staging)
+        self._commit_dropped(staging)
+        swap_in(self.root, self.work, staging)
+
+    def _commit_dropped(self, staging: Path) -> None:
+        if self._pending_dropped:
+            append_lines(staging / DROPPED_FILE, self._pending_dropped)
+            self._dropped += self._pending_dropped
+            self._pending_dropped = []
+
+    def discard(self) -> None:
+        """Drop the episode in progress (the staging copy is kept for the next episode)."""
+        if self._ds is not None and self._frames:
+            self._ds.clear_episode_buffer()
+        self._frames = 0
+
+    def close(self) -> None:
+        """Drop any episode in progress and its staging copy; commit pending dropped-episode records."""
+        if self._ds is not None:
+            self.discard()
+            self._ds.finalize()
+            shutil.rmtree(self._staging, ignore_errors=True)
+            self._ds = self._staging = None
+        self.flush()
+
+    # ------------------------------------------------------------------------------------------- helpers
+    def _encoder(self):
+        from lerobot.configs import RGBEncoderConfig
+
+        return RGBEncoderConfig(vcodec=self.vcodec)
+
+    def _open(self) -> None:
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        self.work.mkdir(parents=True, exist_ok=True)
+        staging = self.work / f"staging-{uuid.uuid4().hex[:8]}"
+        if is_dataset(self.root):
+            link_tree(self.root, staging)
+            ds = LeRobotDataset.resume(self.repo_id, root=staging, rgb_encoder=self._encoder(),
+                                       streaming_encoding=self.streaming, video_backend="pyav")
+        else:
+            ds = LeRobotDataset.create(self.repo_id, self.fps, self.features, root=staging,
+                                       robot_type=self.robot_type, use_videos=True, rgb_encoder=self._encoder(),
+                                       streaming_encoding=self.streaming, video_backend="pyav")
+        self._ds, self._staging = ds, staging
+

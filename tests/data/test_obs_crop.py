@@ -1,0 +1,57 @@
+"""Centre-cropped observations (4:3 images such as 240x320 from the 16:9 camera)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rx200_learn  # noqa: F401
+from rx200_learn.envs.registration import env_id
+from rx200_learn.sim.world import SimConfig, SimWorld
+from rx200_learn.vision.camera import load_camera
+
+
+def test_intrinsics_of_a_centre_crop_match_the_scaled_camera():
+    k = load_camera().intrinsics
+    crop, render_w, x0 = k.centre_cropped(320, 240)
+    full = k.scaled(render_w, 240)
+    assert (render_w, x0) == (427, 53)
+    assert (crop.width, crop.height, crop.fx, crop.fy, crop.cy) == (320, 240, full.fx, full.fy, full.cy)
+    assert crop.cx == pytest.approx(full.cx - 53)
+    with pytest.raises(ValueError, match="centre crop needs width"):
+        k.centre_cropped(500, 240)
+
+
+def test_cropped_observation_is_the_centre_of_the_aspect_correct_render():
+    w = SimWorld(SimConfig(obs_width=320, obs_height=240, obs_crop=True))
+    try:
+        from rx200_learn.sim.layout import Layout
+
+        w.reset(Layout(), seed=0)
+        img = w.render_observation()
+        assert img.shape == (240, 320, 3) and img.flags["C_CONTIGUOUS"]
+        np.testing.assert_array_equal(img, w.render_rgb(427, 240)[:, 53:373])
+        depth = w.render_observation_depth()
+        assert depth.shape == (240, 320)
+        # a world point lands on the same pixel through the crop's intrinsics as through the full render's, shifted
+        cam = w.camera_model()
+        p = np.array([[100.0, 250.0, 0.0]])
+        from dataclasses import replace
+
+        uv_crop, _ = replace(cam, intrinsics=w.observation_intrinsics()).project(p)
+        uv_full, _ = cam.at_resolution(427, 240).project(p)
+        np.testing.assert_allclose(uv_crop[0], uv_full[0] - [53, 0])
+    finally:
+        w.close()
+
+
+def test_env_crop_flag_and_the_strict_default():
+    env = gym.make(env_id("click_to_grab"), obs_width=320, obs_height=240, obs_crop=True, include_depth=True)
+    try:
+        obs, _ = env.reset(seed=0)
+        assert obs["pixels"]["overhead"].shape == (240, 320, 3)
+        assert obs["depth"]["overhead"].shape == (240, 320, 1)
+        assert env.observation_space.contains(obs)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="aspect ratio"):
+        SimWorld(SimConfig(obs_width=320, obs_height=240))
