@@ -52,12 +52,16 @@ MSG
     "$PY" -m venv "$VENV"
 fi
 
-WANT="$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)"
+WANT="$(cat pyproject.toml scripts/setup.sh plugins/*/pyproject.toml | sha256sum | cut -d' ' -f1)"
 if [[ -f "$STAMP" && "$(cat "$STAMP")" == "$WANT" ]]; then
     exit 0
 fi
 echo "setup: installing rx200-learn and its dependencies into $VENV (first time: a few minutes, torch is large)"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 "$VENV/bin/python" -m pip install --quiet --progress-bar off -e ".[dev]"
+# The LeRobot plugin stubs (plugins/README.md): lerobot-* tools find --robot.type=rx200_follower,
+# --teleop.type=rx200_leader and --env.type=rx200 by these distributions' names.
+"$VENV/bin/python" -m pip install --quiet --progress-bar off --no-deps \
+    -e plugins/lerobot_robot_rx200 -e plugins/lerobot_teleoperator_rx200 -e plugins/lerobot_env_rx200
 echo "$WANT" > "$STAMP"
 echo "setup: done"
