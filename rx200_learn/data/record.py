@@ -149,8 +149,9 @@ def plan(cfg: RecordConfig) -> Plan:
         raise ConfigError(f"--dataset.fps must be a positive integer (Hz), got {d.fps!r}")
     if d.vcodec not in VCODECS:
         raise ConfigError(f"--dataset.vcodec must be one of {list(VCODECS)}, got {d.vcodec!r}")
-    if cfg.obs_width < 8 or cfg.obs_height < 8:
-        raise ConfigError(f"--obs_height/--obs_width must be >= 8 pixels, got {cfg.obs_height}x{cfg.obs_width}")
+    if cfg.obs_width < 32 or cfg.obs_height < 16:  # smaller frames crash the AV1 encoder (SIGFPE)
+        raise ConfigError(f"--obs_height x --obs_width must be at least 16x32 pixels, got "
+                          f"{cfg.obs_height}x{cfg.obs_width}")
     if cfg.episode_seconds is not None and not cfg.episode_seconds > 0:
         raise ConfigError(f"--episode_seconds must be > 0, got {cfg.episode_seconds}")
     crop = _crop_for(cfg.obs_width, cfg.obs_height)

@@ -1,0 +1,13 @@
+"""Shared recordings for the dataset tests."""
+
+import pytest
+from data_helpers import small_config
+
+from rx200_learn.data.record import record
+
+
+@pytest.fixture(scope="session")
+def recorded(tmp_path_factory):
+    """Two expert episodes (seeds 0, 1) recorded once for the session: (root, summary)."""
+    root = tmp_path_factory.mktemp("rec") / "ds"
+    return root, record(small_config(root))

@@ -1,0 +1,131 @@
+"""rx200-record with the expert: LeRobot loading, features, records, determinism, failures, replay, bad args."""
+
+import json
+
+import numpy as np
+import pytest
+from data_helpers import load, small_config, table
+
+from rx200_learn.data.features import ACTION_KEY, ENV_STATE_KEY, IMAGE_KEY, STATE_KEY
+from rx200_learn.data.info import main as info_main
+from rx200_learn.data.record import main as record_main
+from rx200_learn.data.record import plan, record
+from rx200_learn.data.sources import ReplaySourceConfig
+from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.errors import ConfigError
+
+
+def _frames(ds, episode: int) -> np.ndarray:
+    """Decoded overhead frames (T, 3, H, W) uint8 of one episode."""
+    lo, hi = int(ds.meta.episodes[episode]["dataset_from_index"]), int(ds.meta.episodes[episode]["dataset_to_index"])
+    return np.stack([(ds[i][IMAGE_KEY].numpy() * 255).round().astype(np.uint8) for i in range(lo, hi)])
+
+
+def test_dataset_loads_with_lerobot_and_has_the_issue_features(recorded):
+    root, summary = recorded
+    assert summary["successes"] == summary["kept"] == summary["episodes_in_dataset"] == 2
+    ds = load(root)
+    m = ds.meta
+    assert (m.fps, m.robot_type, ds.num_episodes) == (30, "rx200", 2)
+    f = m.features
+    assert f[STATE_KEY]["names"] == f[ACTION_KEY]["names"] == list(ACTION_NAMES) == [
+        "waist.pos", "shoulder.pos", "elbow.pos", "wrist_angle.pos", "wrist_rotate.pos", "gripper.pos"]
+    assert f[IMAGE_KEY]["dtype"] == "video" and tuple(f[IMAGE_KEY]["shape"]) == (36, 64, 3)
+    for k in ("next.reward", "next.done", "next.success", ENV_STATE_KEY):
+        assert k in f
+    item = ds[0]
+    assert item[IMAGE_KEY].shape == (3, 36, 64) and item["task"].startswith("pick up the large")
+    t = table(root)
+    for ep in (0, 1):
+        e = t[t.episode_index == ep]
+        assert e["next.done"].tolist() == [False] * (len(e) - 1) + [True]  # done on the last frame only
+        assert bool(e["next.success"].iloc[-1]) and not bool(e["next.success"].iloc[0])
+        assert 100 < len(e) < 400  # ~7 s at 30 fps
+    recs = [json.loads(x) for x in (root / "meta" / "rx200_episodes.jsonl").read_text().splitlines()]
+    assert [(r["episode_index"], r["seed"], r["task"], r["level"], r["success"], r["source"]) for r in recs] == [
+        (0, 0, "click_to_grab", 1, True, "expert"), (1, 1, "click_to_grab", 1, True, "expert")]
+    assert recs[0]["package_version"] and recs[0]["frames"] == int((t.episode_index == 0).sum())
+    runs = json.loads((root / "meta" / "rx200_recording.json").read_text())["runs"]
+    assert runs[-1]["config"]["task"] == "click_to_grab" and runs[-1]["added"] == 2
+
+
+def test_dataset_info_cli(recorded, capsys):
+    root, _ = recorded
+    assert info_main([str(root)]) == 0
+    out = capsys.readouterr().out
+    assert "2 episodes" in out and "| 1 | 1 | click_to_grab | 1 | expert | True |" in out
+    assert info_main([str(root), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"][1]["seed"] == 1
+    assert info_main([str(root / "nope")]) == 2
+
+
+def test_same_seed_gives_identical_actions_states_and_images(recorded, tmp_path):
+    root, _ = recorded
+    again = tmp_path / "again"
+    record(small_config(again, episodes=1, seed=1))
+    a, b = table(root), table(again)
+    a = a[a.episode_index == 1].reset_index(drop=True)
+    for k in (ACTION_KEY, STATE_KEY, ENV_STATE_KEY, "next.reward"):
+        np.testing.assert_array_equal(np.stack(a[k]), np.stack(b[k]))
+    np.testing.assert_array_equal(_frames(load(root), 1), _frames(load(again), 0))
+
+
+def test_replay_source_reproduces_an_episode(recorded, tmp_path):
+    root, _ = recorded
+    out = tmp_path / "replay"
+    s = record(small_config(out, episodes=1, seed=99, source=ReplaySourceConfig(root=str(root), episode=1)))
+    assert s["kept"] == 1 and s["records"][0]["seed"] == 1  # the replayed episode's seed, not --seed
+    a, b = table(root), table(out)
+    a = a[a.episode_index == 1].reset_index(drop=True)
+    assert len(a) == len(b)
+    for k in (ACTION_KEY, STATE_KEY, ENV_STATE_KEY):
+        np.testing.assert_array_equal(np.stack(a[k]), np.stack(b[k]))
+    assert b.iloc[-1]["next.success"]
+
+
+def test_failures_are_dropped_or_kept_apart(tmp_path):
+    # 2 s is too short for the expert: every episode fails at the time limit
+    s = record(small_config(tmp_path / "drop", episodes=1, episode_seconds=2.0))
+    assert (s["dropped"], s["kept"], s["episodes_in_dataset"]) == (1, 0, 0)
+    assert "from the place point" in s["records"][0]["reason"] and not (tmp_path / "drop").exists()
+    s = record(small_config(tmp_path / "keep", episodes=1, episode_seconds=2.0, keep_failures=True))
+    assert s["to_failures"] == 1 and not (tmp_path / "keep").exists()
+    fails = load(tmp_path / "keep-failures", "local/test-failures")
+    assert fails.num_episodes == 1 and len(fails) == 60
+    rec = json.loads((tmp_path / "keep-failures" / "meta" / "rx200_episodes.jsonl").read_text())
+    assert rec["success"] is False and rec["replayed_success"] is False
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"task": "juggle"}, "unknown task 'juggle'"),
+    ({"level": 5}, "--level must be one of"),
+    ({"episodes": 0}, "--episodes must be >= 1"),
+    ({"obs_height": 100, "obs_width": 400}, "centre crop needs width"),
+    ({"backend": "moon"}, "--backend must be one of"),
+    ({"dataset": {"vcodec": "mjpeg"}}, "--dataset.vcodec"),
+])
+def test_bad_arguments_fail_before_any_work(tmp_path, change, message):
+    with pytest.raises(ConfigError, match=message):
+        plan(small_config(tmp_path / "ds", **change))
+    assert not any(tmp_path.iterdir())
+
+
+def test_existing_or_unwritable_root_is_refused(tmp_path, capsys):
+    (tmp_path / "ds").mkdir()
+    args = ["--task=click_to_grab", f"--dataset.root={tmp_path / 'ds'}"]
+    assert record_main(args) == 2
+    assert "already exists; pass --resume=true" in capsys.readouterr().err
+    locked = tmp_path / "ro"
+    locked.mkdir(mode=0o500)
+    try:
+        import os
+
+        if os.geteuid() == 0:  # root writes anywhere: point at a path under a file instead
+            (tmp_path / "file").write_text("x")
+            target = tmp_path / "file" / "ds"
+        else:
+            target = locked / "ds"
+        with pytest.raises(ConfigError, match="cannot write under"):
+            plan(small_config(target))
+    finally:
+        locked.chmod(0o700)

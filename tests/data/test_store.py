@@ -1,0 +1,101 @@
+"""EpisodeStore: whole-episode commits, finished files never rewritten, recovery after a cut swap."""
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from data_helpers import load
+
+from rx200_learn.data.features import dataset_features, make_frame
+from rx200_learn.data.store import RECORDS_FILE, EpisodeStore, read_records, recover
+
+H, W = 36, 64
+
+
+def _frames(n: int, value: int):
+    feats = dataset_features(H, W, None)
+    for t in range(n):
+        obs = {"pixels": {"overhead": np.full((H, W, 3), (value + 7 * t) % 256, np.uint8)},
+               "agent_pos": np.full(6, value + t, np.float32)}
+        yield make_frame(obs, np.full(6, t, np.float32), 0.1, t == n - 1, t == n - 1, f"task {value}", feats)
+
+
+def _store(root: Path) -> EpisodeStore:
+    return EpisodeStore(root, "local/s", dataset_features(H, W, None), 30, Path(f"{root}.work"))
+
+
+def _digests(root: Path) -> dict:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in root.rglob("*") if p.is_file() and p.parent.name != "meta"}
+
+
+def test_commits_whole_episodes_and_never_rewrites_finished_files(tmp_path):
+    root = tmp_path / "ds"
+    s = _store(root)
+    for f in _frames(5, 10):
+        s.add_frame(f)
+    assert not root.exists()  # nothing visible before the first commit
+    s.commit({"seed": 10})
+    first = _digests(root)
+    for f in _frames(3, 50):  # an episode that is discarded leaves the dataset unchanged
+        s.add_frame(f)
+    s.discard()
+    s.note_dropped({"seed": 50, "reason": "test"})
+    for f in _frames(4, 20):
+        s.add_frame(f)
+    s.commit({"seed": 20})
+    s.close()
+    after = _digests(root)
+    assert all(after[k] == v for k, v in first.items())  # the files of episode 0 are untouched
+    assert len(after) > len(first)  # episode 1 went to new files
+    ds = load(root, "local/s")
+    assert ds.num_episodes == 2 and len(ds) == 9
+    assert [r["seed"] for r in read_records(root)] == [10, 20]
+    assert [r["seed"] for r in read_records(root, "meta/rx200_dropped.jsonl")] == [50]
+    assert float(ds[5]["observation.state"][0]) == 20.0  # second episode's first frame
+    assert not list(Path(f"{root}.work").glob("staging-*"))
+
+
+def test_recover_finishes_or_undoes_a_swap_cut_short(tmp_path):
+    root, work = tmp_path / "ds", tmp_path / "ds.work"
+    s = _store(root)
+    for f in _frames(3, 1):
+        s.add_frame(f)
+    s.commit({"seed": 1})
+    for f in _frames(3, 2):
+        s.add_frame(f)
+    s.commit({"seed": 2})
+    s.close()
+    # killed between the two renames: the old version moved away, the new one not yet in place
+    new, old = work / "staging-x", work / "old-x"
+    shutil.copytree(root, new)
+    os.rename(root, old)
+    (work / "swap.json").write_text(json.dumps({"new": str(new), "old": str(old)}))
+    recover(root, work)
+    assert load(root, "local/s").num_episodes == 2 and not (work / "swap.json").exists()
+    # killed after the first rename, before the staging copy was complete: the old version comes back
+    os.rename(root, old)
+    (work / "staging-y").mkdir()
+    (work / "swap.json").write_text(json.dumps({"new": str(work / "staging-y"), "old": str(old)}))
+    recover(root, work)
+    assert len(read_records(root)) == 2 and not list(work.glob("staging-*")) and not old.exists()
+
+
+def test_commit_failure_leaves_the_dataset_as_it_was(tmp_path, monkeypatch):
+    root = tmp_path / "ds"
+    s = _store(root)
+    for f in _frames(3, 1):
+        s.add_frame(f)
+    s.commit({"seed": 1})
+    before = (root / RECORDS_FILE).read_text()
+    for f in _frames(3, 2):
+        s.add_frame(f)
+    monkeypatch.setattr(s._ds, "save_episode", lambda: (_ for _ in ()).throw(OSError("disk full")))
+    with pytest.raises(OSError, match="disk full"):
+        s.commit({"seed": 2})
+    assert (root / RECORDS_FILE).read_text() == before
+    assert load(root, "local/s").num_episodes == 1
