@@ -474,8 +474,7 @@ class Controller:
         finally:
             with self._lock:
                 self._run, self._job, self._progress = None, None, {}
-                if len(rec.t) > 1:
-                    self._last_run = rec
+                self._last_run = rec
             self._cancel.clear()
 
     def _hold(self) -> None:

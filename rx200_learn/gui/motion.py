@@ -116,7 +116,7 @@ def plan_grab(point, blocks: list[Block], q_now, robot: RobotModel, hover: float
 def plan_drop(point, surface_mm: float, edge_mm: float | None, q_now, robot: RobotModel, yaw: float = 0.0,
               hover: float = HOVER_MM) -> Plan:
     """The paper's drop: above the point, down until the carried cube (edge ``edge_mm``, 38 if unknown) rests on
-    the surface (``surface_mm`` high, from depth), open, back up."""
+    the surface (``surface_mm`` high, from depth), open, back up; then out of the camera's way (sleep pose)."""
     x, y = float(point[0]), float(point[1])
     edge = edge_mm or CUBE_EDGES["large"]
     z_tip = surface_mm + GRASP_FRACTION * edge + 1.5
@@ -124,8 +124,9 @@ def plan_drop(point, surface_mm: float, edge_mm: float | None, q_now, robot: Rob
     q_above = solve(x, y, surface_mm + edge + hover, roll, q_now, robot)
     q_place = solve(x, y, z_tip, roll, q_above, robot)
     stages = (Stage("above", q_above), Stage("place", q_place, 1.0, APPROACH_SCALE),
-              Stage("lift", q_above, None, APPROACH_SCALE * 1.5))
-    return Plan("drop", (x, y, z_tip), stages, None, edge, f"onto a surface {surface_mm:.0f} mm high")
+              Stage("lift", q_above, None, APPROACH_SCALE * 1.5), Stage("clear the view", robot.sleep_pose))
+    return Plan("drop", (x, y, z_tip), stages, None, edge, f"onto a surface {surface_mm:.0f} mm high, then back to "
+                f"the sleep pose so the camera sees the board")
 
 
 def plan_repeat(waypoints: list[dict]) -> Plan:

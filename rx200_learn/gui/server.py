@@ -181,8 +181,9 @@ class Handler(BaseHTTPRequestHandler):
         return self._json(result if result is not None else {"ok": True})
 
 
-def make_server(controller: Controller, host: str, port: int) -> ThreadingHTTPServer:
-    """An HTTP server bound to (host, port) serving the panel of ``controller`` (port 0: a free one)."""
+def make_server(controller: Controller | None, host: str, port: int) -> ThreadingHTTPServer:
+    """An HTTP server bound to (host, port) serving the panel of ``controller`` (port 0: a free one; the controller
+    may be set later as ``server.RequestHandlerClass.controller``)."""
     handler = type("PanelHandler", (Handler,), {"controller": controller})
     server = ThreadingHTTPServer((host, port), handler)
     server.daemon_threads = True
@@ -190,15 +191,17 @@ def make_server(controller: Controller, host: str, port: int) -> ThreadingHTTPSe
 
 
 class Panel:
-    """Controller + HTTP server in background threads (for tests and embedding): ``with Panel(cfg) as p: p.url``."""
+    """Controller + HTTP server in background threads (for tests and embedding): ``with Panel(cfg) as p: p.url``.
+    The port is bound first, so a busy port fails before the arm starts."""
 
     def __init__(self, cfg: GuiConfig, **controller_kw):
-        self.controller = Controller(cfg, **controller_kw).start()
+        self.server = make_server(None, cfg.host, cfg.port)
         try:
-            self.server = make_server(self.controller, cfg.host, cfg.port)
-        except OSError:
-            self.controller.close()
+            self.controller = Controller(cfg, **controller_kw).start()
+        except BaseException:
+            self.server.server_close()
             raise
+        self.server.RequestHandlerClass.controller = self.controller
         host, port = self.server.server_address[:2]
         self.url = f"http://{host}:{port}"
         self._thread = threading.Thread(target=self.server.serve_forever, name="rx200-http", daemon=True)

@@ -1,0 +1,310 @@
+"""The control panel's HTTP API without a browser, on the real sim and perception pipeline (one panel per module;
+tests run in file order: calibrate, hover, click to grab / drop, teach and repeat, expert run)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+
+from rx200_learn.gui import backend as gui_backend
+from rx200_learn.gui import recording
+from rx200_learn.gui.backend import BackendUnavailable, RealBackend
+from rx200_learn.gui.motion import PlanError, plan_drop
+from rx200_learn.robot import default_model
+
+
+def _calibrated(client) -> dict:
+    s = client.state()
+    if s["calibration"] is None:
+        status, cal = client.post("/api/calibrate")
+        assert status == 200, cal
+    return client.wait(lambda s: s["calibration"] is not None and s["detections"]["blocks"], 30, "detections")
+
+
+def test_page_and_static_files(client):
+    status, ctype, body = client.raw("/")
+    assert status == 200 and ctype.startswith("text/html")
+    assert b"/static/app.js" in body and b"Calibrate" in body
+    for name, kind in (("app.js", "javascript"), ("style.css", "css")):
+        status, ctype, body = client.raw(f"/static/{name}")
+        assert status == 200 and kind in ctype and len(body) > 500
+    assert b"http" not in client.raw("/")[2].replace(b"http-equiv", b"")  # no CDN: nothing loaded from outside
+    assert client.raw("/static/../server.py")[0] == 404
+    assert client.get("/api/nope")[0] == 404
+
+
+def test_state_before_calibration(client):
+    s = client.state()
+    assert s["backend"]["name"] == "sim" and s["backend"]["camera"] == [640, 360]
+    assert s["busy"] is None and s["scene"]["task"] == "click_to_grab"
+    assert len(s["arm"]["q_deg"]) == 5 and s["arm"]["gripper_command"] == 1.0
+    np.testing.assert_allclose(s["arm"]["q_rad"], default_model().sleep_pose, atol=1e-3)
+    assert "x" in s["arm"]["tool"] and "pitch_deg" in s["arm"]["tool"]
+    assert set(s["tasks"]) >= {"click_to_grab", "pick_and_sort", "teach_and_repeat"}
+    status, ctype, jpg = client.raw("/api/frame/colour.jpg")
+    assert status == 200 and ctype == "image/jpeg" and jpg[:2] == b"\xff\xd8"
+    assert client.raw("/api/frame/depth.jpg")[0] == 200
+    status, ctype, body = client.raw("/api/frame/rectified.jpg")
+    assert status == 404 and b"alibrate" in body
+    status, err = client.get("/api/world?u=320&v=200")
+    assert status == 409 and "Calibrate" in err["error"]
+    status, err = client.post("/api/click", {"u": 320, "v": 200})
+    assert status == 409 and "Calibrate" in err["error"]
+
+
+def test_calibrate_shows_tags_and_reprojection_error(client):
+    status, cal = client.post("/api/calibrate")
+    assert status == 200, cal
+    assert cal["tag_ids"] == [1, 2, 3, 4]
+    assert cal["reprojection_rms_px"] < 0.5 and cal["reprojection_max_px"] < 1.0
+    assert cal["sim_truth_error"]["position_mm"] < 3.0
+    assert len(cal["tags"]) == 4 and all(len(t["corners_px"]) == 4 and len(t["reprojected_px"]) == 4
+                                         for t in cal["tags"])
+    s = _calibrated(client)
+    grid = s["grid"]
+    assert grid["spacing_mm"] == 50.0 and len(grid["image_px"]) == len(grid["world_mm"]) > 200
+    # the projected grid point of (0, 300) lies where the world point under it is (0, 300, ~0)
+    k = grid["world_mm"].index([0.0, 300.0])
+    status, w = client.get(f"/api/world?u={grid['image_px'][k][0]}&v={grid['image_px'][k][1]}")
+    assert status == 200 and math.hypot(w["x"], w["y"] - 300) < 5 and abs(w["z"]) < 5
+    assert client.raw("/api/frame/rectified.jpg")[0] == 200 or client.wait(
+        lambda s: "rectified" in s["frames"], 10, "a rectified frame")
+
+
+def test_world_under_the_cursor_matches_detections(client):
+    s = _calibrated(client)
+    truth = {b.spec.colour: b for b in _scene_blocks(client)}
+    for b in s["detections"]["blocks"]:
+        status, w = client.get(f"/api/world?view=colour&u={b['pixel'][0]}&v={b['pixel'][1]}")
+        assert status == 200
+        t = truth[b["colour"]]
+        assert math.hypot(w["x"] - t.x, w["y"] - t.y) < 6, (b, w)
+        assert abs(w["z"] - b["position_mm"][2]) < 5 and b["colour"] in w["block"]
+        status, wr = client.get(f"/api/world?view=rectified&u={b['rect_px'][0]}&v={b['rect_px'][1]}")
+        assert status == 200 and math.hypot(wr["x"] - b["position_mm"][0], wr["y"] - b["position_mm"][1]) < 3
+        assert abs(wr["z"] - b["position_mm"][2]) < 6
+    assert client.get("/api/world?u=5000&v=1")[0] == 400
+    assert client.get("/api/world?u=nan&v=1")[0] == 400
+    assert client.get("/api/world?u=1")[0] == 400
+    assert client.get("/api/world?view=side&u=1&v=1")[0] == 400
+
+
+def _scene_blocks(client):
+    """The scene's initial layout, rebuilt from the task episode (test oracle only)."""
+    from rx200_learn.tasks.registry import make_task
+
+    sc = client.state()["scene"]
+    return make_task(sc["task"], sc["level"]).sample_episode(np.random.default_rng(sc["seed"])).layout.blocks
+
+
+def test_click_to_grab_and_drop_moves_the_cube(client):
+    s = _calibrated(client)
+    status, err = client.post("/api/click", {"u": 2, "v": 2})
+    assert status == 400 and "off the board" in err["error"]
+    red = next(b for b in s["detections"]["blocks"] if b["colour"] == "red")
+    status, plan = client.post("/api/click", {"view": "colour", "u": red["pixel"][0], "v": red["pixel"][1]})
+    assert status == 200, plan
+    assert plan["kind"] == "grab" and "red" in plan["note"]
+    assert [st["label"] for st in plan["stages"]] == ["above", "grasp", "lift"]
+    assert all(len(st["pixel"]) == 2 for st in plan["stages"]) and len(plan["path_px"]) > 3
+    above, grasp = plan["stages"][0]["tool_mm"], plan["stages"][1]["tool_mm"]
+    assert math.hypot(above[0] - red["position_mm"][0], above[1] - red["position_mm"][1]) < 1
+    assert above[2] > grasp[2] + 50
+    status, busy = client.post("/api/click", {"u": red["pixel"][0], "v": red["pixel"][1]})
+    assert status == 409 and "busy" in busy["error"]
+    s = client.wait_idle()
+    assert s["holding"], s["log"][-3:]
+    assert s["arm"]["gripper_gap_mm"] > 30  # the large cube is between the jaws
+    # drop it on the board 120 mm to the right (rectified view click)
+    target = (red["position_mm"][0] + 120.0, red["position_mm"][1])
+    cal_rect = _rect_px(s, target)
+    status, plan = client.post("/api/click", {"view": "rectified", "u": cal_rect[0], "v": cal_rect[1]})
+    assert status == 200 and plan["kind"] == "drop", plan
+    client.wait_idle()
+    s = client.wait(lambda s: s["detections"]["seq"] > s["frames"]["colour"] - 2 and not s["holding"], 10, "fresh")
+    time.sleep(1.0)
+    blocks = client.state()["detections"]["blocks"]
+    moved = next(b for b in blocks if b["colour"] == "red")
+    assert math.hypot(moved["position_mm"][0] - target[0], moved["position_mm"][1] - target[1]) < 15, moved
+    assert s["last_run"]["name"] == "click to drop" and s["last_run"]["result"]["status"] == "done"
+
+
+def _rect_px(state, xy):
+    """Rectified pixel of a board point from the grid (the rectified view is an affine map of the board)."""
+    g = state["grid"]
+    w, r = np.array(g["world_mm"]), np.array(g["rect_px"])
+    A, *_ = np.linalg.lstsq(np.c_[w, np.ones(len(w))], r, rcond=None)
+    return (np.array([*xy, 1.0]) @ A).tolist()
+
+
+def test_arm_moves_and_the_page_stays_responsive(client):
+    client.wait_idle()
+    status, err = client.post("/api/joints", {"deg": [0, 0, 0, 0, 500]})
+    assert status == 400 and "wrist_rotate" in err["error"] and "limits" in err["error"]
+    assert client.post("/api/joints", {"deg": [1, 2]})[0] == 400
+    assert client.post("/api/joints", {"deg": "x"})[0] == 400
+    assert client.post("/api/joints", {})[0] == 400
+    assert client.post("/api/joints", data=b"{not json")[0] == 400
+    status, plan = client.post("/api/joints", {"deg": [60, -20, 10, 30, 0]})
+    assert status == 200, plan
+    lat = []
+    while client.state()["busy"]:
+        t0 = time.perf_counter()
+        client.state()
+        lat.append(time.perf_counter() - t0)
+    assert lat and max(lat) < 0.5, lat  # HTTP never waits on the arm loop
+    s = client.state()
+    np.testing.assert_allclose(s["arm"]["q_deg"], [60, -20, 10, 30, 0], atol=1.5)
+    assert s["last_run"]["name"] == "move joints"
+
+
+def test_stop_halts_a_move(client):
+    client.wait_idle()
+    assert client.post("/api/stop")[1] == {"stopping": None}
+    status, _ = client.post("/api/joints", {"deg": [-60, -30, 20, 40, 0]})
+    assert status == 200
+    assert client.post("/api/stop")[1] == {"stopping": "move joints"}  # at once: the move is a fraction of a second
+    s = client.wait_idle(10)
+    assert s["last_run"]["result"]["status"] == "stopped"
+    assert abs(s["arm"]["q_deg"][0] + 60) > 5  # it did not get there
+    time.sleep(0.5)
+    s2 = client.state()
+    np.testing.assert_allclose(s2["arm"]["q_deg"], s["arm"]["q_deg"], atol=1.0)  # and holds where it stopped
+
+
+def test_teach_repeat_clear_and_plots(client):
+    client.wait_idle()
+    client.post("/api/clear")
+    status, err = client.post("/api/repeat")
+    assert status == 400 and "Teach" in err["error"]
+    poses = ([30, -10, 10, 40, 0], [-30, 0, 0, 50, 20])
+    for pose in poses:
+        assert client.post("/api/joints", {"deg": pose})[0] == 200
+        client.wait_idle()
+        status, r = client.post("/api/teach")
+        assert status == 200
+    assert client.post("/api/gripper", {"open": False})[0] == 200
+    client.wait_idle()
+    client.post("/api/teach")
+    s = client.state()
+    assert [w["gripper"] for w in s["teach"]] == [1.0, 1.0, 0.0] and all("pixel" in w for w in s["teach"])
+    assert client.post("/api/sleep")[0] == 200
+    client.wait_idle()
+    status, plan = client.post("/api/repeat")
+    assert status == 200 and plan["kind"] == "repeat" and len(plan["stages"]) == 3
+    s = client.wait_idle()
+    run = s["last_run"]
+    assert run["name"] == "repeat" and run["result"]["status"] == "done"
+    labels = [m["label"] for m in run["marks"]]
+    assert [x for x in labels if x.startswith("waypoint")] == ["waypoint 1", "waypoint 2", "waypoint 3"]
+    assert labels.index("open") == 1 and labels[-1] == "close"  # opened as taught at 1, closed at 3
+    np.testing.assert_allclose(s["arm"]["q_deg"], poses[1], atol=1.5)
+    assert s["arm"]["gripper_command"] == 0.0
+    for kind in ("joints", "path"):
+        status, ctype, png = client.raw(f"/api/plot/{kind}.png")
+        assert status == 200 and ctype == "image/png" and png[:4] == b"\x89PNG" and len(png) > 20_000
+    assert client.post("/api/clear")[1] == {"waypoints": 0}
+    assert client.post("/api/gripper", {"open": True})[0] == 200
+    client.wait_idle()
+
+
+def test_expert_runs_a_task_with_progress(client):
+    client.wait_idle()
+    assert client.post("/api/task", {"task": "nope"})[0] == 400
+    assert client.post("/api/task", {"task": "click_to_grab", "level": 9})[0] == 400
+    status, r = client.post("/api/task", {"task": "click_to_grab", "level": 1, "seed": 3})
+    assert status == 200, r
+    s = client.wait(lambda s: s["progress"].get("score") is not None, 30, "expert progress")
+    assert 0 <= s["progress"]["fraction"] <= 1 and s["busy"].startswith("expert click_to_grab")
+    s = client.wait_idle(120)
+    res = s["last_run"]["result"]
+    assert res["status"] == "done" and res["episode"]["success"], res
+    assert s["scene"] == {**s["scene"], "task": "click_to_grab", "level": 1, "seed": 3}
+    assert any(m["label"] == "close" for m in s["last_run"]["marks"])
+    status, r = client.post("/api/scene", {"task": "pick_and_sort", "level": 1, "seed": 1})
+    assert status == 200
+    s = client.wait_idle()
+    assert s["scene"]["task"] == "pick_and_sort" and "small" in s["scene"]["instruction"] + "large"
+
+
+def test_real_backend_unavailable_is_reported(client, monkeypatch):
+    monkeypatch.setattr(gui_backend, "REAL_BACKEND", "rx200_learn.no_such_hardware:RealArmBackend")
+    with pytest.raises(BackendUnavailable, match="not available"):
+        RealBackend()
+    client.wait_idle()
+    status, r = client.post("/api/backend", {"name": "real"})
+    assert status == 200 and r["pending"]
+    s = client.wait_idle()
+    assert s["backend"]["name"] == "sim" and "not available" in s["backend"]["error"]
+    assert any("real backend unavailable" in e["message"] for e in s["log"] if e["level"] == "error")
+    assert client.post("/api/backend", {"name": "moon"})[0] == 400
+    assert client.post("/api/torque", {"on": False})[0] == 400  # the sim has no torque switch
+
+
+def test_record_is_disabled_without_rx200_record(client, monkeypatch):
+    monkeypatch.setattr(recording, "record_command", lambda: None)
+    s = client.state()
+    assert s["record"]["available"] is False and "rx200-record" in s["record"]["reason"]
+    status, err = client.post("/api/record", {"task": "click_to_grab", "level": 1, "episodes": 1})
+    assert status == 400 and "rx200-record" in err["error"]
+
+
+def test_recorder_runs_the_command_and_shows_progress(tmp_path, monkeypatch):
+    script = ("import sys,time\nprint(' '.join(sys.argv[1:]))\n"
+              "for i in range(3): sys.stderr.write(f'\\rrecording {i + 1}/3'); sys.stderr.flush()\n"
+              "print('\\ndone')\n")
+    monkeypatch.setattr(recording, "record_command", lambda: [sys.executable, "-c", script])
+    rec = recording.Recorder(tmp_path / "ds")
+    out = rec.start("click_to_grab", 1, 5, 3)
+    assert "--episodes=3" in out["command"] and "--seed=5" in out["command"] and "--source.type=expert" in \
+        out["command"]
+    deadline = time.monotonic() + 20
+    while rec.status()["running"] and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.2)
+    st = rec.status()
+    assert st["returncode"] == 0 and st["lines"][-2:] == ["recording 3/3", "done"], st["lines"]
+    assert sum(x.startswith("recording ") for x in st["lines"]) == 1  # tqdm redraws replace the line
+
+
+def test_plan_drop_reports_unreachable_points():
+    with pytest.raises(PlanError, match="out of the arm's reach"):
+        plan_drop((0.0, 900.0), 0.0, 38.0, default_model().sleep_pose, default_model())
+
+
+def test_cli_serves_and_quits(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "rx200_learn.gui", "--port=0", "--camera_width=320",
+                             "--camera_height=180", f"--output_dir={tmp_path}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = [""]
+        reader = threading.Thread(target=lambda: line.__setitem__(0, proc.stdout.readline()), daemon=True)
+        reader.start()
+        reader.join(60)
+        m = re.search(r"open (http://127\.0\.0\.1:\d+)/", line[0])
+        assert m, line[0]
+        with urllib.request.urlopen(m.group(1) + "/api/state", timeout=30) as r:
+            assert json.loads(r.read())["backend"]["camera"] == [320, 180]
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_cli_reports_a_busy_port(panel):
+    port = panel.server.server_address[1]
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.gui", f"--port={port}", "--camera_width=320",
+                          "--camera_height=180"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "cannot listen" in out.stderr and "--port" in out.stderr
