@@ -23,8 +23,11 @@ from rx200_learn.errors import UnreachableError
 from rx200_learn.robot import default_model, forward_batch, inverse, plan_fast, top_down_roll
 from rx200_learn.robot.fk import tool_roll
 from rx200_learn.vision.detection import Block
+from rx200_learn.vision.reconstruction import HeightMap
 
 GRASP_FRACTION = 0.3  # fingertips this fraction of the cube's height above its bottom when grasping
+ARM_AT_SURVEY = ((-55.0, 55.0), (-105.0, 148.0))  # x, y box (mm) the arm itself fills in the frame at the survey pose
+OCCUPIED_MM = 8.0  # a height-map cell this high holds something (depth noise stays below)
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,7 @@ class ScriptedExpert:
         self.last_depth = None
         self.last_blocks: list[Block] = []
         self._placed: list[tuple[float, float, float, float]] = []  # (x, y, top z, edge) mm placed since the look
+        self.heightmap: HeightMap | None = None  # what stands where at the last look (distractors included)
 
     # ---------------------------------------------------------------------------------------------- policy
     def reset(self, seed: int | None = None) -> None:
@@ -168,23 +172,30 @@ class ScriptedExpert:
         its neighbours)."""
         return float(self.robot.gripper.command_from_gap(edge + self.config.pregrasp_mm))
 
+    def free_radius(self, x: float, y: float, radius: float, exclude=None) -> float:
+        """Distance (mm, at most ``radius``) from (x, y) to the nearest thing standing on the board in the
+        last look's height map; ``exclude`` = (x, y, r) ignores the cube being handled."""
+        if self.heightmap is None:
+            return radius
+        return self.heightmap.nearest(x, y, radius, OCCUPIED_MM, exclude)
+
     def _jaw_roll(self, x: float, y: float, yaw: float, edge: float) -> float:
         """Wrist roll (rad) for a straight-down grasp or place of a cube (``yaw`` rad, ``edge`` mm) at (x, y):
-        of the two jaw directions that fit the cube's faces, the one whose open fingers are farther from the
-        other columns seen (the one with less wrist rotation unless the other is clearly freer)."""
+        of the two jaw directions that fit the cube's faces, the one whose open fingers are farther from
+        whatever else stands on the board (the one with less wrist rotation unless the other is clearly freer)."""
         base = top_down_roll((x, y), yaw)
         cols = self._obstacles()
         cols = cols[np.hypot(cols[:, 0] - x, cols[:, 1] - y) > 15.0]
-        if not len(cols):
-            return base
         waist = math.atan2(-x, y)
         half = (edge + self.config.pregrasp_mm) / 2 + 10.0
         best, best_gap = base, -math.inf
         for r in (base, base - math.copysign(math.pi / 2, base or 1.0)):
             phi = waist - r
             fingers = np.array([[x + k * half * math.cos(phi), y + k * half * math.sin(phi)] for k in (-1, 1)])
-            d = np.hypot(fingers[:, None, 0] - cols[None, :, 0], fingers[:, None, 1] - cols[None, :, 1])
-            gap = float(np.min(d - cols[None, :, 3] - 5.0))
+            gap = min(self.free_radius(fx, fy, 40.0, (x, y, 0.72 * edge + 3.0)) - 8.0 for fx, fy in fingers)
+            if len(cols):
+                d = np.hypot(fingers[:, None, 0] - cols[None, :, 0], fingers[:, None, 1] - cols[None, :, 1])
+                gap = min(gap, float(np.min(d - cols[None, :, 3] - 5.0)))
             if gap > best_gap + (10.0 if best_gap > 0 else 0.0):
                 best, best_gap = r, gap
         return best
@@ -228,6 +239,9 @@ class ScriptedExpert:
         while True:
             blocks, depth = self.perception.look()
             self.last_blocks, self.last_depth, self._placed = blocks, depth, []
+            board = self.perception.board
+            self.heightmap = HeightMap.from_depth(depth, self.perception.camera, board.x_range,
+                                                  board.y_range).cleared(*ARM_AT_SURVEY)
             move = None if self.failures >= self.config.max_failures else self.strategy.next_move(blocks, self)
             if move is None:
                 self.done, self._grip = True, 1.0

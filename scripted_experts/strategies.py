@@ -24,12 +24,12 @@ def _dist(b: Block, xy) -> float:
 
 
 def _free(xy, blocks: list[Block], expert: ScriptedExpert, clearance: float) -> bool:
-    """No detected cube within ``clearance`` mm and nothing standing there in the depth image."""
+    """No detected cube within ``clearance`` mm (centre to centre) and nothing at all (distractors too) standing
+    within 0.7 ``clearance`` mm in the height map."""
     if any(_dist(b, xy) < clearance for b in blocks):
         return False
-    if expert.last_depth is not None and expert.perception.surface_height(expert.last_depth, *xy) > 4.0:
-        return False
-    return True
+    r = 0.7 * clearance
+    return expert.free_radius(*xy, r) >= r
 
 
 def _park_spot(blocks, expert, avoid) -> tuple[float, float] | None:
