@@ -267,9 +267,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
             out.append(rec)
             if queue is not None:
                 queue.put(rec)
-    except KeyboardInterrupt:
-        pass  # the episode in progress is dropped; the committed ones stay
-    finally:
+    finally:  # on Ctrl-C too: the episode in progress is dropped, the committed ones stay
         store.close()
         if failures is not None:
             failures.close()

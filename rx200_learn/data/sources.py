@@ -192,11 +192,13 @@ class KeyboardSourceConfig(SourceConfig):
     step_mm: float = 5.0  # per key press
     step_deg: float = 3.0  # pitch / roll per key press
     realtime: bool = True  # pace the sim at the control rate (for a person at the keys)
+    script: list[str] = field(default_factory=list)  # instead of the terminal: the keys pressed at each step
 
     def build(self):
-        from rx200_learn.data.teleop import KeyboardSource, TerminalKeys
+        from rx200_learn.data.teleop import KeyboardSource, ScriptedKeys, TerminalKeys
 
-        return KeyboardSource(TerminalKeys(), self.step_mm, self.step_deg, self.realtime)
+        keys = ScriptedKeys(self.script) if self.script else TerminalKeys()
+        return KeyboardSource(keys, self.step_mm, self.step_deg, self.realtime and not self.script)
 
 
 @SourceConfig.register_subclass("click")

@@ -1,0 +1,81 @@
+"""Keyboard teleop (keys fed programmatically) and click targets, recorded like the expert's episodes."""
+
+import io
+
+import gymnasium as gym
+import numpy as np
+from data_helpers import load, small_config, table
+
+import rx200_learn  # noqa: F401
+from rx200_learn.data.click import ClickSource, to_colour_pixel
+from rx200_learn.data.episode import run_episode
+from rx200_learn.data.features import ACTION_KEY, STATE_KEY, dataset_features
+from rx200_learn.data.record import record
+from rx200_learn.data.sources import ClickSourceConfig, KeyboardSourceConfig
+from rx200_learn.data.teleop import HOME, KeyboardTeleop, ScriptedKeys
+from rx200_learn.envs.registration import env_id
+from rx200_learn.robot import forward
+from rx200_learn.tasks.registry import make_task
+
+
+def test_keyboard_teleop_jogs_the_tool_through_the_ik(tmp_path):
+    script = [""] * 45 + ["d"] * 10 + ["rr"] * 2 + ["c"] + [""] * 45 + ["\n"]
+    s = record(small_config(tmp_path / "kb", episodes=1, keep_failures=True,
+                            source=KeyboardSourceConfig(script=script)))
+    assert s["attempted"] == 1 and s["records"][0]["source"] == "keyboard"
+    root = tmp_path / ("kb" if s["kept"] else "kb-failures")
+    t = table(root)
+    assert len(t) == len(script) + 15  # Enter ends the episode after the blocks settle
+    q_end = np.stack(t[STATE_KEY])[-1]
+    tool = forward(q_end[:5])[:3, 3]
+    np.testing.assert_allclose(tool, [HOME[0] + 50.0, HOME[1], HOME[2] + 20.0], atol=3.0)  # 10 x 5 mm right, 4 up
+    actions = np.stack(t[ACTION_KEY])
+    assert actions[0, 5] == 1.0 and actions[-1, 5] == 0.0  # 'c' closed the gripper
+    assert load(root, "local/test" + ("" if s["kept"] else "-failures")).meta.features[ACTION_KEY]["names"][5] \
+        == "gripper.pos"
+
+
+def test_keyboard_readout_and_unreachable_targets():
+    out = io.StringIO()
+    p = KeyboardTeleop(ScriptedKeys(["w" * 200]), fps=30, realtime=False, out=out)
+    a = p.select_action({"agent_pos": np.zeros(6, np.float32)})
+    assert a.shape == (6,) and a.dtype == np.float32
+    assert "unreachable" in out.getvalue()  # 1 m forward is out of reach: the target stops at the last good one
+    assert 250.0 < p.target[1] < 250.0 + 5 * 200
+
+
+def _obs_pixel(uv, image, colour):
+    return [(uv[0] - colour.cx) * image.fx / colour.fx + image.cx, (uv[1] - colour.cy) * image.fy / colour.fy + image.cy]
+
+
+def test_click_source_moves_the_clicked_block_to_the_clicked_point(tmp_path):
+    # the task's own click pixels (1280x720 stream), turned into pixels of the 64x36 dataset image
+    goal = make_task("click_to_grab", 1).sample_episode(np.random.default_rng(0)).goal
+    from rx200_learn.sim.world import SimConfig, SimWorld
+
+    w = SimWorld(SimConfig(obs_width=64, obs_height=36))
+    image, colour = w.observation_intrinsics(), w.camera.intrinsics
+    w.close()
+    clicks = [[*_obs_pixel(goal["p1"], image, colour), *_obs_pixel(goal["p2"], image, colour)]]
+    np.testing.assert_allclose(to_colour_pixel(clicks[0][:2], image, colour), goal["p1"], atol=1e-9)
+    s = record(small_config(tmp_path / "click", episodes=1, source=ClickSourceConfig(mode="list", clicks=clicks)))
+    assert s["kept"] == 1 and s["records"][0]["source"] == "click_list"
+
+
+def test_click_prompt_reads_pixels_and_saves_the_frame(tmp_path):
+    goal = make_task("click_to_grab", 1).sample_episode(np.random.default_rng(0)).goal
+    env = gym.make(env_id("click_to_grab"), obs_width=64, obs_height=36)
+    try:
+        w = env.unwrapped.world
+        image, colour = w.observation_intrinsics(), w.camera.intrinsics
+        line = " ".join(f"{v:.3f}" for v in [*_obs_pixel(goal["p1"], image, colour),
+                                             *_obs_pixel(goal["p2"], image, colour)])
+        answers = iter(["not numbers", line, ""])
+        out = io.StringIO()
+        src = ClickSource("prompt", [], str(tmp_path / "frame.png"), read_line=lambda: next(answers), out=out)
+        frames = []
+        r = run_episode(env, lambda: src.policy(env, 0, 0), 0, 30, dataset_features(36, 64, None), frames.append)
+        assert r.success and len(frames) == r.frames
+        assert (tmp_path / "frame.png").is_file() and "four numbers please" in out.getvalue()
+    finally:
+        env.close()
