@@ -45,7 +45,9 @@ def test_keyboard_readout_and_unreachable_targets():
 
 
 def _obs_pixel(uv, image, colour):
-    return [(uv[0] - colour.cx) * image.fx / colour.fx + image.cx, (uv[1] - colour.cy) * image.fy / colour.fy + image.cy]
+    """A colour-stream pixel -> the dataset image's pixel (the inverse of to_colour_pixel)."""
+    return [(uv[0] - colour.cx) * image.fx / colour.fx + image.cx,
+            (uv[1] - colour.cy) * image.fy / colour.fy + image.cy]
 
 
 def test_click_source_moves_the_clicked_block_to_the_clicked_point(tmp_path):
