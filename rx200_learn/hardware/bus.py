@@ -189,10 +189,14 @@ class RX200Bus:
                                 f"(the zero pose sets both) before enabling torque.")
 
     # ----------------------------------------------------------------------------------------- state
-    def check_errors(self) -> None:
-        """Raise ServoError naming every servo with a Hardware_Error_Status bit set."""
+    def faulted(self) -> set[str]:
+        """Names of the servos with a Hardware_Error_Status bit set (their torque is off)."""
+        return {n for n, v in self.read("Hardware_Error_Status").items() if v}
+
+    def check_errors(self, ignore: frozenset[str] = frozenset()) -> None:
+        """Raise ServoError naming every servo (not in ``ignore``) with a Hardware_Error_Status bit set."""
         status = self.read("Hardware_Error_Status")
-        bad = {n: v for n, v in status.items() if v}
+        bad = {n: v for n, v in status.items() if v and n not in ignore}
         if bad:
             detail = "; ".join(f"{n} (id {self.by_name[n].id}): {describe_hardware_error(v)}" for n, v in bad.items())
             raise ServoError(f"servo hardware error: {detail}. The servo has turned its torque off; find the cause "
@@ -266,8 +270,28 @@ class RX200Bus:
         self._call("writing Goal_PWM", self.bus.sync_write, "Goal_PWM", {GRIPPER: 0}, normalize=False)
         return self.joints(ticks)
 
+    def recover_port(self) -> None:
+        """Make the port usable after an interrupted transaction (Ctrl-C inside the SDK leaves it 'in use' and
+        may leave a partial status packet behind)."""
+        ph = self.bus.port_handler
+        ph.is_using = False
+        pending = ph.getBytesAvailable()
+        if pending:
+            ph.readPort(pending)
+
     def torque_on(self) -> None:
         self._call("enabling torque", self.bus.enable_torque, num_retry=RETRIES)
 
     def torque_off(self) -> None:
-        self._call("disabling torque", self.bus.disable_torque, num_retry=RETRIES)
+        """Torque off on every servo, verified by reading it back. A sync write (no status packets), because a
+        faulted servo answers every instruction with the alert bit, which LeRobot's single writes treat as a
+        failure although the servo obeys."""
+        names = [s.name for s in self.servos]
+        for _ in range(1 + RETRIES):
+            self._call("disabling torque", self.bus.sync_write, "Torque_Enable", dict.fromkeys(names, 0),
+                       normalize=False)
+            still = [n for n, v in self.read("Torque_Enable").items() if v]
+            if not still:
+                return
+        raise ServoError(f"torque stays on for {still} after {1 + RETRIES} tries; switch the arm's power off "
+                         f"(support it first)")

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rx200_learn.hardware.errors import HardwareError, ServoError
+from rx200_learn.hardware.servos import SHADOW, SHADOW_MASTER
 from rx200_learn.robot.timing import paper_move_time
 
 logger = logging.getLogger(__name__)
@@ -38,12 +39,18 @@ def move_time(q0, q1, slow_factor: float = 1.0) -> tuple[float, float]:
     return T * slow_factor, ta * slow_factor
 
 
+class StopRequested(HardwareError):
+    """The operator asked to stop (Ctrl-C) during a move; the arm is held where it was."""
+
+
 def move_to(arm, q_goal, clock: Clock, slow_factor: float = 1.0, gripper: float | None = None,
-            tolerance: float = REST_TOLERANCE) -> np.ndarray:
+            tolerance: float = REST_TOLERANCE, should_stop=None, limp: frozenset[str] = frozenset()) -> np.ndarray:
     """Move the arm (an RX200Bus) to ``q_goal`` (5,) rad in one time-based profile and wait until it is there.
 
-    Raises ServoError on a servo error or HardwareError when the arm does not arrive (blocked, too weak); the
-    arm is then held where it is. Returns the reached joints (rad)."""
+    Raises ServoError on a servo error, HardwareError when the arm does not arrive (blocked, too weak) and
+    StopRequested when ``should_stop()`` turns true; the arm is then held where it is. Servos in ``limp`` (already
+    faulted, torque off) are not waited for. Returns the reached joints."""
+    live = np.array([not ({n, SHADOW} & limp if n == SHADOW_MASTER else {n} & limp) for n in arm.arm])
     q0 = arm.joints()
     goal = arm.safe_goal(q_goal)
     T, ta = move_time(q0, goal, slow_factor)
@@ -52,21 +59,25 @@ def move_to(arm, q_goal, clock: Clock, slow_factor: float = 1.0, gripper: float 
     t0 = clock.now()
     while True:
         clock.sleep(POLL_S)
+        if should_stop is not None and should_stop():
+            arm.hold()
+            raise StopRequested("stop requested during a move; holding the arm")
         ticks = arm.present_ticks()
         if gripper is not None:
             arm.write_gripper(gripper, arm.gripper(ticks))
         q = arm.joints(ticks)
         elapsed = clock.now() - t0
-        if elapsed >= T and np.max(np.abs(q - goal)) <= tolerance and not arm.moving():
+        err = np.where(live, np.abs(q - goal), 0.0)
+        if elapsed >= T and np.max(err) <= tolerance and not arm.moving():
             return q
         if elapsed > T + SETTLE_TIMEOUT_S:
-            arm.check_errors()
+            arm.check_errors(limp)
             arm.hold()
-            worst = int(np.argmax(np.abs(q - goal)))
+            worst = int(np.argmax(err))
             raise HardwareError(f"the arm did not reach its goal within {T + SETTLE_TIMEOUT_S:.1f} s: joint "
                                 f"{arm.arm[worst]} is at {q[worst]:.3f} rad, goal {goal[worst]:.3f} rad (blocked or "
                                 f"overloaded?); holding it there")
-        arm.check_errors()
+        arm.check_errors(limp)
 
 
 @dataclass(frozen=True)
@@ -82,16 +93,18 @@ class StopReport:
 def stop_and_rest(arm, sleep_pose, clock: Clock, slow_factor: float = 1.5) -> StopReport:
     """Stop and hold, move slowly to the sleep pose, and turn the torque off only once the arm rests there.
 
-    Never raises: if the arm cannot get to rest (servo error, blocked), torque stays on where it can hold, and
-    the report says to support the arm before powering it off."""
+    Servos that already faulted (limp) are left out; the others still take the arm to rest. Never raises: if the
+    arm cannot get to rest (a new error, blocked), torque stays on where it can hold, and the report says to
+    support the arm before powering it off."""
     try:
+        arm.recover_port()
         held = arm.hold()
+        limp = frozenset(arm.faulted())
     except Exception as e:  # the bus itself failed: nothing more can be done from here
         return StopReport(np.full(5, np.nan), False, False,
                           f"could not even hold the arm ({e}); support the arm and switch its power off")
     try:
-        q = move_to(arm, sleep_pose, clock, slow_factor=slow_factor, gripper=None)
-        resting = bool(np.max(np.abs(q - np.asarray(sleep_pose))) <= REST_TOLERANCE)
+        move_to(arm, sleep_pose, clock, slow_factor=slow_factor, gripper=None, limp=limp)
     except (HardwareError, ServoError) as e:
         try:
             arm.hold()
@@ -99,7 +112,6 @@ def stop_and_rest(arm, sleep_pose, clock: Clock, slow_factor: float = 1.5) -> St
             pass
         return StopReport(held, False, False, f"could not reach the sleep pose ({e}); torque left on where the "
                                               f"servos still hold: support the arm, then switch its power off")
-    if not resting:
-        return StopReport(held, False, False, "the arm is not at the sleep pose; torque left on")
     arm.torque_off()
-    return StopReport(held, True, True, "stopped, moved to the sleep pose and turned the torque off")
+    note = f" ({', '.join(sorted(limp))} limp after a servo error)" if limp else ""
+    return StopReport(held, True, True, f"stopped, moved to the sleep pose and turned the torque off{note}")

@@ -26,6 +26,7 @@ logger = logging.getLogger(__name__)
 
 JOINT_KEYS = tuple(f"{j}.pos" for j in JOINT_NAMES)
 ACTION_KEYS = (*JOINT_KEYS, "gripper.pos")  # == rx200_learn.envs.rx200_env.ACTION_NAMES
+STREAM_GAP_S = 0.5  # s: a longer pause between actions starts a new stream (from the present pose)
 
 
 def camera_features(cameras: dict, configs: dict) -> dict[str, tuple]:
@@ -66,8 +67,9 @@ class RX200Follower(Robot):
         self.arm = RX200Bus(config.port, self.calibration or None, self.model, config.wrist_angle_model,
                             tuple(config.reversed_joints), config.gripper_pressure)
         self.cameras = make_cameras_from_configs(config.cameras)
-        v, ta, T = self.model.velocity_limits, config.stream_accel_time_s, config.stream_move_time_s
-        self.max_step = v * (T - ta)  # rad per goal: a time-based profile of T s with ta ramps peaks at step/(T-ta)
+        self.max_lead = self.model.velocity_limits * config.stream_move_time_s  # rad a goal may lead the arm
+        self._last_goal: np.ndarray | None = None
+        self._last_time = 0.0
 
     # ------------------------------------------------------------------------------------------ features
     @cached_property
@@ -132,15 +134,22 @@ class RX200Follower(Robot):
         return obs
 
     def send_action(self, action: dict) -> dict:
-        """Command absolute targets; returns what was sent (clipped to the joint limits and to one streamed
-        profile's reach within the velocity limits from the present pose)."""
+        """Command absolute targets; returns what was sent: clipped to the joint limits, to the velocity limits
+        from the previous goal (the stream never asks for more), and to ``max_lead`` (one streamed profile at the
+        velocity limits) from the present pose (no jumps when the arm lags or was moved)."""
         self._require_connected()
         v = action_vector(action)
         ticks = self.arm.present_ticks()
         q_now = self.arm.joints(ticks)
         goal = self.arm.safe_goal(v[:5])
-        goal = np.clip(goal, q_now - self.max_step, q_now + self.max_step)
+        now = self.clock.now()
+        dt = now - self._last_time
+        if self._last_goal is not None and dt <= STREAM_GAP_S:
+            step = self.model.velocity_limits * max(dt, 1e-3)
+            goal = np.clip(goal, self._last_goal - step, self._last_goal + step)
+        goal = np.clip(goal, q_now - self.max_lead, q_now + self.max_lead)
         sent = self.arm.write_goal(goal)
+        self._last_goal, self._last_time = sent, now
         self.arm.write_gripper(float(v[5]), self.arm.gripper(ticks))
         return {**dict(zip(JOINT_KEYS, (float(x) for x in sent), strict=True)),
                 "gripper.pos": float(np.clip(v[5], 0.0, 1.0))}
@@ -151,13 +160,16 @@ class RX200Follower(Robot):
         self._require_connected()
         return self.arm.joints()
 
-    def move_to(self, q, gripper: float | None = None, slow_factor: float | None = None) -> np.ndarray:
+    def move_to(self, q, gripper: float | None = None, slow_factor: float | None = None,
+                should_stop=None) -> np.ndarray:
         """One slow time-based move to q (5,) rad (the paper's timing x ``move_slow_factor``), blocking; then back
         to the streaming profile. Returns the reached joints."""
         self._require_connected()
         try:
-            return move_to(self.arm, q, self.clock, slow_factor or self.config.move_slow_factor, gripper)
+            return move_to(self.arm, q, self.clock, slow_factor or self.config.move_slow_factor, gripper,
+                           should_stop=should_stop)
         finally:
+            self._last_goal = None  # the next action starts a new stream
             self.arm.set_profile(self.config.stream_move_time_s, self.config.stream_accel_time_s)
 
     def stop_and_rest(self) -> StopReport:
@@ -165,6 +177,15 @@ class RX200Follower(Robot):
         report = stop_and_rest(self.arm, self.model.sleep_pose, self.clock, self.config.move_slow_factor)
         (logger.info if report.torque_off else logger.error)("%s: %s", self, report.message)
         return report
+
+    def torque_off_if_resting(self) -> bool:
+        """Torque off without moving, if the arm already rests at the sleep pose; True when it did."""
+        from rx200_learn.hardware.motion import REST_TOLERANCE
+
+        if np.max(np.abs(self.arm.joints() - self.model.sleep_pose)) <= REST_TOLERANCE:
+            self.arm.torque_off()
+            return True
+        return False
 
     def disconnect(self) -> None:
         """Go to the sleep pose and torque off (``sleep_on_disconnect``), close the bus and cameras. The torque

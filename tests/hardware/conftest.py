@@ -66,3 +66,35 @@ def follower(make_follower):
 def joints_of(arm: FakeRX200) -> np.ndarray:
     arm.update()
     return np.array([arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")])
+
+
+def write_dataset(root, episodes, fps: int = 30):
+    """A LeRobotDataset v3 (no images) whose episodes are (actions (N, 6), states (N, 6)) in ACTION_NAMES order."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.envs.rx200_env import ACTION_NAMES
+
+    vec = {"dtype": "float32", "shape": (6,), "names": list(ACTION_NAMES)}
+    ds = LeRobotDataset.create("local/test", fps, {"action": dict(vec), "observation.state": dict(vec)}, root=root,
+                               robot_type="rx200_follower", use_videos=False)
+    for actions, states in episodes:
+        for a, s in zip(actions, states, strict=True):
+            ds.add_frame({"action": np.asarray(a, np.float32), "observation.state": np.asarray(s, np.float32),
+                          "task": "replay test"})
+        ds.save_episode()
+    ds.finalize()
+    return root
+
+
+def expert_like_episode(fps: int = 30):
+    """From the sleep pose over the board to a low pose above a block, and back (plan_fast at 60 % speed)."""
+    from rx200_learn.robot import inverse, plan_fast
+
+    sleep = np.array([0.0, -1.80, 1.55, 0.8, 0.0])
+    above = inverse([100.0, 250.0, 80.0], -np.pi / 2, 0.0)[0]
+    low = inverse([100.0, 250.0, 15.0], -np.pi / 2, 0.0)[0]
+    _, q = plan_fast([sleep, above, low, above], velocity_scale=0.6, acceleration_scale=0.6).sample(fps)
+    grip = np.where(np.arange(len(q)) > len(q) * 0.7, 0.0, 1.0)
+    actions = np.column_stack([q, grip])
+    states = np.vstack([actions[:1], actions[:-1]])
+    return actions, states

@@ -28,6 +28,26 @@ ALERT = 0x80
 ERR_INSTRUCTION, ERR_DATA_RANGE, ERR_ACCESS = 0x02, 0x04, 0x07
 
 
+class Replan:
+    """A goal that arrives while moving: a cubic from the present position and velocity to the goal at rest in T
+    (the servo re-plans from its current velocity, it does not stop first)."""
+
+    def __init__(self, q0: float, v0: float, q1: float, duration: float):
+        self.q0, self.v0, self.q1, self.duration = q0, v0, q1, max(duration, 1e-3)
+
+    def position(self, t):
+        T = self.duration
+        t = min(max(float(t), 0.0), T)
+        d = self.q1 - self.q0
+        c2 = (3 * d - 2 * self.v0 * T) / T**2
+        c3 = (self.v0 * T - 2 * d) / T**3
+        return self.q0 + self.v0 * t + c2 * t**2 + c3 * t**3
+
+    def velocity(self, t):
+        h = 1e-4
+        return (self.position(t + h) - self.position(t - h)) / (2 * h) if 0 < t < self.duration else 0.0
+
+
 class VirtualClock:
     """Time (s) that moves only when someone sleeps."""
 
@@ -150,8 +170,18 @@ class FakeRX200:
         s.goal_joint = s.joint_from_present(goal)
         T = s.get("Profile_Velocity") / 1000.0 if s.get("Drive_Mode") & 4 else 0.0
         ta = s.get("Profile_Acceleration") / 1000.0 if s.get("Drive_Mode") & 4 else 0.0
-        q0 = self.q[s.joint]
-        self.segments[s.joint] = (Segment(np.array(q0), np.array(s.goal_joint), T, ta), self.clock.now())
+        q0, now = self.q[s.joint], self.clock.now()
+        running = self.segments.get(s.joint)
+        v0 = 0.0
+        if running is not None:
+            seg, t0 = running
+            h = 1e-3
+            v0 = float((seg.position(now - t0 + h) - seg.position(now - t0 - h)) / (2 * h)) \
+                if 0 < now - t0 < seg.duration else 0.0
+        if abs(v0) > 1e-6 and T > 0:
+            self.segments[s.joint] = (Replan(q0, v0, s.goal_joint, T), now)
+        else:
+            self.segments[s.joint] = (Segment(np.array(q0), np.array(s.goal_joint), T, ta), now)
 
     def _check_fights(self) -> None:
         """Two torqued servos on one joint with goals apart pull against each other until both overload."""

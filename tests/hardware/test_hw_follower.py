@@ -54,12 +54,24 @@ def test_actions_move_the_arm_and_the_shadow_is_never_commanded_on_its_own(follo
     assert s2.get("Profile_Velocity") == 100 and s2.get("Profile_Acceleration") == 30
 
 
+def test_the_command_stream_never_exceeds_the_velocity_limits(follower, fake_arm):
+    q = joints_of(fake_arm)
+    sent = []
+    for k in range(30):  # ask for a 1 rad waist jump every frame
+        q_goal = q + np.array([1.0, 0, 0, 0, 0]) * (k + 1)
+        sent.append(follower.send_action({**dict(zip(ACTION_NAMES[:5], q_goal, strict=True)), "gripper.pos": 1.0}))
+        fake_arm.clock.sleep(1 / 30)
+    waist = np.array([s["waist.pos"] for s in sent])
+    assert np.max(np.diff(waist)) * 30 <= np.pi + 0.01  # rad/s
+    assert waist[-1] > 2.0  # but it does get there at the limit speed
+
+
 def test_actions_are_clipped_to_the_joint_limits_and_per_step(follower, fake_arm):
     start = joints_of(fake_arm)
     sent = follower.send_action({**dict(zip(ACTION_NAMES[:5], [0.0, 3.0, 1.55, 0.8, 0.0], strict=True)),
                                  "gripper.pos": 2.0})
-    step = follower.max_step
-    assert sent["shoulder.pos"] == pytest.approx(start[1] + step[1], abs=2e-3)  # one step toward the goal, no more
+    lead = follower.max_lead  # 0.1 s at the velocity limits
+    assert sent["shoulder.pos"] == pytest.approx(start[1] + lead[1], abs=2e-3)  # one step toward the goal, no more
     assert sent["gripper.pos"] == 1.0
     for _ in range(200):
         sent = follower.send_action({**dict(zip(ACTION_NAMES[:5], [0.0, 3.0, 1.55, 0.8, 0.0], strict=True)),
