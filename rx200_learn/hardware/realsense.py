@@ -48,7 +48,7 @@ class RX200L515Config(RealSenseCameraConfig):
             raise ValueError("rx200_l515 needs both colour and depth (use_rgb and use_depth true)")
         if Cv2Rotation(self.rotation) != Cv2Rotation.NO_ROTATION:
             raise ValueError("rx200_l515 does not rotate frames (the calibration expects the camera's own axes)")
-        if abs(self.width / self.height - self.capture_width / self.capture_height) > 1e-3:
+        if abs(self.width / self.height - self.capture_width / self.capture_height) > 5e-3:  # rounded widths
             raise ValueError(f"delivered {self.width}x{self.height} must keep the capture's aspect "
                              f"{self.capture_width}x{self.capture_height}")
 

@@ -63,6 +63,31 @@ def follower(make_follower):
         robot.disconnect()
 
 
+@pytest.fixture(scope="session")
+def board_scene():
+    """The sim's overhead view of a pick_and_sort level-1 board (seed 3): 1280x720 colour, aligned depth (mm),
+    intrinsics, camera model, the layout's block count."""
+    from rx200_learn.sim import SimWorld
+    from rx200_learn.tasks.registry import make_task
+
+    episode = make_task("pick_and_sort", 1).sample_episode(np.random.default_rng(3))
+    with SimWorld() as world:
+        world.reset(episode.layout, seed=0)
+        return world.render_rgb(), world.render_depth(), world.camera.intrinsics, world.camera_model(), \
+            len(episode.layout.blocks)
+
+
+@pytest.fixture
+def l515(board_scene, monkeypatch):
+    """A fake L515 (fake pyrealsense2) looking at board_scene."""
+    from fake_realsense import FakeL515, install as install_rs
+
+    rgb, depth, k = board_scene[:3]
+    device = FakeL515(rgb, depth, k.fx, k.fy, k.cx, k.cy)
+    install_rs(monkeypatch, device)
+    return device
+
+
 def joints_of(arm: FakeRX200) -> np.ndarray:
     arm.update()
     return np.array([arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")])

@@ -4,30 +4,12 @@ import json
 
 import numpy as np
 import pytest
-from fake_realsense import FakeL515, install
+from fake_realsense import install
 
 from rx200_learn.hardware.errors import CameraError
 
 
-@pytest.fixture(scope="module")
-def scene():
-    """The sim's board seen by its overhead camera: 1280x720 colour, aligned depth (mm), intrinsics."""
-    from rx200_learn.sim import Layout, SimWorld
-
-    with SimWorld() as world:
-        world.reset(Layout(), seed=0)
-        return world.render_rgb(), world.render_depth(), world.camera.intrinsics, world.camera_model()
-
-
-@pytest.fixture
-def l515(scene, monkeypatch):
-    rgb, depth, k, _ = scene
-    device = FakeL515(rgb, depth, k.fx, k.fy, k.cx, k.cy)
-    install(monkeypatch, device)
-    return device
-
-
-def test_frames_are_aligned_resized_and_in_mm(l515, scene):
+def test_frames_are_aligned_resized_and_in_mm(l515, board_scene):
     from rx200_learn.hardware.realsense import L515Source, open_l515
 
     cam = open_l515(l515.serial)
@@ -39,20 +21,20 @@ def test_frames_are_aligned_resized_and_in_mm(l515, scene):
         src = L515Source(cam)
         full, full_depth = src.colour(), src.depth()
         assert full.shape == (720, 1280, 3) and full_depth.shape == (720, 1280)
-        np.testing.assert_array_equal(full, scene[0])
-        assert np.max(np.abs(full_depth.astype(int) - scene[1].astype(int))) <= 1  # mm, after 0.25 mm units
-        assert src.intrinsics.fx == pytest.approx(scene[2].fx) and src.intrinsics.width == 1280
-        assert cam.intrinsics.width == 320 and cam.intrinsics.fx == pytest.approx(scene[2].fx / 4)
+        np.testing.assert_array_equal(full, board_scene[0])
+        assert np.max(np.abs(full_depth.astype(int) - board_scene[1].astype(int))) <= 1  # mm, after 0.25 mm units
+        assert src.intrinsics.fx == pytest.approx(board_scene[2].fx) and src.intrinsics.width == 1280
+        assert cam.intrinsics.width == 320 and cam.intrinsics.fx == pytest.approx(board_scene[2].fx / 4)
     finally:
         cam.disconnect()
 
 
-def test_rx200_calibrate_backend_real(l515, scene, tmp_path):
+def test_rx200_calibrate_backend_real(l515, board_scene, tmp_path):
     from rx200_learn.calibrate_cli import main
 
     assert main(["--backend=real", f"--camera={l515.serial}", f"--output_dir={tmp_path}"]) == 0
     summary = json.loads((tmp_path / "calibration_summary.json").read_text())
-    truth = scene[3].position
+    truth = board_scene[3].position
     assert np.linalg.norm(np.array(summary["camera_position_mm"]) - truth) < 5.0
     assert (tmp_path / "calibration.yaml").is_file() and (tmp_path / "tags.png").is_file()
 

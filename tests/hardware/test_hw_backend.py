@@ -1,0 +1,78 @@
+"""RealArmBackend (the recorder's --backend=real) and the scripted expert on the real-arm path, on the fakes."""
+
+import numpy as np
+import pytest
+from conftest import joints_of
+
+from rx200_learn.hardware.errors import UnsafeMotionError
+
+
+@pytest.fixture
+def backend_of(follower, l515, vclock):
+    from rx200_learn.hardware.backend import RealArmBackend
+    from rx200_learn.hardware.motion import Clock
+    from rx200_learn.hardware.realsense import open_l515
+
+    made = []
+
+    def make(obs_width=320, obs_height=180, **kw):
+        from rx200_learn.hardware.backend import camera_size
+
+        (w, h), _ = camera_size(obs_width, obs_height)
+        cam = open_l515(l515.serial, width=w, height=h)
+        b = RealArmBackend(obs_width, obs_height, fps=30, robot=follower, camera=cam,
+                           clock=Clock(vclock.now, vclock.sleep), **kw)
+        made.append(b)
+        return b
+
+    yield make
+    for b in made:
+        b.camera.disconnect() if b.camera.is_connected else None
+
+
+def test_observations_match_the_sim_env_minus_the_state(backend_of, fake_arm, vclock):
+    b = backend_of(include_depth=True, max_episode_seconds=1.0)
+    obs, info = b.reset(seed=7)
+    assert set(obs) == {"pixels", "agent_pos", "depth"} and info["seed"] == 7
+    assert obs["pixels"]["overhead"].shape == (180, 320, 3) and obs["pixels"]["overhead"].dtype == np.uint8
+    assert obs["depth"]["overhead"].shape == (180, 320, 1) and obs["depth"]["overhead"].dtype == np.uint16
+    assert obs["agent_pos"].dtype == np.float32 and obs["agent_pos"].shape == (6,)
+    np.testing.assert_allclose(obs["agent_pos"][:5], joints_of(fake_arm), atol=3e-3)
+    t0 = vclock.now()
+    truncated = False
+    for _ in range(30):
+        obs, reward, terminated, truncated, info = b.step(np.append(joints_of(fake_arm), 1.0))
+    assert vclock.now() - t0 == pytest.approx(1.0, abs=0.05) and truncated and not terminated
+    with pytest.raises(UnsafeMotionError):
+        b.step(np.full(6, np.nan))
+
+
+def test_a_4_3_observation_is_centre_cropped(backend_of):
+    b = backend_of(obs_width=320, obs_height=240)
+    obs, _ = b.reset()
+    assert obs["pixels"]["overhead"].shape == (240, 320, 3)
+
+
+def test_the_scripted_expert_runs_on_the_real_arm_path(backend_of, fake_arm, board_scene):
+    from rx200_learn.hardware.expert import make_real_expert
+
+    b = backend_of()
+    obs, _ = b.reset()
+    expert = make_real_expert("pick_and_sort", b)
+    expert.reset(0)
+    start = joints_of(fake_arm)
+    for _ in range(60):
+        obs, *_ = b.step(expert.select_action(obs))
+    cal = expert.perception.calibration
+    assert cal is not None and cal.reprojection_rms_px < 1.0  # calibrated from the L515 frames
+    assert np.linalg.norm(cal.camera.position - board_scene[3].position) < 5.0
+    assert len(expert.last_blocks) == board_scene[4]  # every block seen through the fake L515
+    assert np.max(np.abs(joints_of(fake_arm) - start)) > 0.2  # and the arm is on its way
+
+
+def test_click_to_grab_needs_its_clicks_on_the_real_arm(backend_of):
+    from rx200_learn.errors import RX200Error
+    from rx200_learn.hardware.expert import make_real_expert
+
+    with pytest.raises(RX200Error, match="p1"):
+        make_real_expert("click_to_grab", backend_of())
