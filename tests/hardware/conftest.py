@@ -80,7 +80,8 @@ def board_scene():
 @pytest.fixture
 def l515(board_scene, monkeypatch):
     """A fake L515 (fake pyrealsense2) looking at board_scene."""
-    from fake_realsense import FakeL515, install as install_rs
+    from fake_realsense import FakeL515
+    from fake_realsense import install as install_rs
 
     rgb, depth, k = board_scene[:3]
     device = FakeL515(rgb, depth, k.fx, k.fy, k.cx, k.cy)
