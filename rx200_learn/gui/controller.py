@@ -48,6 +48,7 @@ JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")
 VIEWS = ("colour", "depth", "rectified")
 WATCH_SECONDS = 3.0  # frames are rendered while a page fetched one this recently
 HELD_MARGIN_MM = 6.0  # a grasp holds when the measured jaw gap is within this of the cube's edge
+DETECT_PERIOD_S = 0.3  # block detection at most this often (frames in between are only encoded)
 
 
 @dataclass
@@ -155,7 +156,7 @@ class Controller:
         self._frames: dict[str, tuple[int, bytes]] = {}
         self._seq = 0
         self._latest: tuple[np.ndarray, np.ndarray] | None = None
-        self._depth_seq = 0
+        self._last_detect = 0.0
         self._cal: Calibration | None = None
         self._cal_info: dict | None = None
         self._grid: dict | None = None
@@ -172,7 +173,6 @@ class Controller:
         self._run: RunRecord | None = None
         self._last_run: RunRecord | None = None
         self._runs = 0
-        self._plots: dict[tuple[str, int], bytes] = {}
         self._scene: dict = {}
         self._log: deque = deque(maxlen=60)
         self._torque = True
@@ -327,13 +327,15 @@ class Controller:
             det = None
             if cal is not None:
                 frames["rectified"] = (seq, _jpeg(cal.rectify(rgb)))
+            now = time.monotonic()
+            if cal is not None and now - self._last_detect >= DETECT_PERIOD_S:
+                self._last_detect = now
                 found = detect_blocks(rgb, depth, cal.camera, self.backend.board)
                 det = {"seq": seq, "blocks": [self._block_json(b, cal) for b in found.blocks],
                        "rejected": [{"colour": r.colour, "reason": r.reason, "shape": r.shape,
                                      "position_mm": _r(r.position)} for r in found.rejected]}
             with self._lock:
                 self._frames.update(frames)
-                self._depth_seq = seq
                 if det is not None and cal is self._cal:
                     self._blocks, self._detections = found.blocks, det
         except Exception as exc:  # noqa: BLE001  (a bad frame must not stop the panel; say why)
@@ -472,10 +474,10 @@ class Controller:
             self.log(f"{name}: failed: {type(exc).__name__}: {exc}", "error")
             self._hold()
         finally:
-            with self._lock:
+            with self._lock:  # under the lock: a Stop for the next job (submitted once _job is None) must stick
+                self._cancel.clear()
                 self._run, self._job, self._progress = None, None, {}
                 self._last_run = rec
-            self._cancel.clear()
 
     def _hold(self) -> None:
         b = self.backend

@@ -110,3 +110,36 @@ def save_screenshot(page, artifacts: Path, name: str) -> Path:
     except OSError:
         pass  # a read-only checkout still has the tmp copy
     return path
+
+
+class FakeRealArm:
+    """A stand-in for rx200_learn.hardware.backend.RealArmBackend with its gym-like interface, driven by the sim
+    (the click_to_grab env with depth), so the panel's real-arm path runs here without an arm."""
+
+    instances: list = []
+
+    def __init__(self, obs_width: int, obs_height: int, fps: int, include_depth: bool, **kw):
+        import gymnasium as gym
+
+        import rx200_learn  # noqa: F401
+
+        self.env = gym.make("rx200_learn/ClickToGrab-v0", level=1, obs_width=obs_width, obs_height=obs_height,
+                            control_hz=float(fps), include_depth=include_depth)
+        self.torque: list[bool] = []
+        self.actions = 0
+        self.closed = False
+        FakeRealArm.instances.append(self)
+
+    def reset(self, seed=None):
+        return self.env.reset(seed=0 if seed is None else seed)
+
+    def step(self, action):
+        self.actions += 1
+        return self.env.step(action)
+
+    def set_torque(self, on: bool) -> None:
+        self.torque.append(on)
+
+    def close(self) -> None:
+        self.closed = True
+        self.env.close()

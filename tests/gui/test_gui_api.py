@@ -12,6 +12,7 @@ import sys
 import threading
 import time
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,10 +131,10 @@ def test_click_to_grab_and_drop_moves_the_cube(client):
     cal_rect = _rect_px(s, target)
     status, plan = client.post("/api/click", {"view": "rectified", "u": cal_rect[0], "v": cal_rect[1]})
     assert status == 200 and plan["kind"] == "drop", plan
-    client.wait_idle()
-    s = client.wait(lambda s: s["detections"]["seq"] > s["frames"]["colour"] - 2 and not s["holding"], 10, "fresh")
-    time.sleep(1.0)
-    blocks = client.state()["detections"]["blocks"]
+    seq = client.wait_idle()["frames"]["colour"]
+    s = client.wait(lambda s: s["detections"]["seq"] > seq, 10, "detections of a frame after the drop")
+    assert not s["holding"]
+    blocks = s["detections"]["blocks"]
     moved = next(b for b in blocks if b["colour"] == "red")
     assert math.hypot(moved["position_mm"][0] - target[0], moved["position_mm"][1] - target[1]) < 15, moved
     assert s["last_run"]["name"] == "click to drop" and s["last_run"]["result"]["status"] == "done"
@@ -308,3 +309,43 @@ def test_cli_reports_a_busy_port(panel):
     out = subprocess.run([sys.executable, "-m", "rx200_learn.gui", f"--port={port}", "--camera_width=320",
                           "--camera_height=180"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "cannot listen" in out.stderr and "--port" in out.stderr
+
+
+def test_real_arm_path_with_a_fake_arm(client, monkeypatch):
+    """The real-arm backend adapter and the panel's switch, on a gym-like fake arm (the sim underneath)."""
+    import rx200_gui_testing
+
+    rx200_gui_testing.FakeRealArm.instances.clear()
+    monkeypatch.setattr(gui_backend, "REAL_BACKEND", "rx200_gui_testing:FakeRealArm")
+    client.wait_idle()
+    assert client.post("/api/backend", {"name": "real"})[0] == 200
+    s = client.wait(lambda s: s["busy"] is None and s["backend"]["name"] == "real", 60, "the real backend")
+    assert s["backend"]["realtime"] and s["backend"]["camera"] == [640, 360] and s["calibration"] is None
+    arm = rx200_gui_testing.FakeRealArm.instances[-1]
+    status, cal = client.post("/api/calibrate")
+    assert status == 200 and cal["tag_ids"] == [1, 2, 3, 4] and "sim_truth_error" not in cal
+    assert client.post("/api/torque", {"on": False}) == (200, {"torque": False})
+    assert client.post("/api/teach")[0] == 200
+    assert client.post("/api/torque", {"on": True}) == (200, {"torque": True})
+    n = arm.actions
+    time.sleep(0.5)
+    assert arm.torque == [False, True] and arm.actions > n > 0  # the loop keeps streaming targets to the arm
+    assert client.post("/api/task", {"task": "click_to_grab"})[0] == 400  # the expert runs on the sim only
+    assert client.post("/api/backend", {"name": "sim"})[0] == 200
+    s = client.wait(lambda s: s["busy"] is None and s["backend"]["name"] == "sim", 60, "the sim backend")
+    assert arm.closed and s["backend"]["error"] == ""
+    client.post("/api/clear")
+
+
+def test_record_a_dataset_with_rx200_record(client):
+    """One expert episode recorded from the panel by the real rx200-record (skipped where it is not installed)."""
+    if recording.record_command() is None:
+        pytest.skip("rx200-record (rx200_learn.data) is not installed")
+    status, r = client.post("/api/record", {"task": "click_to_grab", "level": 1, "seed": 0, "episodes": 1})
+    assert status == 200, r
+    assert client.post("/api/record", {"task": "click_to_grab", "level": 1, "episodes": 1})[0] == 400  # one at a time
+    s = client.wait(lambda s: not s["record"]["running"], 170, "rx200-record")
+    rec = s["record"]
+    assert rec["returncode"] == 0, rec["lines"]
+    assert (Path(rec["dataset"]) / "meta" / "info.json").exists()
+    assert any("1 episodes" in x or "1/1" in x for x in rec["lines"]), rec["lines"]

@@ -80,8 +80,9 @@ def test_click_to_grab_then_click_to_drop(page, api, panel, artifacts):
     b = next(x for x in s["detections"]["blocks"] if x["size"] == "large")
     page.mouse.click(*_page_xy(page, "colour", b["pixel"]))
     _wait_text(page, "#message", "grab")
-    page.wait_for_function("() => S.plan && S.plan.kind === 'grab'", timeout=10_000)
-    assert page.locator("#plan-list li").count() == 4  # the note + above, grasp, lift
+    # the plan list: the note + above, grasp, lift
+    page.wait_for_function("() => document.querySelectorAll('#plan-list li').length === 4", timeout=10_000)
+    assert "grasp" in page.inner_text("#plan-list")
     s = api.wait(lambda s: s["busy"] is None and s["holding"], 60, "the grab")
     _wait_text(page, "#click-hint", "holding")
     save_screenshot(page, artifacts, "03_grabbed.png")
