@@ -177,6 +177,7 @@ class RealBackend:
         self._check(obs)
         self._targets = self.joint_positions()
         self._grip = self.gripper_position()
+        self._torque_on = True
         self._t0 = time.monotonic()
 
     @staticmethod
@@ -212,8 +213,11 @@ class RealBackend:
         return self._targets.copy()
 
     def step(self, dt: float) -> None:
-        """Send the targets and read the arm and camera (the backend keeps its own control period)."""
+        """Send the targets and read the arm and camera (the backend keeps its own control period). With the
+        torque off the targets follow the arm, so turning it on again holds the arm where the hand left it."""
         del dt
+        if not self._torque_on:
+            self._targets = self.joint_positions()
         self._obs = self.arm.step(np.append(self._targets, self._grip).astype(np.float32))[0]
 
     def set_torque(self, on: bool) -> None:
@@ -223,6 +227,7 @@ class RealBackend:
             raise BackendUnavailable(f"{REAL_BACKEND} has no set_torque(on): teaching by hand is not available")
         self._targets = self.joint_positions()
         fn(bool(on))
+        self._torque_on = bool(on)
 
     def true_camera(self):
         return None

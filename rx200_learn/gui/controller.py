@@ -418,6 +418,8 @@ class Controller:
                 raise NotReady(f"no backend is running: {self.backend_error}")
             if self._job is not None:
                 raise Busy(f"the arm is busy ({self._job}); wait for it or press Stop")
+            if not self._torque and not name.startswith("switch"):
+                raise NotReady("the torque is off (teaching by hand): press Torque on before moving the arm")
             self._job, self._pending, self._progress = name, (name, fn), {"stage": "starting"}
             if plan is not None:
                 self._plan = plan
@@ -777,6 +779,8 @@ class Controller:
         def job():
             from scripted_experts.runner import run_episode
 
+            with self._lock:
+                self._plan, self._plan_info = None, None  # the expert plans its own moves
             if (task, level) != (b.task_name, b.level):
                 b.reset_scene(task, level, seed)
             b.seed = seed
@@ -823,7 +827,7 @@ class Controller:
                 self.backend_error = str(exc)
                 raise GuiError(f"{name} backend unavailable: {exc}") from exc
             old, self.backend = self.backend, new
-            self.backend_error = ""
+            self.backend_error, self._torque = "", True
             self._run = None  # the record belongs to the old backend's clock
             old.close()
             self._backend_changed()

@@ -326,6 +326,8 @@ def test_real_arm_path_with_a_fake_arm(client, monkeypatch):
     assert status == 200 and cal["tag_ids"] == [1, 2, 3, 4] and "sim_truth_error" not in cal
     assert client.post("/api/torque", {"on": False}) == (200, {"torque": False})
     assert client.post("/api/teach")[0] == 200
+    status, err = client.post("/api/joints", {"deg": [10, 0, 0, 0, 0]})
+    assert status == 409 and "Torque on" in err["error"]  # no motion while the arm is limp
     assert client.post("/api/torque", {"on": True}) == (200, {"torque": True})
     n = arm.actions
     time.sleep(0.5)

@@ -105,7 +105,7 @@ function draw(view) {
       const centre = rect ? b.rect_px : b.pixel;
       poly(ctx, corners, COLOURS[b.colour] || "#fff", 2.5 * k, true);
       dot(ctx, centre, 3 * k, "#fff");
-      label(ctx, `${b.colour} ${b.size[0].toUpperCase()} ${b.yaw_deg.toFixed(0)}\u00b0` +
+      label(ctx, `${b.colour} ${b.size[0].toUpperCase()} ${deg(b.yaw_deg)}` +
         (b.level > 1 ? ` x${b.level}` : ""), [centre[0] + 8 * k, centre[1] + 22 * k], "#fff", k);
     }
   }
@@ -119,11 +119,14 @@ function draw(view) {
   if ($("show-plan").checked && S.plan) {
     const path = rect ? S.plan.path_rect_px : S.plan.path_px;
     if (path) poly(ctx, path, "rgba(255,235,59,0.9)", 2 * k, false);
+    const placed = [];  // stages straight above each other share a pixel: stack their labels
     S.plan.stages.forEach((s, i) => {
       const p = rect ? s.rect_px : s.pixel;
       if (!p) return;
+      const n = placed.filter((q) => Math.hypot(q[0] - p[0], q[1] - p[1]) < 12 * k).length;
+      placed.push(p);
       dot(ctx, p, 5 * k, "#ff3d00", "#fff");
-      label(ctx, `${i + 1} ${s.label}`, [p[0] + 8 * k, p[1] + 4 * k], "#ffab91", k);
+      label(ctx, `${i + 1} ${s.label}`, [p[0] + 8 * k, p[1] + (4 + 15 * n) * k], "#ffab91", k);
     });
   }
   const cur = cursor[view];
@@ -159,6 +162,7 @@ function loadFrames() {
 
 // ------------------------------------------------------------------------------------------------ state
 function fmt(v, d) { return v === null || v === undefined ? "-" : Number(v).toFixed(d); }
+function deg(v) { return `${Math.round(v) || 0}\u00b0`; }  // whole degrees, never "-0"
 
 function render() {
   const s = S;
@@ -236,7 +240,7 @@ function render() {
     `<li>${st.label}: (${st.tool_mm.map((v) => v.toFixed(0)).join(", ")}) mm` +
     (st.gripper !== null ? `, then gripper ${st.gripper ? "open" : "close"}` : "") + "</li>").join("") : "";
   $("det-rows").innerHTML = s.detections.blocks.map((b) => `<tr><td>${b.colour}</td><td>${b.size}</td>` +
-    `<td>(${b.position_mm.map((v) => v.toFixed(0)).join(", ")}) mm</td><td>${b.yaw_deg.toFixed(0)}\u00b0</td>` +
+    `<td>(${b.position_mm.map((v) => v.toFixed(0)).join(", ")}) mm</td><td>${deg(b.yaw_deg)}</td>` +
     `<td>${b.level > 1 ? "stack " + b.level : ""}</td></tr>`).join("");
   // last run
   if (s.last_run && s.last_run.id !== lastRunId) {
