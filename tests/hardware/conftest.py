@@ -1,5 +1,7 @@
 """Fixtures: a fake RX200 (protocol level) on a fake port, and followers calibrated against it in virtual time."""
 
+import json
+
 import numpy as np
 import pytest
 from fake_dynamixel import FakeRX200, VirtualClock, install
@@ -124,3 +126,8 @@ def expert_like_episode(fps: int = 30):
     actions = np.column_stack([q, grip])
     states = np.vstack([actions[:1], actions[:-1]])
     return actions, states
+
+
+def report_of(stdout: str) -> dict:
+    """The JSON report a CLI prints last (after any progress lines)."""
+    return json.loads(stdout[stdout.index("{\n"):])

@@ -1,24 +1,18 @@
 """rx200-replay: the safety checks refuse unsafe episodes before anything moves; Ctrl-C and servo errors end at
 rest with the torque off; the dry run reports recorded vs reached joints."""
 
-import json
 import os
 import signal
 
 import numpy as np
 import pytest
-from conftest import expert_like_episode, joints_of, write_dataset
+from conftest import expert_like_episode, joints_of, report_of, write_dataset
 
 from rx200_learn.hardware.replay import main
 from rx200_learn.hardware.safety import trajectory_problems
 from rx200_learn.robot import forward
 
 SLEEP = [0.0, -1.80, 1.55, 0.8, 0.0]
-
-
-def report_of(stdout: str) -> dict:
-    """The JSON report rx200-replay prints last."""
-    return json.loads(stdout[stdout.index("{\n"):])
 
 
 @pytest.fixture(scope="module")

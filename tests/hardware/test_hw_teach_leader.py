@@ -1,0 +1,102 @@
+"""Teach and repeat on the fake arm, and the leader arm as a teleoperator."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import PORT, ZeroPoseHelper, joints_of, report_of
+
+from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.hardware.teach import main
+
+POSES = [([0.3, -0.4, 0.6, 0.9, 0.2], 1.0), ([0.3, -0.1, 0.6, 0.9, 0.2], 0.0), ([-0.4, -0.5, 0.4, 0.8, 0.0], 1.0)]
+JOINTS = ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")
+
+
+@pytest.fixture
+def factory(make_follower):
+    def make(cfg, clock):
+        robot = make_follower()
+        robot.arm.connect()  # calibrated once by the operator
+        robot.calibrate()
+        robot.arm.disconnect(torque_off=True)
+        return robot
+
+    return make
+
+
+def test_teach_records_waypoints_moved_by_hand_then_repeat_follows_them(factory, fake_arm, vclock, tmp_path, capsys):
+    from rx200_learn.hardware.motion import Clock
+
+    closed, opened = fake_arm.gripper_limits
+    answers = iter([""] + [""] * len(POSES) + ["u", "", "q"])  # start, 3 records, undo, record again, quit
+    step = {"k": 0}
+
+    def prompt(message):
+        answer = next(answers)
+        if "Enter = record" in message and answer == "" and step["k"] < len(POSES):
+            q, g = POSES[step["k"]]
+            for j, v in zip(JOINTS, q, strict=True):
+                fake_arm.move_by_hand(j, v)
+            fake_arm.move_by_hand("gripper", opened if g else closed)
+            step["k"] += 1
+        return answer
+
+    clock = Clock(vclock.now, vclock.sleep)
+    out = tmp_path / "taught.json"
+    assert main([f"--port={PORT}", f"--output={out}"], robot_factory=factory, clock=clock, prompt=prompt) == 0
+    taught = np.array(json.loads(out.read_text())["waypoints"])
+    assert taught.shape == (3, 6)  # the third was undone and recorded again at the same pose
+    np.testing.assert_allclose(taught[:, :5], [p for p, _ in POSES], atol=3e-3)
+    np.testing.assert_allclose(taught[:, 5], [g for _, g in POSES], atol=0.02)
+    capsys.readouterr()
+
+    seen = []
+    orig = fake_arm._start_move
+
+    def spy(s):  # where the arm is asked to go: every waypoint, by one profile each
+        orig(s)
+        if s.id == 1 and s.get("Profile_Velocity") >= 2000:
+            seen.append(s.goal_joint)
+
+    fake_arm._start_move = spy
+    assert main([f"--port={PORT}", f"--repeat={out}"], robot_factory=factory, clock=clock) == 0
+    report = report_of(capsys.readouterr().out)
+    assert report["waypoints_reached"] == 3 and report["resting"] and report["torque_off"]
+    assert [round(x, 2) for x in seen[:3]] == [0.3, 0.3, -0.4]  # paper timing: >= 2 s a move
+    np.testing.assert_allclose(joints_of(fake_arm), [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+
+
+def test_repeat_refuses_a_path_through_the_board(factory, fake_arm, vclock, tmp_path, capsys):
+    from rx200_learn.hardware.motion import Clock
+    from rx200_learn.hardware.teach import save_waypoints
+
+    path = save_waypoints(tmp_path / "bad.json", [np.array([0.0, 0.9, 0.6, 1.4, 0.0, 1.0])])
+    before = joints_of(fake_arm)
+    assert main([f"--port={PORT}", f"--repeat={path}"], robot_factory=factory, clock=Clock(vclock.now, vclock.sleep)) \
+        == 2
+    assert "the tool goes below" in capsys.readouterr().err
+    vclock.sleep(5.0)
+    np.testing.assert_allclose(joints_of(fake_arm), before, atol=2e-3)  # nothing moved
+    assert not any(s.get("Torque_Enable") for s in fake_arm.servos.values())  # it rested at sleep: torque off
+
+
+def test_the_leader_arm_reads_in_the_followers_action_keys(fake_arm, tmp_path):
+    from rx200_learn.hardware.config_rx200_leader import RX200LeaderConfig
+    from rx200_learn.hardware.rx200_leader import RX200Leader
+
+    leader = RX200Leader(RX200LeaderConfig(port=PORT, id="lead", calibration_dir=tmp_path), prompt=ZeroPoseHelper(
+        fake_arm))
+    assert tuple(leader.action_features) == ACTION_NAMES
+    leader.connect()
+    try:
+        assert not any(s.get("Torque_Enable") for s in fake_arm.servos.values())  # limp: moved by hand
+        for j, v in zip(JOINTS, POSES[0][0], strict=True):
+            fake_arm.move_by_hand(j, v)
+        fake_arm.move_by_hand("gripper", fake_arm.gripper_limits[0])
+        action = leader.get_action()
+        assert tuple(action) == ACTION_NAMES
+        np.testing.assert_allclose([action[k] for k in ACTION_NAMES[:5]], POSES[0][0], atol=3e-3)
+        assert action["gripper.pos"] == pytest.approx(0.0, abs=0.02)
+    finally:
+        leader.disconnect()
