@@ -139,9 +139,11 @@ class SimBackend:
 
 class RealBackend:
     """The real RX200 and its RealSense through ``rx200_learn.hardware.backend.RealArmBackend`` (imported only
-    when selected), used like the sim env: ``reset() -> (obs, info)``, ``step(action) -> (obs, ...)`` with
-    obs["agent_pos"] (5 joints rad + gripper opening), obs["pixels"]["overhead"] and obs["depth"]["overhead"]
-    (uint16 mm); optional ``set_torque(on)``, ``intrinsics`` (else the factory K of configs/scene/camera.yaml)."""
+    when selected), used like the sim env: ``reset() -> (obs, info)`` (the arm goes to its sleep pose),
+    ``step(action) -> (obs, ...)`` with obs["agent_pos"] (5 joints rad + gripper opening), obs["pixels"]["overhead"]
+    and obs["depth"]["overhead"] (uint16 mm). Intrinsics from ``arm.camera.intrinsics`` (the device's, at the
+    delivered size; else the factory K of configs/scene/camera.yaml); torque through ``arm.set_torque(on)`` or the
+    follower's bus (``arm.robot.arm``: ``torque_off()``, ``hold()`` + ``torque_on()``)."""
 
     name = "real"
     realtime = True
@@ -169,9 +171,9 @@ class RealBackend:
         except OSError as exc:
             raise BackendUnavailable(f"could not open the real arm's port or camera: {exc}. Check the USB cables, "
                                      f"the power and --real_port.") from exc
-        self.robot = getattr(self.arm, "robot", None) or default_model()
-        self.board = getattr(self.arm, "board", None) or load_board()
-        k = getattr(self.arm, "intrinsics", None)
+        self.robot = getattr(getattr(self.arm, "robot", None), "model", None) or default_model()
+        self.board = load_board()
+        k = getattr(getattr(self.arm, "camera", None), "intrinsics", None)
         self.intrinsics = k if k is not None else load_camera().intrinsics.scaled(int(width), int(height))
         self._obs = obs
         self._check(obs)
@@ -223,10 +225,18 @@ class RealBackend:
     def set_torque(self, on: bool) -> None:
         """Torque on (hold where the arm is now) or off (move it by hand to teach)."""
         fn = getattr(self.arm, "set_torque", None)
-        if fn is None:
-            raise BackendUnavailable(f"{REAL_BACKEND} has no set_torque(on): teaching by hand is not available")
+        bus = getattr(getattr(self.arm, "robot", None), "arm", None)
+        if fn is None and not all(hasattr(bus, n) for n in ("torque_on", "torque_off", "hold")):
+            raise BackendUnavailable(f"{REAL_BACKEND} offers no torque switch (set_torque(on), or robot.arm's "
+                                     f"torque_on / torque_off / hold): teaching by hand is not available")
         self._targets = self.joint_positions()
-        fn(bool(on))
+        if fn is not None:
+            fn(bool(on))
+        elif on:
+            self._targets = np.asarray(bus.hold(), float)  # goals := where the hand left the arm, then hold it
+            bus.torque_on()
+        else:
+            bus.torque_off()
         self._torque_on = bool(on)
 
     def true_camera(self):

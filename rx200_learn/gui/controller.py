@@ -245,12 +245,22 @@ class Controller:
                 if job is not None:
                     self._run_job(*job)
                 else:
-                    self.backend.step(self._dt)
-                    self._tick()
+                    self._idle_step()
         except Cancelled:
             pass
         finally:
             self.backend.close()
+
+    def _idle_step(self) -> None:
+        """Hold the arm for one control period; an arm error (a servo fault) is logged and retried slowly
+        instead of ending the loop."""
+        try:
+            self.backend.step(self._dt)
+        except (RX200Error, OSError) as exc:
+            self.log(f"{self.backend.name}: {exc}", "error")
+            self._quit.wait(1.0)
+            return
+        self._tick()
 
     def _backend_changed(self) -> None:
         b = self.backend
@@ -292,7 +302,10 @@ class Controller:
                 cmd = self._commands.get_nowait()
             except queue.Empty:
                 break
-            cmd()
+            try:
+                cmd()
+            except Exception as exc:  # noqa: BLE001  (a failed command must not end the arm loop)
+                self.log(f"command failed: {type(exc).__name__}: {exc}", "error")
         self._maybe_frame()
         self._pace()
         if self._quit.is_set() or (self._run is not None and self._cancel.is_set()):
@@ -356,8 +369,13 @@ class Controller:
     def _capture_and_calibrate(self, future: Future | None = None) -> None:
         """(arm loop) Take a fresh frame and calibrate on it in the perception thread."""
         b = self.backend
-        rgb, depth = b.capture()
-        truth = b.true_camera()
+        try:
+            rgb, _ = b.capture()
+            truth = b.true_camera()
+        except Exception as exc:  # noqa: BLE001  (handed to the waiting request)
+            if future is not None:
+                future.set_exception(exc)
+            raise
         fut = self._pool.submit(self._calibrate_frame, rgb, truth)
         if future is not None:
             fut.add_done_callback(lambda f: future.set_exception(f.exception()) if f.exception()

@@ -112,20 +112,43 @@ def save_screenshot(page, artifacts: Path, name: str) -> Path:
     return path
 
 
+class _FakeBus:
+    """The follower's bus as the panel uses it (torque_off, hold, torque_on), recording the calls."""
+
+    def __init__(self, env):
+        self.env, self.calls = env, []
+
+    def torque_off(self) -> None:
+        self.calls.append("torque_off")
+
+    def hold(self):
+        self.calls.append("hold")
+        return self.env.unwrapped.world.joint_positions()
+
+    def torque_on(self) -> None:
+        self.calls.append("torque_on")
+
+
 class FakeRealArm:
-    """A stand-in for rx200_learn.hardware.backend.RealArmBackend with its gym-like interface, driven by the sim
-    (the click_to_grab env with depth), so the panel's real-arm path runs here without an arm."""
+    """A stand-in for rx200_learn.hardware.backend.RealArmBackend with its gym-like interface (reset, step, close,
+    ``robot.model``, ``robot.arm`` torque calls, ``camera.intrinsics``), driven by the sim (the click_to_grab env
+    with depth), so the panel's real-arm path runs here without an arm."""
 
     instances: list = []
 
     def __init__(self, obs_width: int, obs_height: int, fps: int, include_depth: bool, **kw):
+        from types import SimpleNamespace
+
         import gymnasium as gym
 
         import rx200_learn  # noqa: F401
 
         self.env = gym.make("rx200_learn/ClickToGrab-v0", level=1, obs_width=obs_width, obs_height=obs_height,
                             control_hz=float(fps), include_depth=include_depth)
-        self.torque: list[bool] = []
+        w = self.env.unwrapped.world
+        self.robot = SimpleNamespace(model=w.robot, arm=_FakeBus(self.env))
+        self.camera = SimpleNamespace(intrinsics=w.camera.intrinsics.scaled(obs_width, obs_height))
+        self.kwargs = kw
         self.actions = 0
         self.closed = False
         FakeRealArm.instances.append(self)
@@ -136,9 +159,6 @@ class FakeRealArm:
     def step(self, action):
         self.actions += 1
         return self.env.step(action)
-
-    def set_torque(self, on: bool) -> None:
-        self.torque.append(on)
 
     def close(self) -> None:
         self.closed = True

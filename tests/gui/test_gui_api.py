@@ -331,7 +331,8 @@ def test_real_arm_path_with_a_fake_arm(client, monkeypatch):
     assert client.post("/api/torque", {"on": True}) == (200, {"torque": True})
     n = arm.actions
     time.sleep(0.5)
-    assert arm.torque == [False, True] and arm.actions > n > 0  # the loop keeps streaming targets to the arm
+    assert arm.robot.arm.calls == ["torque_off", "hold", "torque_on"]  # goals := the pose, then torque
+    assert arm.actions > n > 0  # the loop keeps streaming targets to the arm
     assert client.post("/api/task", {"task": "click_to_grab"})[0] == 400  # the expert runs on the sim only
     assert client.post("/api/backend", {"name": "sim"})[0] == 200
     s = client.wait(lambda s: s["busy"] is None and s["backend"]["name"] == "sim", 60, "the sim backend")
