@@ -54,7 +54,7 @@ class RealArmBackend:
         self.robot = robot or self._make_robot(port, robot_id, calibration_dir)
         self.camera = camera
         if not self.robot.is_connected:
-            self.robot.connect(calibrate=False)
+            self.robot.connect_calibrated()
         if self.camera is None:
             from rx200_learn.hardware.realsense import open_l515
 

@@ -236,7 +236,7 @@ def run(cfg: ReplayConfig, robot_factory=None, clock: Clock | None = None, on_fr
         return replay_sim(ep, cfg.velocity_scale, cfg.start_slow_factor)
     clock = clock or Clock()
     robot = (robot_factory or make_robot)(cfg, clock)
-    robot.connect(calibrate=False)
+    robot.connect_calibrated()
     try:
         with StopRequest() as stop:
             return replay_real(ep, robot, cfg.velocity_scale, cfg.start_slow_factor, cfg.limits, stop, clock,

@@ -70,6 +70,7 @@ class RX200Follower(Robot):
         self.max_lead = self.model.velocity_limits * config.stream_move_time_s  # rad a goal may lead the arm
         self._last_goal: np.ndarray | None = None
         self._last_time = 0.0
+        self._configured = False  # servos set up from the calibration and torque on
 
     # ------------------------------------------------------------------------------------------ features
     @cached_property
@@ -86,21 +87,33 @@ class RX200Follower(Robot):
 
     # ------------------------------------------------------------------------------ connect, calibrate
     def connect(self, calibrate: bool = True) -> None:
-        """Open the bus, calibrate if there is no calibration file (and ``calibrate``), write the set-up to the
-        servos, torque on, connect the cameras."""
+        """Open the bus; without a calibration file, run ``calibrate()`` if ``calibrate``, else stay connected with
+        the servos untouched (what lerobot-calibrate wants; actions are refused until configured). Then write the
+        set-up to the servos, torque on, connect the cameras."""
         if self.arm.is_connected:
             raise HardwareError(f"{self} is already connected")
         self.arm.connect()
+        self._configured = False
         if not self.is_calibrated:
             if not calibrate:
-                self.arm.disconnect(torque_off=False)
-                raise HardwareError(f"{self}: no calibration at {self.calibration_fpath}; run lerobot-calibrate "
-                                    f"--robot.type=rx200_follower --robot.port={self.config.port} --robot.id={self.id}")
+                logger.warning("%s is not calibrated: %s", self, self._calibrate_hint())
+                return
             self.calibrate()
         self.configure()
         for cam in self.cameras.values():
             cam.connect()
         logger.info("%s connected", self)
+
+    def connect_calibrated(self) -> None:
+        """connect(calibrate=False), refusing (and closing the port) when there is no calibration."""
+        self.connect(calibrate=False)
+        if not self._configured:
+            self.arm.disconnect(torque_off=False)
+            raise HardwareError(f"{self}: no calibration at {self.calibration_fpath}; {self._calibrate_hint()}")
+
+    def _calibrate_hint(self) -> str:
+        return (f"run lerobot-calibrate --robot.type=rx200_follower --robot.port={self.config.port} "
+                f"--robot.id={self.id}")
 
     @property
     def is_calibrated(self) -> bool:
@@ -108,7 +121,11 @@ class RX200Follower(Robot):
         return set(self.calibration) == {s.name for s in self.arm.servos}
 
     def calibrate(self) -> None:
-        """Fit the servo offsets at the zero pose (``calibration_mode``), check them at the sleep pose, save."""
+        """Fit the servo offsets at the zero pose (``calibration_mode``), check them at the sleep pose, save.
+        The torque is off from here until ``configure``."""
+        if self._configured:
+            self.prompt("The torque turns off for the calibration: support the arm (or rest it) and press Enter...")
+        self._configured = False
         self.calibration = calibrate_arm(self.arm, self.config.calibration_mode, self.model.sleep_pose, self.prompt)
         self._save_calibration()
         print(f"Calibration saved to {self.calibration_fpath}")
@@ -118,6 +135,7 @@ class RX200Follower(Robot):
         self.arm.calibration = dict(self.calibration)
         self.arm.configure(torque=True)
         self.arm.set_profile(self.config.stream_move_time_s, self.config.stream_accel_time_s)
+        self._configured = True
 
     # ------------------------------------------------------------------------------------ observe, act
     def get_observation(self) -> dict:
@@ -175,6 +193,8 @@ class RX200Follower(Robot):
     def stop_and_rest(self) -> StopReport:
         """Hold, go to the sleep pose slowly, torque off once resting (see motion.stop_and_rest)."""
         report = stop_and_rest(self.arm, self.model.sleep_pose, self.clock, self.config.move_slow_factor)
+        if report.torque_off:
+            self._configured = False  # resting, torque off: configure() (or connect) before moving again
         (logger.info if report.torque_off else logger.error)("%s: %s", self, report.message)
         return report
 
@@ -193,7 +213,7 @@ class RX200Follower(Robot):
         if not self.arm.is_connected:
             return
         try:
-            if self.config.sleep_on_disconnect:
+            if self.config.sleep_on_disconnect and self._configured:
                 self.stop_and_rest()
         finally:
             self.arm.disconnect(torque_off=False)
@@ -206,3 +226,5 @@ class RX200Follower(Robot):
             from lerobot.utils.errors import DeviceNotConnectedError
 
             raise DeviceNotConnectedError(f"{self} is not connected; call connect() first")
+        if not self._configured:
+            raise HardwareError(f"{self} is not set up (not calibrated, or calibrating): {self._calibrate_hint()}")

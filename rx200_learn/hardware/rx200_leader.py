@@ -27,6 +27,7 @@ class RX200Leader(Teleoperator):
         self.config = config
         self.prompt = prompt
         self.model = default_model()
+        self._configured = False
         self.arm = RX200Bus(config.port, self.calibration or None, self.model, config.wrist_angle_model,
                             tuple(config.reversed_joints))
 
@@ -51,11 +52,11 @@ class RX200Leader(Teleoperator):
         if self.arm.is_connected:
             raise HardwareError(f"{self} is already connected")
         self.arm.connect()
+        self._configured = False
         if not self.is_calibrated:
-            if not calibrate:
-                self.arm.disconnect(torque_off=True)
-                raise HardwareError(f"{self}: no calibration at {self.calibration_fpath}; run lerobot-calibrate "
-                                    f"--teleop.type=rx200_leader --teleop.port={self.config.port}")
+            if not calibrate:  # lerobot-calibrate connects so, then calls calibrate()
+                logger.warning("%s is not calibrated: %s", self, self._hint())
+                return
             self.calibrate()
         self.configure()
 
@@ -68,9 +69,16 @@ class RX200Leader(Teleoperator):
         """The follower's servo set-up, torque off (the shadow is only read, so it cannot fight)."""
         self.arm.calibration = dict(self.calibration)
         self.arm.configure(torque=False, check_shadow=False)
+        self._configured = True
+
+    def _hint(self) -> str:
+        return (f"run lerobot-calibrate --teleop.type=rx200_leader --teleop.port={self.config.port} "
+                f"--teleop.id={self.id}")
 
     def get_action(self) -> dict[str, float]:
         """The leader's pose in the follower's action keys; raises ServoError on a servo hardware error."""
+        if not self._configured:
+            raise HardwareError(f"{self} is not set up: {self._hint()}")
         ticks = self.arm.present_ticks()
         self.arm.check_errors()
         action = dict(zip(JOINT_KEYS, (float(x) for x in self.arm.joints(ticks)), strict=True))

@@ -142,7 +142,7 @@ def run(cfg: TeachConfig, robot_factory=None, clock: Clock | None = None, prompt
         raise RX200Error("--cycles must be >= 1 and --slow_factor >= 1")
     rc = ReplayConfig(port=cfg.port, robot_id=cfg.robot_id, calibration_dir=cfg.calibration_dir)
     robot = (robot_factory or make_robot)(rc, clock or Clock())
-    robot.connect(calibrate=False)
+    robot.connect_calibrated()
     try:
         if waypoints is None:
             taught = teach(robot, prompt)

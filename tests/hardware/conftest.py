@@ -31,7 +31,9 @@ class ZeroPoseHelper:
 
     def __call__(self, message: str):
         joints = ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")
-        if self.calls == 0:
+        if "zero pose" not in message and "sleep pose" not in message:
+            return ""
+        if "zero pose" in message:
             for j in joints:
                 self.arm.move_by_hand(j, 0.0)
             self.arm.move_by_hand("gripper", self.arm.gripper_limits[0])

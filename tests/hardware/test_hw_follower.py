@@ -139,3 +139,20 @@ def test_the_gripper_closes_on_a_block_in_pwm_mode_and_reads_like_the_sim(follow
         fake_arm.clock.sleep(1 / 30)
     assert fake_arm.servos[7].get("Goal_PWM") == -250  # keeps squeezing at 150 + 200 * 0.5
     assert follower.get_observation()["gripper.pos"] == pytest.approx((25 - 12) / 44, abs=0.01)
+
+
+def test_the_lerobot_calibrate_flow(make_follower, fake_arm):
+    """lerobot-calibrate: connect(calibrate=False) with no calibration, calibrate(), disconnect(); then a normal
+    connect uses the saved file."""
+    robot = make_follower()
+    robot.connect(calibrate=False)
+    assert not any(s.get("Torque_Enable") for s in fake_arm.servos.values())
+    with pytest.raises(HardwareError, match="lerobot-calibrate"):
+        robot.send_action(dict.fromkeys(ACTION_NAMES, 0.0))
+    robot.calibrate()
+    robot.disconnect()
+    assert robot.calibration_fpath.is_file()
+    again = make_follower()
+    again.connect(calibrate=False)
+    assert all(fake_arm.servos[i].get("Torque_Enable") for i in range(1, 8))
+    np.testing.assert_allclose([again.get_observation()[k] for k in ACTION_NAMES[:5]], joints_of(fake_arm), atol=2e-3)
