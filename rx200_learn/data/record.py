@@ -25,6 +25,7 @@ import shutil
 import signal
 import sys
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -51,6 +52,7 @@ class DatasetConfig:
     root: str = ""  # the dataset folder (required); failures go to ROOT-failures
     fps: int = 30  # control and dataset rate (Hz)
     vcodec: str = "libsvtav1"  # RGB video codec: libsvtav1 (LeRobot's default), h264, hevc
+    preset: str | None = None  # encoder speed preset: 0..13 for libsvtav1, ultrafast..veryslow for h264/hevc
     include_depth: bool = False  # also observation.images.overhead_depth (uint16 mm, lossless video)
     environment_state: bool = True  # sim: observation.environment_state (block poses + goal)
 
@@ -155,6 +157,7 @@ def plan(cfg: RecordConfig) -> Plan:
     if cfg.episode_seconds is not None and not cfg.episode_seconds > 0:
         raise ConfigError(f"--episode_seconds must be > 0, got {cfg.episode_seconds}")
     crop = _crop_for(cfg.obs_width, cfg.obs_height)
+    _check_encoder(d.vcodec, d.preset)
     if not d.root:
         raise ConfigError("--dataset.root=DIR is required (the dataset folder to create)")
     root = Path(d.root).expanduser().absolute()
@@ -182,6 +185,16 @@ def plan(cfg: RecordConfig) -> Plan:
     if cfg.resume and is_dataset(root):
         _check_compatible(root, features, d.fps)
     return Plan(root, failures_root, work, features, spec, importlib.metadata.version("rx200-learn"))
+
+
+def _check_encoder(vcodec: str, preset) -> None:
+    from lerobot.configs import RGBEncoderConfig
+
+    kw = {} if preset is None else {"preset": int(preset) if str(preset).isdigit() else preset}
+    try:
+        RGBEncoderConfig(vcodec=vcodec, **kw)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"--dataset.vcodec={vcodec} --dataset.preset={preset}: {exc}") from None
 
 
 def _max_blocks() -> int:
@@ -217,14 +230,16 @@ def _record_of(outcome, cfg: RecordConfig, plan_: Plan, source_name: str, index:
 
 
 def _store(root: Path, work: Path, cfg: RecordConfig, plan_: Plan, suffix: str = "") -> EpisodeStore:
+    preset = cfg.dataset.preset
+    preset = int(preset) if isinstance(preset, str) and preset.isdigit() else preset
     return EpisodeStore(root, cfg.dataset.repo_id + suffix, plan_.features, cfg.dataset.fps, work,
-                        ROBOT_TYPE, cfg.dataset.vcodec)
+                        ROBOT_TYPE, cfg.dataset.vcodec, preset=preset)
 
 
-def done_seeds(root: Path, failures_root: Path) -> set[int]:
-    """Seeds already recorded (kept, dropped or in the failures dataset)."""
+def done_seeds(root: Path, failures_root: Path, task: str, level: int) -> set[int]:
+    """Seeds of this task and level already recorded (kept, dropped or in the failures dataset)."""
     recs = read_records(root) + read_records(root, "meta/rx200_dropped.jsonl") + read_records(failures_root)
-    return {int(r["seed"]) for r in recs}
+    return {int(r["seed"]) for r in recs if r.get("task") == task and r.get("level") == level}
 
 
 def run_job(job: Job, queue=None) -> list[dict]:
@@ -238,7 +253,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
     store = _store(job.root, job.work, cfg, p)
     failures = _store(job.failures_root, job.work, cfg, p, "-failures") if cfg.keep_failures else None
     sim = cfg.backend == "sim"
-    have = done_seeds(job.root, job.failures_root)
+    have = done_seeds(job.root, job.failures_root, cfg.task, cfg.level)
     out: list[dict] = []
     try:
         for index, seed0 in job.items:
@@ -282,6 +297,8 @@ def quiet() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("SVT_LOG", "1")
+    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")  # LeRobot re-enables them after each load
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
     import datasets
 
     datasets.disable_progress_bars()
@@ -322,7 +339,7 @@ def record(cfg: RecordConfig) -> dict:
     try:
         main_lock = _lock(p.work / "main")
         _merge_shards(cfg, p, shards)  # what an interrupted parallel run left
-        have = done_seeds(p.root, p.failures_root)
+        have = done_seeds(p.root, p.failures_root, cfg.task, cfg.level)
         bar.skip(len(have & {cfg.seed + i for i in range(cfg.episodes)}))
         items = [(i, cfg.seed + i) for i in range(cfg.episodes) if cfg.seed + i not in have]
         if not items:
@@ -467,17 +484,33 @@ def summarise(cfg: RecordConfig, p: Plan, records: list[dict], seconds: float, i
     }
 
 
+def summary_line(s: dict) -> str:
+    """The one-line report rx200-record prints."""
+    return (f"{s['episodes_in_dataset']} episodes in {s['root']} ({s['kept']} new of {s['attempted']} attempted, "
+            f"{s['successes']} successful; {s['dropped']} failures dropped, {s['to_failures']} to the failures "
+            f"dataset) in {s['wall_seconds']:.1f} s: {s['episodes_per_minute']:.1f} episodes/min, "
+            f"{s['frames_per_second']:.0f} frames/s, {s['sim_seconds_per_wall_second']:.1f} sim s per wall s")
+
+
+def record_expert(root: str | Path, task: str = "pick_and_sort", level: int = 1, episodes: int = 3, seed: int = 0,
+                  repo_id: str = "local/rx200_expert", obs_height: int = 180, obs_width: int = 320,
+                  workers: int = 1, resume: bool = False, progress: bool = True) -> dict:
+    """Record ``episodes`` scripted-expert episodes of ``task`` in sim into ``root`` (seeds seed..); returns the
+    summary of ``record`` (root, episodes_in_dataset, successes, throughput, per-episode records)."""
+    return record(RecordConfig(task=task, level=level, episodes=episodes, seed=seed, obs_height=obs_height,
+                               obs_width=obs_width, workers=workers, resume=resume, progress=progress,
+                               dataset=DatasetConfig(repo_id=repo_id, root=str(root))))
+
+
 def main(argv=None) -> int:
+    quiet()
     cfg = draccus.parse(RecordConfig, args=argv)
     try:
         s = record(cfg)
     except ConfigError as exc:
         print(f"rx200-record: {exc}", file=sys.stderr)
         return 2
-    print(f"{s['episodes_in_dataset']} episodes in {s['root']} ({s['kept']} new of {s['attempted']} attempted, "
-          f"{s['successes']} successful; {s['dropped']} failures dropped, {s['to_failures']} to the failures "
-          f"dataset) in {s['wall_seconds']:.1f} s: {s['episodes_per_minute']:.1f} episodes/min, "
-          f"{s['frames_per_second']:.0f} frames/s, {s['sim_seconds_per_wall_second']:.1f} sim s per wall s")
+    print(summary_line(s))
     if s["interrupted"]:
         print("interrupted: every finished episode is in the dataset; --resume=true continues", file=sys.stderr)
         return 130

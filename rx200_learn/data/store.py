@@ -101,14 +101,16 @@ class EpisodeStore:
     """Write episodes to the LeRobot dataset at ``root`` (created on the first commit), one commit per episode.
 
     ``work`` is a folder on the same file system for staging copies (created as needed). ``features`` and ``fps``
-    as for ``LeRobotDataset.create``; ``vcodec`` the RGB video codec (``libsvtav1`` LeRobot's default, ``h264``).
+    as for ``LeRobotDataset.create``; ``vcodec`` the RGB video codec (``libsvtav1`` LeRobot's default, ``h264``) and
+    its ``preset`` (None: LeRobot's default; e.g. 12 for libsvtav1, "ultrafast" for h264).
     """
 
     def __init__(self, root: str | Path, repo_id: str, features: dict, fps: int, work: str | Path,
-                 robot_type: str = "rx200", vcodec: str = "libsvtav1", streaming: bool = True):
+                 robot_type: str = "rx200", vcodec: str = "libsvtav1", streaming: bool = True,
+                 preset: int | str | None = None):
         self.root, self.work = Path(root), Path(work)
         self.repo_id, self.features, self.fps, self.robot_type = repo_id, features, int(fps), robot_type
-        self.vcodec, self.streaming = vcodec, streaming
+        self.vcodec, self.streaming, self.preset = vcodec, streaming, preset
         self._ds = None
         self._staging: Path | None = None
         self._frames = 0
@@ -197,7 +199,9 @@ class EpisodeStore:
     def _encoder(self):
         from lerobot.configs import RGBEncoderConfig
 
-        return RGBEncoderConfig(vcodec=self.vcodec)
+        if self.preset is None:
+            return RGBEncoderConfig(vcodec=self.vcodec)
+        return RGBEncoderConfig(vcodec=self.vcodec, preset=self.preset)
 
     def _open(self) -> None:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset

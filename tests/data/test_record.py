@@ -129,3 +129,24 @@ def test_existing_or_unwritable_root_is_refused(tmp_path, capsys):
             plan(small_config(target))
     finally:
         locked.chmod(0o700)
+
+
+def test_depth_is_recorded_as_a_lossless_depth_video(tmp_path):
+    import gymnasium as gym
+
+    from rx200_learn.data.features import DEPTH_KEY
+    from rx200_learn.envs.registration import env_id
+
+    root = tmp_path / "depth"
+    s = record(small_config(root, episodes=1, episode_seconds=0.5, keep_failures=True,
+                            dataset={"include_depth": True}))
+    ds = load(root if s["kept"] else tmp_path / "depth-failures", "local/test" + ("" if s["kept"] else "-failures"))
+    assert ds.meta.features[DEPTH_KEY]["info"]["is_depth_map"] and DEPTH_KEY in ds.meta.depth_keys
+    got = ds[0][DEPTH_KEY].numpy()[0]  # mm
+    env = gym.make(env_id("click_to_grab"), obs_width=64, obs_height=36, include_depth=True)
+    try:
+        want = env.reset(seed=0)[0]["depth"]["overhead"][..., 0].astype(float)
+    finally:
+        env.close()
+    valid = want > 0
+    assert np.median(np.abs(got[valid] - want[valid])) < 5.0  # mm, through the 12-bit log quantizer
