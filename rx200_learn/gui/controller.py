@@ -345,8 +345,7 @@ class Controller:
                 self._last_detect = now
                 found = detect_blocks(rgb, depth, cal.camera, self.backend.board)
                 det = {"seq": seq, "blocks": [self._block_json(b, cal) for b in found.blocks],
-                       "rejected": [{"colour": r.colour, "reason": r.reason, "shape": r.shape,
-                                     "position_mm": _r(r.position)} for r in found.rejected]}
+                       "rejected": [self._rejection_json(r, cal) for r in found.rejected]}
             with self._lock:
                 self._frames.update(frames)
                 if det is not None and cal is self._cal:
@@ -365,6 +364,13 @@ class Controller:
             math.degrees(b.yaw), 1), "level": b.level, "side_mm": round(b.side_mm, 1), "pixel": _r(b.pixel),
             "corners_px": _r(px), "rect_px": _r(cal.world_to_rectified_px([x, y])),
             "rect_corners_px": _r(cal.world_to_rectified_px(corners)), "confidence": round(b.confidence, 2)}
+
+    @staticmethod
+    def _rejection_json(r, cal: Calibration) -> dict:
+        """A coloured region that is not a cube (a distractor), with why, where (mm) and its pixels."""
+        return {"colour": r.colour, "reason": r.reason, "shape": r.shape, "position_mm": _r(r.position),
+                "pixel": _r(cal.camera.project(np.array([r.position]))[0][0]),
+                "rect_px": _r(cal.world_to_rectified_px(r.position))}
 
     def _capture_and_calibrate(self, future: Future | None = None) -> None:
         """(arm loop) Take a fresh frame and calibrate on it in the perception thread."""

@@ -109,6 +109,15 @@ function draw(view) {
         (b.level > 1 ? ` x${b.level}` : ""), [centre[0] + 8 * k, centre[1] + 22 * k], "#fff", k);
     }
   }
+  if ($("show-detections").checked && S.detections) {
+    for (const r of S.detections.rejected) {  // distractors: a grey cross and the reason
+      const p = rect ? r.rect_px : r.pixel;
+      if (!p || r.reason.startsWith("covered")) continue;  // a cube under another: its stack is labelled
+      poly(ctx, [[p[0] - 6 * k, p[1] - 6 * k], [p[0] + 6 * k, p[1] + 6 * k]], "#bdbdbd", 2 * k, false);
+      poly(ctx, [[p[0] - 6 * k, p[1] + 6 * k], [p[0] + 6 * k, p[1] - 6 * k]], "#bdbdbd", 2 * k, false);
+      label(ctx, `${r.colour} ${r.shape}: not a cube`, [p[0] + 8 * k, p[1] + 16 * k], "#e0e0e0", k);
+    }
+  }
   if ($("show-teach").checked && S.teach && !rect) {
     S.teach.forEach((w) => {
       if (!w.pixel) return;
