@@ -136,6 +136,8 @@ class Controller:
         if not cfg.control_hz > 0 or not cfg.fps > 0 or not cfg.speed > 0:
             raise GuiError(f"control_hz, fps and speed must be positive, got {cfg.control_hz}, {cfg.fps}, "
                            f"{cfg.speed}")
+        if cfg.backend not in ("sim", "real"):
+            raise GuiError(f"--backend must be 'sim' or 'real', got {cfg.backend!r}")
         self.cfg = cfg
         self._factory = backend_factory
         self._lock = threading.RLock()

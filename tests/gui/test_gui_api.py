@@ -352,3 +352,16 @@ def test_record_a_dataset_with_rx200_record(client):
     assert rec["returncode"] == 0, rec["lines"]
     assert (Path(rec["dataset"]) / "meta" / "info.json").exists()
     assert any("1 episodes" in x or "1/1" in x for x in rec["lines"]), rec["lines"]
+
+
+def test_bad_settings_fail_before_anything_starts(tmp_path):
+    from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
+
+    with pytest.raises(GuiError, match="backend"):
+        Controller(GuiConfig(backend="moon"))
+    with pytest.raises(GuiError, match="positive"):
+        Controller(GuiConfig(fps=0))
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.gui", "--port=0", "--camera_width=500",
+                          "--camera_height=500", f"--output_dir={tmp_path}"], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 2 and "aspect" in out.stderr, out.stderr

@@ -14,8 +14,6 @@ from rx200_gui_testing import Client, save_screenshot
 
 from rx200_learn.vision.calibration import load_calibration
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
-
 
 @pytest.fixture(scope="module")
 def page(browser_context, panel):
