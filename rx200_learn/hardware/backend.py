@@ -110,6 +110,10 @@ class RealArmBackend:
         return obs, 0.0, success, bool(truncated), {"is_success": success, "score": float(success),
                                                     "reason": "", "task": self.task_description}
 
+    def set_torque(self, on: bool) -> None:
+        """Torque off to move the arm by hand (teaching), on to hold it where it was left."""
+        self.robot.set_torque(on)
+
     def close(self) -> None:
         """Rest (sleep pose, torque off once there) and disconnect."""
         try:

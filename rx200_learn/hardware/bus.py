@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 from collections.abc import Mapping
 
 import numpy as np
@@ -53,6 +54,22 @@ def describe_hardware_error(status: int) -> str:
     """Human-readable Hardware_Error_Status bits."""
     names = [name for bit, name in HARDWARE_ERROR_BITS.items() if status & (1 << bit)]
     return ", ".join(names) or f"unknown bits 0x{status:02x}"
+
+
+def warn_latency_timer(port: str) -> int | None:
+    """Warn when the USB-serial adapter's latency timer (FTDI default 16 ms, per read!) would slow the 30 Hz loop;
+    returns the timer (ms) when it can be read."""
+    name = os.path.basename(os.path.realpath(port))
+    path = f"/sys/bus/usb-serial/devices/{name}/latency_timer"
+    try:
+        with open(path) as f:
+            ms = int(f.read().strip())
+    except (OSError, ValueError):
+        return None
+    if ms > 1:
+        logger.warning("%s: USB latency timer is %d ms (each servo read waits for it); set it to 1: "
+                       "echo 1 | sudo tee %s (or Interbotix's udev rule)", port, ms, path)
+    return ms
 
 
 def default_calibration(servos: tuple[Servo, ...], model: RobotModel):
@@ -98,6 +115,7 @@ class RX200Bus:
 
     def connect(self) -> None:
         """Open the port and check that ids 1..7 answer with the RX200's models."""
+        warn_latency_timer(self.port)
         try:
             self.bus.connect(handshake=True)
         except (ConnectionError, RuntimeError) as e:

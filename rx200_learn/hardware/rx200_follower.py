@@ -198,6 +198,16 @@ class RX200Follower(Robot):
         (logger.info if report.torque_off else logger.error)("%s: %s", self, report.message)
         return report
 
+    def set_torque(self, on: bool) -> None:
+        """Torque off (move the arm by hand: teaching) or on again, holding the arm where the hand left it."""
+        self._require_connected()
+        if on:
+            self.arm.hold()  # goals := present first: a servo that gets torque drives to its Goal_Position
+            self.arm.torque_on()
+            self._last_goal = None
+        else:
+            self.arm.torque_off()
+
     def torque_off_if_resting(self) -> bool:
         """Torque off without moving, if the arm already rests at the sleep pose; True when it did."""
         from rx200_learn.hardware.motion import REST_TOLERANCE

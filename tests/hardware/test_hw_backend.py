@@ -76,3 +76,13 @@ def test_click_to_grab_needs_its_clicks_on_the_real_arm(backend_of):
 
     with pytest.raises(RX200Error, match="p1"):
         make_real_expert("click_to_grab", backend_of())
+
+
+def test_torque_off_for_teaching_then_on_holds_where_the_hand_left_it(backend_of, fake_arm, vclock):
+    b = backend_of()
+    b.reset()
+    b.set_torque(False)
+    fake_arm.move_by_hand("waist", 0.5)
+    b.set_torque(True)
+    vclock.sleep(1.0)
+    assert joints_of(fake_arm)[0] == pytest.approx(0.5, abs=3e-3)  # held there, no jump back

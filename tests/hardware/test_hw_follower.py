@@ -156,3 +156,32 @@ def test_the_lerobot_calibrate_flow(make_follower, fake_arm):
     again.connect(calibrate=False)
     assert all(fake_arm.servos[i].get("Torque_Enable") for i in range(1, 8))
     np.testing.assert_allclose([again.get_observation()[k] for k in ACTION_NAMES[:5]], joints_of(fake_arm), atol=2e-3)
+
+
+def test_lerobot_record_flags_build_a_follower_with_the_overhead_camera(fake_arm, l515, tmp_path):
+    """What lerobot-record does with our flags: parse (plugins), build the robot by its type, observe."""
+    import draccus
+    from conftest import ZeroPoseHelper
+    from lerobot.robots.utils import make_robot_from_config
+    from lerobot.scripts.lerobot_record import RecordConfig
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    cfg = draccus.parse(RecordConfig, args=[
+        "--robot.type=rx200_follower", "--robot.port=/dev/fake_rx200", "--robot.id=rec",
+        f"--robot.calibration_dir={tmp_path}",
+        f"--robot.cameras={{overhead: {{type: rx200_l515, serial_number_or_name: '{l515.serial}', width: 320, "
+        f"height: 180, fps: 30}}}}",
+        "--teleop.type=rx200_leader", "--teleop.port=/dev/leader", "--dataset.repo_id=local/x",
+        f"--dataset.root={tmp_path / 'ds'}", "--dataset.single_task=sort", "--dataset.push_to_hub=false"])
+    robot = make_robot_from_config(cfg.robot)
+    assert type(robot).__name__ == "RX200Follower"
+    assert robot.observation_features == {**dict.fromkeys(ACTION_NAMES, float), "overhead": (180, 320, 3)}
+    robot.prompt = ZeroPoseHelper(fake_arm)
+    robot.connect()
+    try:
+        obs = robot.get_observation()
+        assert obs["overhead"].shape == (180, 320, 3) and set(obs) == set(robot.observation_features)
+    finally:
+        robot.config.sleep_on_disconnect = False
+        robot.disconnect()
