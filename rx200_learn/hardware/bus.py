@@ -162,10 +162,6 @@ class RX200Bus:
                                          range_min=int(regs["Min_Position_Limit"][s.name]),
                                          range_max=int(regs["Max_Position_Limit"][s.name])) for s in self.servos}
 
-    def matches_calibration(self) -> bool:
-        """True when the servos hold exactly this calibration."""
-        return self.read_calibration() == self.calibration
-
     def configure(self, torque: bool = True, check_shadow: bool = True) -> None:
         """Write modes, directions, offsets and limits (EEPROM, torque off), re-attach the shadow, check that
         shoulder and shadow agree, set goals to the present pose, then torque on if asked."""
@@ -190,7 +186,7 @@ class RX200Bus:
             raise HardwareError(f"servo EEPROM did not take the calibration for {wrong}: {[stored[n] for n in wrong]}")
         if check_shadow:
             self.check_shadow()
-        self.hold()
+        self.hold(release_gripper=True)
         if torque:
             self.torque_on()
 
@@ -280,12 +276,14 @@ class RX200Bus:
         self._call("writing Goal_PWM", self.bus.sync_write, "Goal_PWM", {GRIPPER: pwm}, normalize=False)
         return pwm
 
-    def hold(self) -> np.ndarray:
-        """Stop where the arm is: goals := present positions, gripper PWM 0. Returns the held joints (rad)."""
+    def hold(self, release_gripper: bool = False) -> np.ndarray:
+        """Stop where the arm is: goals := present positions; the gripper keeps its grip (a held block is not
+        dropped) unless ``release_gripper`` (PWM 0). Returns the held joints (rad)."""
         ticks = self.present_ticks()
         self._call("writing Goal_Position", self.bus.sync_write, "Goal_Position", {n: ticks[n] for n in self.arm},
                    normalize=False)
-        self._call("writing Goal_PWM", self.bus.sync_write, "Goal_PWM", {GRIPPER: 0}, normalize=False)
+        if release_gripper:
+            self._call("writing Goal_PWM", self.bus.sync_write, "Goal_PWM", {GRIPPER: 0}, normalize=False)
         return self.joints(ticks)
 
     def recover_port(self) -> None:

@@ -101,12 +101,13 @@ def test_ctrl_c_stops_holds_and_rests(dataset, replay, fake_arm, capsys):
         if k == 20:
             os.kill(os.getpid(), signal.SIGINT)
 
+    handler = signal.getsignal(signal.SIGINT)
     code, _ = replay(dataset, on_frame=on_frame)
     report = report_of(capsys.readouterr().out)
     assert code == 130 and report["status"] == "interrupted" and 20 <= report["replayed"] <= 22
     assert report["stop"]["resting"] and report["stop"]["torque_off"]
     np.testing.assert_allclose(joints_of(fake_arm), SLEEP, atol=0.08)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is put back
+    assert signal.getsignal(signal.SIGINT) is handler  # the handler is put back
 
 
 def test_a_servo_error_mid_replay_stops_and_rests_without_the_limp_servo(dataset, replay, fake_arm, capsys):
