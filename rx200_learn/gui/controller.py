@@ -250,6 +250,10 @@ class Controller:
                     self._idle_step()
         except Cancelled:
             pass
+        except Exception as exc:  # noqa: BLE001  (a bug: say so on the page instead of freezing it silently)
+            traceback.print_exc()
+            self.backend_error = f"the arm loop stopped: {type(exc).__name__}: {exc}; restart rx200-gui"
+            self.log(self.backend_error, "error")
         finally:
             self.backend.close()
 
@@ -271,7 +275,7 @@ class Controller:
             self._blocks, self._detections, self._frames, self._latest = [], {"seq": 0, "blocks": [],
                                                                               "rejected": []}, {}, None
             self._held = None
-            self._perception.board = b.board
+            self._perception.board, self._perception.calibration = b.board, None
             self._scene = self._scene_info()
         self._publish_arm()
         self.log(f"{b.name} backend ready: camera {b.intrinsics.width}x{b.intrinsics.height}")
@@ -508,8 +512,12 @@ class Controller:
                 self._last_run = rec
 
     def _hold(self) -> None:
+        """Targets := the measured joints (the arm stays where it is)."""
         b = self.backend
-        b.command(b.joint_positions(), b.gripper_command())
+        try:
+            b.command(b.joint_positions(), b.gripper_command())
+        except (RX200Error, OSError) as exc:
+            self.log(f"could not hold the arm: {exc}", "error")
 
     def _execute(self, plan: Plan) -> dict:
         """(arm loop) Move through the plan's stages at the control rate; gripper changes wait GRIP_SECONDS."""
