@@ -13,6 +13,7 @@ Homing_Offset and Drive_Mode.
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import math
 import os
@@ -90,8 +91,12 @@ class RX200Bus:
     def __init__(self, port: str, calibration: Mapping | None = None, model: RobotModel | None = None,
                  wrist_angle_model: str = "xl430-w250", reversed_joints: tuple[str, ...] = ("elbow", "wrist_angle"),
                  gripper_pressure: float = 0.5):
+        if importlib.util.find_spec("dynamixel_sdk") is None:
+            raise HardwareError("the Dynamixel SDK is not installed: pip install 'lerobot[dynamixel]' "
+                                "(scripts/setup.sh installs it)")
         from lerobot.motors import Motor, MotorNormMode
         from lerobot.motors.dynamixel import DynamixelMotorsBus
+
 
         self.model = model or default_model()
         self.servos = servo_chain(wrist_angle_model, tuple(reversed_joints))
