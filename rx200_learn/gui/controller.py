@@ -175,6 +175,7 @@ class Controller:
         self._run: RunRecord | None = None
         self._last_run: RunRecord | None = None
         self._runs = 0
+        self._plot_cache: dict[tuple[str, int | None], bytes] = {}
         self._scene: dict = {}
         self._log: deque = deque(maxlen=60)
         self._torque = True
@@ -873,6 +874,25 @@ class Controller:
     def last_run(self) -> RunRecord | None:
         with self._lock:
             return self._last_run
+
+    def plot(self, kind: str) -> bytes:
+        """PNG of the last run: ``joints`` (Fig. 8) or ``path`` (Fig. 9); rendered once per run."""
+        from rx200_learn.gui import plots
+
+        draw = {"joints": plots.joints_png, "path": plots.path_png}.get(kind)
+        if draw is None:
+            raise GuiError(f"unknown plot {kind!r}; expected 'joints' or 'path'")
+        run = self.last_run()
+        key = (kind, None if run is None else run.run_id)
+        with self._lock:
+            png = self._plot_cache.get(key)
+        if png is None:
+            png = draw(run)
+            with self._lock:
+                if len(self._plot_cache) > 8:
+                    self._plot_cache.clear()
+                self._plot_cache[key] = png
+        return png
 
     def record(self, task: str, level, seed, episodes) -> dict:
         """Record expert episodes of a task to a LeRobot dataset (rx200-record in its own process)."""

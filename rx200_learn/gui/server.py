@@ -22,7 +22,6 @@ from urllib.parse import parse_qs, urlparse
 import draccus
 
 from rx200_learn.errors import RX200Error
-from rx200_learn.gui import plots
 from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
 
 STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; charset=utf-8",
@@ -117,10 +116,8 @@ class Handler(BaseHTTPRequestHandler):
             return None
         if path == "/api/world":
             return self._json(c.world_at(q.get("view", ["colour"])[0], _number(q, "u"), _number(q, "v")))
-        if path in ("/api/plot/joints.png", "/api/plot/path.png"):
-            run = c.last_run()
-            png = plots.joints_png(run) if path.endswith("joints.png") else plots.path_png(run)
-            return self._send(200, png, "image/png")
+        if path.startswith("/api/plot/") and path.endswith(".png"):
+            return self._send(200, c.plot(path[len("/api/plot/"):-4]), "image/png")
         return self._error(404, f"no such page {path!r}")
 
     # ------------------------------------------------------------------------------------------ POST

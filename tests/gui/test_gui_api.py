@@ -214,6 +214,8 @@ def test_teach_repeat_clear_and_plots(client):
     for kind in ("joints", "path"):
         status, ctype, png = client.raw(f"/api/plot/{kind}.png")
         assert status == 200 and ctype == "image/png" and png[:4] == b"\x89PNG" and len(png) > 20_000
+        assert client.raw(f"/api/plot/{kind}.png")[2] == png  # rendered once per run
+    assert client.raw("/api/plot/pie.png")[0] == 400
     assert client.post("/api/clear")[1] == {"waypoints": 0}
     assert client.post("/api/gripper", {"open": True})[0] == 200
     client.wait_idle()

@@ -46,6 +46,13 @@ def _wait_text(page, selector: str, text: str, timeout: float = 30_000) -> None:
                            timeout=timeout)
 
 
+def _wait_plots(page, run_id: int) -> None:
+    """Until both plots of the last run (Figs. 8-9) have loaded on the page."""
+    page.wait_for_function(f"() => ['plot-joints', 'plot-path'].every(id => {{ const i = document.getElementById(id);"
+                           f" return i.src.includes('run={run_id}') && i.complete && i.naturalWidth > 300; }})",
+                           timeout=20_000)
+
+
 def test_calibrate_button(page, api, artifacts):
     assert "not calibrated" in page.inner_text("#calib-result")
     page.click("#calibrate")
@@ -96,8 +103,8 @@ def test_click_to_grab_then_click_to_drop(page, api, panel, artifacts):
                                                              x["position_mm"][1] - target[1]) < 15
                    for x in s["detections"]["blocks"])
 
-    api.wait(arrived, 15, f"the {b['colour']} cube detected at the drop point {target[:2]}")
-    page.wait_for_timeout(600)  # a fresh frame on the page
+    s = api.wait(arrived, 15, f"the {b['colour']} cube detected at the drop point {target[:2]}")
+    _wait_plots(page, s["last_run"]["id"])
     save_screenshot(page, artifacts, "04_dropped.png")
 
 
@@ -121,10 +128,7 @@ def test_teach_and_repeat_with_plots(page, api, artifacts):
     s = api.wait(lambda s: s["busy"] is None and s["last_run"]["id"] > run_before, 60, "the repeat")
     assert s["last_run"]["name"] == "repeat" and s["last_run"]["result"]["status"] == "done"
     np.testing.assert_allclose(s["arm"]["q_deg"], [float(v) for v in poses[1]], atol=1.5)
-    rid = s["last_run"]["id"]
-    page.wait_for_function(f"() => ['plot-joints', 'plot-path'].every(id => {{ const i = document.getElementById(id);"
-                           f" return i.src.includes('run={rid}') && i.complete && i.naturalWidth > 300; }})",
-                           timeout=20_000)
+    _wait_plots(page, s["last_run"]["id"])
     measured = [float(page.inner_text(f"#jm-{i}")) for i in range(5)]
     np.testing.assert_allclose(measured, [float(v) for v in poses[1]], atol=1.5)
     assert "z" in page.inner_text("#tool-readout")
