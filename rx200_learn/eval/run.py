@@ -2,10 +2,14 @@
 
     rx200-eval --policy.type=expert --task=pick_and_sort --level=1 --episodes=20 --seed=0 --output_dir=DIR
     rx200-eval --policy.type=expert --policy.oracle=true --task=all --level=all --episodes=30 --workers=2
+    rx200-eval --policy.type=lerobot --policy.path=OUT/checkpoints/last/pretrained_model --suite=configs/eval/quick.yaml
+    rx200-eval --policy.type=random --task=click_to_grab --episodes=10 --videos=2
 
 Episode i of a cell is seeded seed + i (as lerobot-eval does). Writes DIR/eval_info.json (lerobot-eval's
-layout: per_task, per_group, overall) with a Wilson 95 % interval per cell, DIR/episodes.jsonl (seed,
-success, score, steps, simulated and wall seconds, failure reason) and prints a table.
+layout: per_task, per_group, overall) with a Wilson 95 % interval per cell, DIR/episodes.jsonl (task, level,
+seed, success, score, steps, simulated and wall seconds, failure reason), DIR/eval_table.md, videos of the first
+``--videos`` episodes of each cell in DIR/videos/, and prints the table. Finished episodes are appended to
+DIR/episodes.partial.jsonl while it runs, so an interrupted run keeps them.
 """
 
 from __future__ import annotations
@@ -19,18 +23,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import draccus
+import yaml
 from tqdm import tqdm
 
+from rx200_learn.errors import ConfigError
 from rx200_learn.eval.metrics import wilson_interval
+from rx200_learn.policies.factory import PolicySpec
 from rx200_learn.tasks.base import LEVELS
-
-POLICY_TYPES = ("expert",)
-
-
-@dataclass
-class PolicySpec:
-    type: str = "expert"  # expert (learned-policy adapters come with the policy work)
-    oracle: bool = False  # expert only: true block poses instead of the camera (ablation)
 
 
 @dataclass
@@ -40,52 +39,114 @@ class EvalConfig:
     level: str = "1"  # 1..4 or "all"
     episodes: int = 20  # per task and level
     seed: int = 0
+    suite: str = ""  # a YAML suite (configs/eval/*.yaml): its cells, episodes and seed replace the four above
     output_dir: str = "outputs/eval"
     workers: int = 1  # parallel processes (one render context each)
+    videos: int = 0  # save the first N episodes of every cell as DIR/videos/<task>_level<L>/seed_<S>.mp4
+
+
+def _levels(value, where: str) -> list[int]:
+    if str(value) == "all":
+        return list(LEVELS)
+    values = value if isinstance(value, list) else [value]
+    out = []
+    for v in values:
+        try:
+            lv = int(v)
+        except (TypeError, ValueError):
+            lv = None
+        if lv not in LEVELS:
+            raise ConfigError(f"{where}: level must be one of {list(LEVELS)} or 'all', got {v!r}")
+        out.append(lv)
+    return out
+
+
+def load_suite(path: str | Path) -> dict:
+    """A suite file: ``cells`` (list of {task: NAME or all, levels: L, [L..] or all}), ``episodes``, ``seed``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"--suite={path}: no such file (suites live in configs/eval/)")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("cells"), list) or not data["cells"]:
+        raise ConfigError(f"{path}: a suite needs a non-empty 'cells' list of {{task: ..., levels: ...}}")
+    for key in ("episodes", "seed"):
+        if not isinstance(data.get(key), int):
+            raise ConfigError(f"{path}: '{key}' must be an integer, got {data.get(key)!r}")
+    return data
 
 
 def _cells(cfg: EvalConfig) -> list[tuple[str, int]]:
+    """The (task, level) cells to run; applies the suite to cfg; ConfigError for anything invalid."""
     from rx200_learn.tasks.registry import task_names
 
     names = task_names()
-    tasks = list(names) if cfg.task == "all" else [cfg.task]
-    for t in tasks:
-        if t not in names:
-            raise ValueError(f"unknown task {t!r}; expected one of {sorted(names)} or 'all'")
-    lv = str(cfg.level)
-    if lv == "all":
-        levels = list(LEVELS)
+    if cfg.suite:
+        suite = load_suite(cfg.suite)
+        cfg.episodes, cfg.seed = suite["episodes"], suite["seed"]
+        specs = [(c.get("task"), c.get("levels", c.get("level", "all"))) for c in suite["cells"]]
+        where = cfg.suite
     else:
-        try:
-            levels = [int(lv)]
-        except ValueError:
-            raise ValueError(f"--level must be one of {list(LEVELS)} or 'all', got {cfg.level!r}") from None
-        if levels[0] not in LEVELS:
-            raise ValueError(f"--level must be one of {list(LEVELS)} or 'all', got {cfg.level!r}")
-    if cfg.policy.type not in POLICY_TYPES:
-        raise ValueError(f"--policy.type must be one of {list(POLICY_TYPES)}, got {cfg.policy.type!r}")
+        specs = [(cfg.task, cfg.level)]
+        where = "--level"
+    cells = []
+    for task, levels in specs:
+        tasks = list(names) if task == "all" else [task]
+        for t in tasks:
+            if t not in names:
+                raise ConfigError(f"unknown task {t!r}; expected one of {sorted(names)} or 'all'")
+            cells += [(t, lv) for lv in _levels(levels, where) if (t, lv) not in cells]
+    cfg.policy.check()
     if cfg.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
-    return [(t, lvl) for t in tasks for lvl in levels]
+        raise ConfigError(f"--episodes must be >= 1, got {cfg.episodes}")
+    if cfg.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {cfg.workers}")
+    return cells
 
 
-def _run_chunk(task: str, level: int, seeds: list[int], oracle: bool) -> list[dict]:
-    """Worker: one env, several seeds of one cell."""
+def _run_chunk(task: str, level: int, seeds: list[int], spec: PolicySpec, video_dir: str | None,
+               video_seeds: tuple[int, ...]) -> list[dict]:
+    """Worker: one env and one policy, several seeds of one cell."""
     import gymnasium as gym
 
     import rx200_learn  # noqa: F401  (registers the envs)
     from rx200_learn.envs.registration import env_id
-    from scripted_experts.runner import run_episode
+    from rx200_learn.envs.rollout import run_policy
+    from rx200_learn.eval.video import VideoWriter
 
-    env = gym.make(env_id(task), level=level, render_pixels=False)  # the expert renders its own camera
+    env = gym.make(env_id(task), level=level, **spec.env_kwargs())
     out = []
     try:
+        make_policy = spec.factory(env)
         for s in seeds:
-            r = run_episode(env, s, oracle)
-            out.append({"task": task, "level": level, **asdict(r)})
+            video = None
+            if video_dir is not None and s in video_seeds:
+                path = Path(video_dir) / f"{task}_level{level}" / f"seed_{s}.mp4"
+                video = VideoWriter(path, fps=env.unwrapped.control_hz / 2)
+            on_step = _every_other_frame(env, video) if video else None
+            try:
+                r = run_policy(env, make_policy, s, on_step=on_step)
+            finally:
+                if video:
+                    video.close()
+            out.append({"task": task, "level": level, **asdict(r),
+                        "video": str(video.path) if video else None})
     finally:
         env.close()
     return out
+
+
+def _every_other_frame(env, video):
+    """on_step hook: every second env frame into the video (half the control rate)."""
+    count = [0]
+
+    def on_step(_obs, _action, _info):
+        count[0] += 1
+        if count[0] % 2 == 0:
+            video.add(env.render())
+    return on_step
 
 
 def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
@@ -93,11 +154,14 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
     ``journal`` (JSON lines) as it completes, so an interrupted run keeps what it did."""
     cells = _cells(cfg)
     seeds = [cfg.seed + i for i in range(cfg.episodes)]
+    video_seeds = tuple(seeds[:max(0, cfg.videos)])
+    video_dir = str(Path(cfg.output_dir) / "videos") if video_seeds else None
     chunk = max(1, min(10, -(-cfg.episodes // max(1, cfg.workers))))
     jobs = [(t, lv, seeds[i:i + chunk]) for t, lv in cells for i in range(0, len(seeds), chunk)]
     t0 = time.perf_counter()
     records: list[dict] = []
-    bar = tqdm(total=len(cells) * cfg.episodes, desc="episodes", unit="ep", disable=not sys.stderr.isatty())
+    bar = tqdm(total=len(cells) * cfg.episodes, desc=f"{cfg.policy.label} episodes", unit="ep",
+               disable=not sys.stderr.isatty())
     log = open(journal, "a") if journal is not None else None
 
     def done(got: list[dict]) -> None:
@@ -112,10 +176,10 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
         if cfg.workers <= 1:
             for t, lv, ss in jobs:
                 for s in ss:
-                    done(_run_chunk(t, lv, [s], cfg.policy.oracle))
+                    done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds))
         else:
             with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
-                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy.oracle) for t, lv, ss in jobs]
+                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds) for t, lv, ss in jobs]
                 for f in as_completed(futs):
                     done(f.result())
     finally:
@@ -124,6 +188,13 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
             log.close()
     records.sort(key=lambda r: (r["task"], r["level"], r["seed"]))
     return summarise(cfg, records, time.perf_counter() - t0)
+
+
+def _limit(task: str) -> float:
+    """The task's episode time limit (simulated s; the course's 180 s sort, 600 s line-up)."""
+    from rx200_learn.tasks.registry import TASKS
+
+    return float(TASKS[task].max_episode_seconds)
 
 
 def summarise(cfg: EvalConfig, records: list[dict], seconds: float) -> dict:
@@ -135,7 +206,7 @@ def summarise(cfg: EvalConfig, records: list[dict], seconds: float) -> dict:
         group = f"{t}/level{lv}"
         per_task.append({"task_group": group, "task_id": 0, "metrics": {
             "sum_rewards": [r["score"] for r in rs], "max_rewards": [r["score"] for r in rs],
-            "successes": [r["success"] for r in rs], "video_paths": []}})
+            "successes": [r["success"] for r in rs], "video_paths": [r["video"] for r in rs if r.get("video")]}})
         per_group[group] = {
             "pc_success": 100.0 * k / len(rs), "avg_sum_reward": sum(r["score"] for r in rs) / len(rs),
             "n_episodes": len(rs), "wilson95": [100 * lo, 100 * hi],
@@ -148,18 +219,12 @@ def summarise(cfg: EvalConfig, records: list[dict], seconds: float) -> dict:
     return {"per_task": per_task, "per_group": per_group, "overall": {
         "pc_success": 100.0 * k / n if n else 0.0, "avg_sum_reward": sum(r["score"] for r in records) / max(n, 1),
         "n_episodes": n, "wilson95": [100 * lo, 100 * hi], "eval_s": seconds, "eval_ep_s": seconds / max(n, 1)},
-        "config": asdict(cfg), "episodes": records}
-
-
-def _limit(task: str) -> float:
-    """The task's episode time limit (simulated s; the course's 180 s sort, 600 s line-up)."""
-    from rx200_learn.tasks.registry import TASKS
-
-    return float(TASKS[task].max_episode_seconds)
+        "policy": cfg.policy.label, "config": asdict(cfg), "episodes": records}
 
 
 def table(result: dict) -> str:
-    lines = ["| task / level | success % | Wilson 95 % | score | sim s mean / max / limit | episodes |",
+    lines = [f"policy: {result.get('policy', '?')}", "",
+             "| task / level | success % | Wilson 95 % | score | sim s mean / max / limit | episodes |",
              "|---|---|---|---|---|---|"]
     for g, v in result["per_group"].items():
         lo, hi = v["wilson95"]
@@ -172,6 +237,17 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def write_results(out: Path, result: dict) -> None:
+    """DIR/eval_info.json (without the episodes), DIR/episodes.jsonl and DIR/eval_table.md."""
+    result = dict(result)
+    episodes = result.pop("episodes")
+    (out / "eval_info.json").write_text(json.dumps(result, indent=2))
+    with open(out / "episodes.jsonl", "w") as f:
+        for r in episodes:
+            f.write(json.dumps(r) + "\n")
+    (out / "eval_table.md").write_text(table(result) + "\n")
+
+
 def main(argv=None) -> int:
     cfg = draccus.parse(EvalConfig, args=argv)
     out = Path(cfg.output_dir)
@@ -181,21 +257,15 @@ def main(argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         journal.unlink(missing_ok=True)
         result = run(cfg, journal)
-    except ValueError as exc:
+        write_results(out, result)
+    except ConfigError as exc:
         print(f"rx200-eval: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"rx200-eval: cannot write to {out}: {exc}", file=sys.stderr)
         return 2
     journal.unlink(missing_ok=True)
-    episodes = result.pop("episodes")
-    (out / "eval_info.json").write_text(json.dumps(result, indent=2))
-    with open(out / "episodes.jsonl", "w") as f:
-        for r in episodes:
-            f.write(json.dumps(r) + "\n")
-    md = table(result)
-    (out / "eval_table.md").write_text(md + "\n")
-    print(md)
+    print(table(result))
     print(f"wrote {out / 'eval_info.json'} and episodes.jsonl")
     return 0
 

@@ -1,0 +1,115 @@
+"""``PolicySpec`` (the ``--policy.*`` flags of rx200-eval and friends) -> a Policy for an env.
+
+Types: ``expert`` (the scripted expert through the camera; ``oracle=true`` for ground truth, ablations only),
+``lerobot`` (a pretrained LeRobot checkpoint, ``path`` = .../pretrained_model), ``replay`` (open loop: the actions
+recorded for the same task, level and seed in the dataset at ``path``), ``random`` and ``hold`` baselines.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+from rx200_learn.errors import ConfigError
+
+POLICY_TYPES = ("expert", "lerobot", "replay", "random", "hold")
+IMAGE_KEY = "observation.images.overhead"
+
+
+@dataclass
+class PolicySpec:
+    type: str = "expert"  # expert | lerobot | replay | random | hold
+    oracle: bool = False  # expert: true block poses instead of the camera (ablation)
+    path: str = ""  # lerobot: a pretrained_model folder; replay: a recorded dataset's root
+    device: str = "cpu"  # lerobot: torch device
+    repo_id: str = "local/replay"  # replay: the dataset's repo id (local)
+
+    @property
+    def label(self) -> str:
+        """A short name for tables: expert, expert_oracle, lerobot:<type>:<folder>, replay, random, hold."""
+        if self.type == "expert":
+            return "expert_oracle" if self.oracle else "expert"
+        if self.type == "lerobot":
+            return f"lerobot:{_checkpoint_config(self.path).get('type', '?')}:{Path(self.path).resolve().parent.name}"
+        return self.type
+
+    def check(self) -> None:
+        """Raise ConfigError before any work if the spec cannot be built."""
+        if self.type not in POLICY_TYPES:
+            raise ConfigError(f"--policy.type must be one of {list(POLICY_TYPES)}, got {self.type!r}")
+        if self.type == "lerobot":
+            _checkpoint_config(self.path)
+        if self.type == "replay":
+            from rx200_learn.data.store import is_dataset
+
+            if not self.path or not is_dataset(self.path):
+                raise ConfigError(f"--policy.path={self.path!r} is not a recorded dataset (no meta/info.json); "
+                                  f"replay needs the dataset the actions come from")
+
+    def env_kwargs(self) -> dict:
+        """Env settings the policy needs: pixels only for policies that look at them, at the checkpoint's size."""
+        if self.type != "lerobot":
+            return {"render_pixels": False}
+        feats = _checkpoint_config(self.path).get("input_features", {})
+        extra = sorted(k for k in feats if k.startswith("observation.images.") and k != IMAGE_KEY)
+        if extra:
+            raise ConfigError(f"{self.path}: the checkpoint reads {extra}; rx200 envs provide only {IMAGE_KEY}")
+        if IMAGE_KEY not in feats:
+            return {"render_pixels": False}
+        _c, h, w = feats[IMAGE_KEY]["shape"]
+        return {"obs_width": int(w), "obs_height": int(h), "obs_crop": Fraction(w, h) != Fraction(16, 9)}
+
+    def factory(self, env) -> Callable[[], object]:
+        """``make_policy()`` for one env, called after each reset (adapters that are costly to load are loaded
+        once here and reused across episodes)."""
+        u = env.unwrapped
+        if self.type == "expert":
+            from scripted_experts.runner import make_expert
+
+            return lambda: make_expert(env, self.oracle)
+        if self.type == "lerobot":
+            from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+            adapter = LeRobotPolicy(self.path, self.device)
+
+            def lerobot():
+                adapter.task = u.task_description
+                return adapter
+            return lerobot
+        if self.type == "replay":
+            return _replay_factory(self.path, self.repo_id, env)
+        if self.type == "random":
+            from rx200_learn.policies.baselines import RandomPolicy
+
+            return lambda: RandomPolicy(env.action_space.low, env.action_space.high)
+        from rx200_learn.policies.baselines import HoldPolicy
+
+        return HoldPolicy
+
+
+def _checkpoint_config(path: str) -> dict:
+    cfg = Path(path) / "config.json"
+    if not path or not cfg.is_file():
+        raise ConfigError(f"--policy.path={path!r}: not a LeRobot pretrained policy folder (no config.json); pass "
+                          f"e.g. OUT/checkpoints/last/pretrained_model from rx200-train / lerobot-train")
+    return json.loads(cfg.read_text())
+
+
+def _replay_factory(root: str, repo_id: str, env) -> Callable[[], object]:
+    """Replays the recorded episode whose task, level and seed match the env's current episode."""
+    from rx200_learn.data.sources import ReplayPolicy, episode_actions
+    from rx200_learn.data.store import read_records
+
+    u = env.unwrapped
+    index = {(r["task"], int(r["level"]), int(r["seed"])): int(r["episode_index"]) for r in read_records(root)}
+
+    def replay():
+        key = (u.task.name, u.task.level, u.episode.seed)
+        if key not in index:
+            raise ConfigError(f"{root}: no recorded episode for task {key[0]} level {key[1]} seed {key[2]}; "
+                              f"evaluate replay on the seeds the dataset was recorded with")
+        return ReplayPolicy(episode_actions(root, index[key], repo_id))
+    return replay

@@ -1,0 +1,104 @@
+"""rx200-eval with every policy type, suites, videos and clear errors (small cases; the grid is the CLI's job)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rx200_learn  # noqa: F401
+from rx200_learn.envs.registration import env_id
+from rx200_learn.envs.rollout import run_policy
+from rx200_learn.errors import ConfigError
+from rx200_learn.eval.run import EvalConfig, _cells, load_suite
+from rx200_learn.policies.baselines import HoldPolicy, RandomPolicy
+from rx200_learn.policies.factory import PolicySpec
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def eval_cli(*args, check=True):
+    return subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", *args], capture_output=True, text=True,
+                          cwd=ROOT, check=check)
+
+
+def test_hold_never_moves_and_fails_at_the_time_limit():
+    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, max_episode_seconds=2.0)
+    try:
+        q0 = []
+        r = run_policy(env, HoldPolicy, 4, on_step=lambda obs, a, info: q0.append(obs["agent_pos"]))
+    finally:
+        env.close()
+    assert not r.success and r.reason  # the task says why it failed
+    assert r.steps == 60 and r.sim_seconds == pytest.approx(2.0)
+    assert np.ptp(np.array(q0)[:, :5], axis=0).max() < 0.02  # the arm stays where it started
+
+
+def test_random_policy_is_seeded_and_inside_the_bounds():
+    low, high = np.array([-1, -1, -1, -1, -1, 0.0]), np.array([1, 1, 1, 1, 1, 1.0])
+    p = RandomPolicy(low, high, hold_steps=3)
+    obs = {"agent_pos": np.zeros(6, np.float32)}
+    p.reset(7)
+    a = [p.select_action(obs) for _ in range(9)]
+    p.reset(7)
+    b = [p.select_action(obs) for _ in range(9)]
+    assert np.array_equal(np.array(a), np.array(b))
+    assert np.all(np.array(a) >= low - 1e-6) and np.all(np.array(a) <= high + 1e-6)
+    assert np.array_equal(a[0], a[2]) and not np.array_equal(a[2], a[3])  # a new target every 3 steps
+    with pytest.raises(ValueError):
+        RandomPolicy(high, low)
+
+
+def test_suites_expand_to_cells(tmp_path):
+    cfg = EvalConfig(suite=str(ROOT / "configs" / "eval" / "quick.yaml"))
+    cells = _cells(cfg)
+    assert cells == [("click_to_grab", 1), ("click_to_grab", 2), ("pick_and_sort", 1), ("pick_and_stack", 1)]
+    assert cfg.episodes == 10 and cfg.seed == 100000
+    full = EvalConfig(suite=str(ROOT / "configs" / "eval" / "full.yaml"))
+    assert len(_cells(full)) == 28
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("cells: [{task: click_to_grab, levels: [5]}]\nepisodes: 3\nseed: 0\n")
+    with pytest.raises(ConfigError, match="level must be one of"):
+        _cells(EvalConfig(suite=str(bad)))
+    bad.write_text("episodes: 3\n")
+    with pytest.raises(ConfigError, match="cells"):
+        load_suite(bad)
+    with pytest.raises(ConfigError, match="no such file"):
+        load_suite(tmp_path / "missing.yaml")
+
+
+def test_policy_spec_errors_before_any_work(tmp_path):
+    with pytest.raises(ConfigError, match="policy.type"):
+        PolicySpec(type="telepathy").check()
+    with pytest.raises(ConfigError, match="config.json"):
+        PolicySpec(type="lerobot", path=str(tmp_path)).check()
+    with pytest.raises(ConfigError, match="recorded dataset"):
+        PolicySpec(type="replay", path=str(tmp_path)).check()
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    (ckpt / "config.json").write_text(json.dumps({"type": "act", "input_features": {
+        "observation.images.overhead": {"type": "VISUAL", "shape": [3, 240, 320]},
+        "observation.state": {"type": "STATE", "shape": [6]}}}))
+    spec = PolicySpec(type="lerobot", path=str(ckpt))
+    spec.check()
+    assert spec.env_kwargs() == {"obs_width": 320, "obs_height": 240, "obs_crop": True}
+    assert spec.label.startswith("lerobot:act:")
+    assert PolicySpec().env_kwargs() == {"render_pixels": False}
+
+
+def test_eval_cli_baselines_suite_and_videos(tmp_path):
+    out = eval_cli("--policy.type=random", "--task=click_to_grab", "--level=1", "--episodes=1", "--seed=3",
+                   "--videos=1", f"--output_dir={tmp_path / 'random'}")
+    assert "policy: random" in out.stdout
+    info = json.loads((tmp_path / "random" / "eval_info.json").read_text())
+    assert info["policy"] == "random" and info["overall"]["n_episodes"] == 1
+    video = Path(info["per_task"][0]["metrics"]["video_paths"][0])
+    assert video.is_file() and video.stat().st_size > 1000
+    assert not (tmp_path / "random" / "episodes.partial.jsonl").exists()  # the journal is gone once complete
+    bad = eval_cli("--policy.type=lerobot", f"--policy.path={tmp_path}", check=False)
+    assert bad.returncode == 2 and "config.json" in bad.stderr
+    bad = eval_cli(f"--suite={tmp_path / 'nope.yaml'}", check=False)
+    assert bad.returncode == 2 and "no such file" in bad.stderr
