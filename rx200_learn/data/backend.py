@@ -26,6 +26,8 @@ class BackendSpec:
     include_depth: bool = False
     obs_crop: bool = False
     max_episode_seconds: float | None = None
+    port: str = "/dev/ttyDXL"  # real arm: the U2D2's serial port
+    robot_id: str = "rx200"  # real arm: LeRobot calibration id
 
 
 def make_backend(spec: BackendSpec):
@@ -47,12 +49,9 @@ def make_backend(spec: BackendSpec):
         except ImportError as exc:
             raise ConfigError(f"--backend=real needs {REAL_BACKEND} (the real-arm work), which cannot be imported "
                               f"here: {exc}. Use --backend=sim, or install the hardware extras.") from exc
-        try:
-            return RealArmBackend(obs_width=spec.obs_width, obs_height=spec.obs_height, fps=spec.fps,
-                                  include_depth=spec.include_depth)
-        except TypeError as exc:
-            raise ConfigError(f"{REAL_BACKEND} does not take (obs_width, obs_height, fps, include_depth): {exc}") \
-                from exc
+        return RealArmBackend(obs_width=spec.obs_width, obs_height=spec.obs_height, fps=spec.fps,
+                              include_depth=spec.include_depth, max_episode_seconds=spec.max_episode_seconds,
+                              task=spec.task, port=spec.port, robot_id=spec.robot_id)
     raise ConfigError(f"--backend must be one of {list(BACKENDS)}, got {spec.type!r}")
 
 

@@ -72,6 +72,8 @@ class RecordConfig:
     keep_failures: bool = False
     workers: int = 1  # local processes
     ray_address: str | None = None  # e.g. 127.0.0.1:6379 or "auto": shards run as Ray tasks
+    port: str = "/dev/ttyDXL"  # --backend=real: the arm's serial port
+    robot_id: str = "rx200"  # --backend=real: the arm's LeRobot calibration id
     resume: bool = False
     progress: bool = True
 
@@ -172,6 +174,8 @@ def plan(cfg: RecordConfig) -> Plan:
         raise ConfigError(f"{work} is left from an interrupted recording; pass --resume=true to continue it, or "
                           f"delete it")
     _writable(root)
+    if cfg.backend == "real":
+        _check_real_backend()
     cfg.source.check(cfg.backend)
     if cfg.ray_address:
         try:
@@ -179,12 +183,22 @@ def plan(cfg: RecordConfig) -> Plan:
         except ImportError:
             raise ConfigError("--ray_address needs Ray: pip install 'ray>=2.40'") from None
     spec = BackendSpec(cfg.backend, cfg.task, cfg.level, cfg.obs_width, cfg.obs_height, d.fps, d.include_depth,
-                       crop, cfg.episode_seconds)
+                       crop, cfg.episode_seconds, cfg.port, cfg.robot_id)
     features = dataset_features(cfg.obs_height, cfg.obs_width, _env_state_size(cfg) if cfg.backend == "sim"
                                 and d.environment_state else None, _max_blocks(), d.include_depth)
     if cfg.resume and is_dataset(root):
         _check_compatible(root, features, d.fps)
     return Plan(root, failures_root, work, features, spec, importlib.metadata.version("rx200-learn"))
+
+
+def _check_real_backend() -> None:
+    from rx200_learn.data.backend import REAL_BACKEND
+
+    try:
+        import rx200_learn.hardware.backend  # noqa: F401
+    except ImportError as exc:
+        raise ConfigError(f"--backend=real needs {REAL_BACKEND} (the real-arm work), which cannot be imported "
+                          f"here: {exc}. Use --backend=sim, or install the hardware extras.") from exc
 
 
 def _check_encoder(vcodec: str, preset) -> None:
@@ -250,6 +264,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
     lock = _lock(job.work)
     backend = make_backend(p.backend)
     source = cfg.source.build()
+    source.task, source.level = cfg.task, cfg.level
     store = _store(job.root, job.work, cfg, p)
     failures = _store(job.failures_root, job.work, cfg, p, "-failures") if cfg.keep_failures else None
     sim = cfg.backend == "sim"

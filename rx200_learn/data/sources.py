@@ -37,10 +37,10 @@ class SourceConfig(draccus.ChoiceRegistry):
 
 
 class Source:
-    """Base: one policy per episode, seeds as given."""
+    """Base: one policy per episode, seeds as given. ``task`` / ``level`` are set by the recorder."""
 
     name = "source"
-    needs_sim = False
+    task, level = "", 1
 
     def seed_for(self, index: int, seed: int) -> int:
         return seed
@@ -62,11 +62,11 @@ def _require_sim(name: str, backend) -> None:
 @SourceConfig.register_subclass("expert")
 @dataclass
 class ExpertSourceConfig(SourceConfig):
-    oracle: bool = False  # true block poses instead of the camera (ablations only)
+    oracle: bool = False  # true block poses instead of the camera (ablations only; sim)
 
     def check(self, backend_type: str) -> None:
-        if backend_type != "sim":
-            raise ConfigError("--source.type=expert drives the simulated arm (its camera); use --backend=sim")
+        if backend_type != "sim" and self.oracle:
+            raise ConfigError("--source.oracle=true reads the simulator's true poses; use --backend=sim")
 
     def build(self):
         return ExpertSource(self.oracle)
@@ -80,9 +80,13 @@ class ExpertSource(Source):
         self.name = "expert_oracle" if oracle else "expert"
 
     def policy(self, backend, seed, index):
+        """The camera-based expert: in sim through the env's world, on the arm through its L515."""
+        if not is_sim(backend):
+            from rx200_learn.hardware.expert import make_real_expert
+
+            return make_real_expert(self.task, backend, self.level)
         from scripted_experts.runner import make_expert
 
-        _require_sim(self.name, backend)
         return make_expert(backend, self.oracle)
 
 

@@ -150,3 +150,14 @@ def test_depth_is_recorded_as_a_lossless_depth_video(tmp_path):
         env.close()
     valid = want > 0
     assert np.median(np.abs(got[valid] - want[valid])) < 5.0  # mm, through the 12-bit log quantizer
+
+
+def test_real_backend_that_cannot_be_imported_is_a_clear_error(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "rx200_learn.hardware.backend", None)  # import fails
+    with pytest.raises(ConfigError, match="--backend=real needs rx200_learn.hardware.backend:RealArmBackend"):
+        plan(small_config(tmp_path / "ds", backend="real"))
+    with pytest.raises(ConfigError, match="keep_failures=true needs --backend=sim"):
+        plan(small_config(tmp_path / "ds", backend="real", keep_failures=True))
+    assert not any(tmp_path.iterdir())
