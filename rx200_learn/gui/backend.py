@@ -196,6 +196,11 @@ class RealBackend:
         depth = np.asarray(self._obs["depth"]["overhead"])
         return np.asarray(self._obs["pixels"]["overhead"]), (depth[..., 0] if depth.ndim == 3 else depth)
 
+    @property
+    def observation(self) -> dict:
+        """The latest observation (what an expert or policy gets)."""
+        return self._obs
+
     def joint_positions(self) -> np.ndarray:
         return np.asarray(self._obs["agent_pos"], float)[:5].copy()
 

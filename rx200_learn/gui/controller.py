@@ -772,8 +772,7 @@ class Controller:
     def _check_sim(self, what: str):
         b = self.backend
         if getattr(b, "env", None) is None:
-            raise GuiError(f"{what} needs the sim backend (the real arm runs tasks with rx200-record "
-                           f"--backend=real)")
+            raise GuiError(f"{what} needs the sim backend (on the real arm, set up the board by hand)")
         return b
 
     @staticmethod
@@ -807,9 +806,12 @@ class Controller:
         return {"task": task, "level": level, "seed": seed}
 
     def run_task(self, task: str, level, seed) -> dict:
-        """Sim: the scripted expert solves a seeded episode (through the camera), judged by the task."""
-        b = self._check_sim("running a task with the expert")
+        """The scripted expert solves the task through the camera: in the sim a seeded episode judged by the task,
+        on the real arm the board as it is (nothing judges it there)."""
+        b = self.backend
         task, level, seed = self._task_args(task, level, seed)
+        if getattr(b, "env", None) is None:
+            return self._run_task_real(task, level)
 
         def job():
             from scripted_experts.runner import run_episode
@@ -847,6 +849,45 @@ class Controller:
 
         self._submit(f"expert {task} L{level} seed {seed}", job)
         return {"task": task, "level": level, "seed": seed}
+
+    def _run_task_real(self, task: str, level: int) -> dict:
+        if task == "click_to_grab":
+            raise GuiError("click_to_grab on the real arm: click the cube, then the place, on the colour view")
+        b = self.backend
+        from rx200_learn.tasks.registry import make_task
+
+        limit = make_task(task, level).max_episode_seconds
+
+        def job():
+            try:
+                from rx200_learn.hardware.expert import make_real_expert
+            except ImportError as exc:
+                raise GuiError(f"the real-arm expert (rx200_learn.hardware.expert) is not available: {exc}") from exc
+            with self._lock:
+                self._plan, self._plan_info = None, None
+            expert = make_real_expert(task, b.arm, level)
+            expert.reset()
+            t0, grip = b.time, None
+            while not expert.done:
+                action = expert.select_action(b.observation)
+                if grip is not None and (action[5] < 0.5) != grip:
+                    self._run.mark("close" if action[5] < 0.5 else "open")
+                grip = bool(action[5] < 0.5)
+                b.command(action[:5], float(action[5]))
+                b.step(self._dt)
+                t = b.time - t0
+                with self._lock:
+                    self._progress = {"stage": f"{t:.1f} / {limit:.0f} s, {expert.moves} moves",
+                                      "fraction": min(t / limit, 1.0)}
+                self._tick()
+                if t > limit:
+                    raise GuiError(f"{task}: the expert did not finish within the task's {limit:.0f} s")
+            log = f"; last: {expert.log[-1]}" if expert.log else ""
+            return {"message": f"{task} L{level} on the real arm: {expert.moves} moves, {expert.failures} failures "
+                               f"(check the board: nothing judges it here){log}"}
+
+        self._submit(f"expert {task} L{level} (real arm)", job)
+        return {"task": task, "level": level}
 
     def select_backend(self, name: str) -> dict:
         """Switch between the sim and the real arm (the new one is opened before the old one is closed)."""

@@ -148,6 +148,9 @@ class FakeRealArm:
         w = self.env.unwrapped.world
         self.robot = SimpleNamespace(model=w.robot, arm=_FakeBus(self.env))
         self.camera = SimpleNamespace(intrinsics=w.camera.intrinsics.scaled(obs_width, obs_height))
+        from scripted_experts.perception import SimCamera
+
+        self.camera_source, self.fps = SimCamera(w), float(fps)  # what the real-arm expert looks through
         self.kwargs = kw
         self.actions = 0
         self.closed = False

@@ -335,7 +335,16 @@ def test_real_arm_path_with_a_fake_arm(client, monkeypatch):
     time.sleep(0.5)
     assert arm.robot.arm.calls == ["torque_off", "hold", "torque_on"]  # goals := the pose, then torque
     assert arm.actions > n > 0  # the loop keeps streaming targets to the arm
-    assert client.post("/api/task", {"task": "click_to_grab"})[0] == 400  # the expert runs on the sim only
+    status, err = client.post("/api/task", {"task": "click_to_grab"})
+    assert status == 400 and "click" in err["error"]  # on the real arm the page's clicks are click_to_grab
+    assert client.post("/api/scene", {"task": "pick_and_sort"})[0] == 400  # a real board is set up by hand
+    status, r = client.post("/api/task", {"task": "pick_and_sort", "level": 1})
+    assert status == 200, r
+    s = client.wait(lambda s: "moves" in s["progress"].get("stage", ""), 30, "the real-arm expert's progress")
+    assert s["busy"] == "expert pick_and_sort L1 (real arm)"
+    client.post("/api/stop")
+    s = client.wait_idle(20)
+    assert s["last_run"]["result"]["status"] == "stopped" and s["last_run"]["samples"] > 0
     assert client.post("/api/backend", {"name": "sim"})[0] == 200
     s = client.wait(lambda s: s["busy"] is None and s["backend"]["name"] == "sim", 60, "the sim backend")
     assert arm.closed and s["backend"]["error"] == ""

@@ -190,7 +190,7 @@ function render() {
     $(id).disabled = !!s.busy;
   const sim = s.backend.name === "sim";
   $("new-scene").disabled = !!s.busy || !sim;
-  $("run-task").disabled = !!s.busy || !sim;
+  $("run-task").disabled = !!s.busy;
   $("torque-row").style.display = sim ? "none" : "flex";
 
   // calibration
@@ -258,7 +258,7 @@ function render() {
     $("plot-path").src = `/api/plot/path.png?run=${lastRunId}`;
     const r = s.last_run.result || {};
     $("run-name").textContent = `${s.last_run.name}: ${r.status || ""} (${s.last_run.duration_s} s)`;
-    if (r.episode) $("task-result").textContent = r.message;
+    if (s.last_run.name.startsWith("expert")) $("task-result").textContent = r.message || r.error || r.status;
   }
   $("log").innerHTML = s.log.slice().reverse().map((l) => `<li class="${l.level}">${l.time} ${l.message}</li>`).join("");
   for (const v of VIEWS) draw(v);
