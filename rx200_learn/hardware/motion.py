@@ -18,6 +18,8 @@ from rx200_learn.robot.timing import paper_move_time
 
 logger = logging.getLogger(__name__)
 
+LIFT_BELOW_MM = 80.0  # a stop first lifts the tool straight up when it is lower than this (clear of the blocks)
+LIFT_MM = 60.0
 REST_TOLERANCE = 0.08  # rad: the arm counts as resting at a pose within this of it
 SETTLE_TIMEOUT_S = 3.0  # extra time a move may take beyond its profile before it counts as blocked
 POLL_S = 0.02
@@ -80,6 +82,22 @@ def move_to(arm, q_goal, clock: Clock, slow_factor: float = 1.0, gripper: float 
         arm.check_errors(limp)
 
 
+def lift_pose(q, model=None) -> np.ndarray | None:
+    """Joints (5,) that put the tool LIFT_MM straight above where it is, same pitch and roll, when it is below
+    LIFT_BELOW_MM; None when it is high enough or the lift is out of reach."""
+    from rx200_learn.errors import UnreachableError
+    from rx200_learn.robot import forward, inverse, tool_pitch, tool_roll
+
+    T = forward(np.asarray(q, float), model)
+    if T[2, 3] >= LIFT_BELOW_MM:
+        return None
+    target = T[:3, 3] + np.array([0.0, 0.0, LIFT_MM])
+    try:
+        return inverse(target, float(tool_pitch(T)), float(tool_roll(T)), q_ref=np.asarray(q, float), model=model)[0]
+    except UnreachableError:
+        return None
+
+
 @dataclass(frozen=True)
 class StopReport:
     """What the safe stop did: where it held, whether it reached the sleep pose, whether torque is off."""
@@ -91,7 +109,8 @@ class StopReport:
 
 
 def stop_and_rest(arm, sleep_pose, clock: Clock, slow_factor: float = 1.5) -> StopReport:
-    """Stop and hold, move slowly to the sleep pose, and turn the torque off only once the arm rests there.
+    """Stop and hold, lift the tool if it is low, move slowly to the sleep pose, and turn the torque off only once
+    the arm rests there.
 
     Servos that already faulted (limp) are left out; the others still take the arm to rest. Never raises: if the
     arm cannot get to rest (a new error, blocked), torque stays on where it can hold, and the report says to
@@ -104,6 +123,9 @@ def stop_and_rest(arm, sleep_pose, clock: Clock, slow_factor: float = 1.5) -> St
         return StopReport(np.full(5, np.nan), False, False,
                           f"could not even hold the arm ({e}); support the arm and switch its power off")
     try:
+        up = None if limp else lift_pose(held, arm.model)
+        if up is not None:  # straight up first, so a low tool does not sweep through the blocks
+            move_to(arm, up, clock, slow_factor=slow_factor, gripper=None)
         move_to(arm, sleep_pose, clock, slow_factor=slow_factor, gripper=None, limp=limp)
     except (HardwareError, ServoError) as e:
         try:

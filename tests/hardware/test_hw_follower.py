@@ -185,3 +185,25 @@ def test_lerobot_record_flags_build_a_follower_with_the_overhead_camera(fake_arm
     finally:
         robot.config.sleep_on_disconnect = False
         robot.disconnect()
+
+
+def test_a_stop_near_the_board_lifts_the_tool_first(follower, fake_arm):
+    from rx200_learn.robot import forward, inverse
+
+    low = inverse([120.0, 260.0, 20.0], -np.pi / 2, 0.0)[0]
+    follower.move_to(low)
+    heights = []
+    orig = fake_arm._start_move
+
+    def spy(s):
+        orig(s)
+        if s.id == 1:
+            heights.append(forward(np.array([fake_arm.servos[i].joint_from_present(fake_arm.servos[i].get(
+                "Goal_Position")) for i in (1, 2, 4, 5, 6)]))[2, 3])
+
+    fake_arm._start_move = spy
+    report = follower.stop_and_rest()
+    assert report.torque_off
+    moves = [h for h in heights if h > 25.0]  # goals after the hold (which stays at 20 mm)
+    assert moves[0] == pytest.approx(20.0 + 60.0, abs=1.0)  # straight up 60 mm first, then to sleep
+    np.testing.assert_allclose(joints_of(fake_arm), [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
