@@ -23,12 +23,12 @@ def _dist(b: Block, xy) -> float:
     return math.hypot(b.position[0] - xy[0], b.position[1] - xy[1])
 
 
-def _free(xy, blocks: list[Block], expert: ScriptedExpert, clearance: float) -> bool:
+def _free(xy, blocks: list[Block], expert: ScriptedExpert, clearance: float, edge: float = EDGE["large"]) -> bool:
     """No detected cube within ``clearance`` mm (centre to centre) and nothing at all (distractors too) standing
-    within 0.7 ``clearance`` mm in the height map."""
+    on the footprint of a cube of ``edge`` mm placed there (a disc of 0.6 edge + 3 mm in the height map)."""
     if any(_dist(b, xy) < clearance for b in blocks):
         return False
-    r = 0.7 * clearance
+    r = 0.6 * edge + 3.0
     return expert.free_radius(*xy, r) >= r
 
 
@@ -85,7 +85,7 @@ class ZoneSort:
         todo = sorted((b for b in blocks if not self.inside(b)), key=lambda b: -b.height)
         for b in todo:
             for xy in self.slots(b.size):
-                if _free(xy, blocks, expert, EDGE[b.size] + 6) and expert.reachable(*xy, EDGE[b.size]):
+                if _free(xy, blocks, expert, EDGE[b.size] + 6, EDGE[b.size]) and expert.reachable(*xy, EDGE[b.size]):
                     return PickPlace(b, xy, yaw=0.0)
         return None
 

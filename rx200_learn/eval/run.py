@@ -35,7 +35,7 @@ from rx200_learn.tasks.base import LEVELS
 @dataclass
 class EvalConfig:
     policy: PolicySpec = field(default_factory=PolicySpec)
-    task: str = "pick_and_sort"  # a task name or "all"
+    task: str = "pick_and_sort"  # a task name, several (comma-separated, run in that order) or "all"
     level: str = "1"  # 1..4 or "all"
     episodes: int = 20  # per task and level
     seed: int = 0
@@ -93,7 +93,7 @@ def _cells(cfg: EvalConfig) -> list[tuple[str, int]]:
         where = "--level"
     cells = []
     for task, levels in specs:
-        tasks = list(names) if task == "all" else [task]
+        tasks = list(names) if task == "all" else [t.strip() for t in str(task).split(",") if t.strip()]
         for t in tasks:
             if t not in names:
                 raise ConfigError(f"unknown task {t!r}; expected one of {sorted(names)} or 'all'")
