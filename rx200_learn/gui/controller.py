@@ -19,7 +19,6 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from rx200_learn.errors import RX200Error
@@ -37,6 +36,15 @@ from rx200_learn.gui.motion import (
     plan_repeat,
     stage_samples,
     tool_summary,
+)
+from rx200_learn.gui.overlays import (
+    block_json,
+    calibration_json,
+    depth_colour,
+    grid_json,
+    jpeg,
+    rejection_json,
+    rounded,
 )
 from rx200_learn.gui.recording import Recorder
 from rx200_learn.vision.calibration import Calibration, calibrate, save_calibration
@@ -104,28 +112,6 @@ class _LatestFrames:
 
     def depth(self) -> np.ndarray:
         return self._c._latest[1]
-
-
-def _jpeg(rgb: np.ndarray, quality: int = 80) -> bytes:
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
-    return buf.tobytes()
-
-
-def depth_colour(depth: np.ndarray) -> np.ndarray:
-    """Depth (H, W) uint16 mm as an RGB image: near bright (turbo colour map, 1-99 % range), no return black."""
-    valid = depth > 0
-    out = np.zeros((*depth.shape, 3), np.uint8)
-    if not valid.any():
-        return out
-    lo, hi = np.percentile(depth[valid], [1, 99])
-    norm = np.clip((hi - depth.astype(np.float32)) / max(hi - lo, 1.0) * 255, 0, 255).astype(np.uint8)
-    out = cv2.cvtColor(cv2.applyColorMap(norm, cv2.COLORMAP_TURBO), cv2.COLOR_BGR2RGB)
-    out[~valid] = 0
-    return out
-
-
-def _r(a, nd=1) -> list:
-    return np.round(np.asarray(a, float), nd).tolist()
 
 
 class Controller:
@@ -290,10 +276,10 @@ class Controller:
     def _publish_arm(self) -> None:
         b = self.backend
         q = b.joint_positions()
-        arm = {"t": round(b.time, 3), "q_rad": _r(q, 4), "q_deg": _r(np.degrees(q), 2),
-               "target_deg": _r(np.degrees(b.joint_targets()), 2), "gripper_command": round(b.gripper_command(), 3),
-               "gripper_measured": round(b.gripper_position(), 3), "gripper_gap_mm": round(b.gripper_gap(), 1),
-               "tool": tool_summary(q)}
+        arm = {"t": round(b.time, 3), "q_rad": rounded(q, 4), "q_deg": rounded(np.degrees(q), 2),
+               "target_deg": rounded(np.degrees(b.joint_targets()), 2),
+               "gripper_command": round(b.gripper_command(), 3), "gripper_measured": round(b.gripper_position(), 3),
+               "gripper_gap_mm": round(b.gripper_gap(), 1), "tool": tool_summary(q)}
         with self._lock:
             self._arm = arm
 
@@ -343,41 +329,22 @@ class Controller:
     def _process_frame(self, rgb: np.ndarray, depth: np.ndarray, seq: int) -> None:
         try:
             cal = self._cal
-            frames = {"colour": (seq, _jpeg(rgb)), "depth": (seq, _jpeg(depth_colour(depth)))}
+            frames = {"colour": (seq, jpeg(rgb)), "depth": (seq, jpeg(depth_colour(depth)))}
             det = None
             if cal is not None:
-                frames["rectified"] = (seq, _jpeg(cal.rectify(rgb)))
+                frames["rectified"] = (seq, jpeg(cal.rectify(rgb)))
             now = time.monotonic()
             if cal is not None and now - self._last_detect >= DETECT_PERIOD_S:
                 self._last_detect = now
                 found = detect_blocks(rgb, depth, cal.camera, self.backend.board)
-                det = {"seq": seq, "blocks": [self._block_json(b, cal) for b in found.blocks],
-                       "rejected": [self._rejection_json(r, cal) for r in found.rejected]}
+                det = {"seq": seq, "blocks": [block_json(b, cal) for b in found.blocks],
+                       "rejected": [rejection_json(r, cal) for r in found.rejected]}
             with self._lock:
                 self._frames.update(frames)
                 if det is not None and cal is self._cal:
                     self._blocks, self._detections = found.blocks, det
         except Exception as exc:  # noqa: BLE001  (a bad frame must not stop the panel; say why)
             self.log(f"frame processing failed: {type(exc).__name__}: {exc}", "error")
-
-    def _block_json(self, b: Block, cal: Calibration) -> dict:
-        x, y, z = b.position
-        h = b.side_mm / 2
-        c, s = math.cos(b.yaw), math.sin(b.yaw)
-        corners = np.array([[x + c * dx - s * dy, y + s * dx + c * dy, z]
-                            for dx, dy in ((-h, -h), (h, -h), (h, h), (-h, h))])
-        px, _ = cal.camera.project(corners)
-        return {"colour": b.colour, "size": b.size, "position_mm": _r(b.position), "yaw_deg": round(
-            math.degrees(b.yaw), 1), "level": b.level, "side_mm": round(b.side_mm, 1), "pixel": _r(b.pixel),
-            "corners_px": _r(px), "rect_px": _r(cal.world_to_rectified_px([x, y])),
-            "rect_corners_px": _r(cal.world_to_rectified_px(corners)), "confidence": round(b.confidence, 2)}
-
-    @staticmethod
-    def _rejection_json(r, cal: Calibration) -> dict:
-        """A coloured region that is not a cube (a distractor), with why, where (mm) and its pixels."""
-        return {"colour": r.colour, "reason": r.reason, "shape": r.shape, "position_mm": _r(r.position),
-                "pixel": _r(cal.camera.project(np.array([r.position]))[0][0]),
-                "rect_px": _r(cal.world_to_rectified_px(r.position))}
 
     def _capture_and_calibrate(self, future: Future | None = None) -> None:
         """(arm loop) Take a fresh frame and calibrate on it in the perception thread."""
@@ -401,46 +368,18 @@ class Controller:
         except (RX200Error, ValueError) as exc:
             self.log(f"calibration failed: {exc}", "error")
             raise
-        tags = []
-        for d in cal.detections:
-            reproj, _ = cal.camera.project(b.board.tags.corners(d.tag_id))
-            err = np.linalg.norm(reproj - d.corners, axis=1)
-            tags.append({"id": int(d.tag_id), "corners_px": _r(d.corners), "centre_px": _r(d.centre),
-                         "reprojected_px": _r(reproj), "error_px": round(float(err.mean()), 3),
-                         "decision_margin": round(float(d.decision_margin), 1)})
-        cam = cal.camera
-        info = {"timestamp": cal.timestamp, "tag_family": cal.tag_family, "tag_ids": [int(i) for i in cal.tag_ids],
-                "reprojection_rms_px": round(cal.reprojection_rms_px, 3),
-                "reprojection_max_px": round(cal.reprojection_max_px, 3), "tags": tags,
-                "camera_position_mm": _r(cam.position), "camera_tilt_deg": round(
-                    float(np.degrees(np.arccos(np.clip(-cam.camera_to_world[2, 2], -1, 1)))), 2),
-                "rectified_size": list(cal.rectified_size)}
-        if truth is not None:
-            dt, dr = cal.camera_pose_error(truth)
-            info["sim_truth_error"] = {"position_mm": round(dt, 2), "rotation_deg": round(dr, 3)}
+        info = calibration_json(cal, b.board, truth)
         try:
             info["file"] = str(save_calibration(cal, Path(self.cfg.output_dir) / "calibration.yaml"))
         except OSError as exc:
             self.log(f"calibration not saved: {exc}", "warning")
-        grid = self._grid_points(cal, b.board)
+        grid = grid_json(cal, b.board)
         with self._lock:
             self._cal, self._cal_info, self._grid = cal, info, grid
             self._perception.calibration = cal
-        self.log(f"calibrated: {len(tags)} tags {info['tag_ids']}, reprojection rms "
+        self.log(f"calibrated: {len(info['tags'])} tags {info['tag_ids']}, reprojection rms "
                  f"{info['reprojection_rms_px']:.3f} px")
         return info
-
-    @staticmethod
-    def _grid_points(cal: Calibration, board) -> dict:
-        """Fig. 6: the board's grid intersections (z = 0) projected into the image and the rectified view."""
-        (x0, x1), (y0, y1) = board.x_range, board.y_range
-        s = board.grid_spacing
-        xs = np.arange(math.ceil(x0 / s) * s, x1 + 1e-9, s)
-        ys = np.arange(math.ceil(y0 / s) * s, y1 + 1e-9, s)
-        pts = np.array([(x, y, 0.0) for y in ys for x in xs])
-        px, _ = cal.camera.project(pts)
-        return {"spacing_mm": s, "world_mm": _r(pts[:, :2], 0), "image_px": _r(px),
-                "rect_px": _r(cal.world_to_rectified_px(pts))}
 
     # ------------------------------------------------------------------------------------------ jobs
     def _submit(self, name: str, fn: Callable, plan: Plan | None = None) -> None:
@@ -462,11 +401,11 @@ class Controller:
         info = plan.summary(None if cal is None else (lambda p: cal.camera.project(p)[0]))
         if cal is not None:
             for s in info["stages"]:
-                s["rect_px"] = _r(cal.world_to_rectified_px(s["tool_mm"]))
+                s["rect_px"] = rounded(cal.world_to_rectified_px(s["tool_mm"]))
             traj = self._path_preview(plan)
             if len(traj):
-                info["path_px"] = _r(cal.camera.project(traj)[0])
-                info["path_rect_px"] = _r(cal.world_to_rectified_px(traj))
+                info["path_px"] = rounded(cal.camera.project(traj)[0])
+                info["path_rect_px"] = rounded(cal.world_to_rectified_px(traj))
         return info
 
     def _path_preview(self, plan: Plan) -> np.ndarray:
@@ -575,7 +514,7 @@ class Controller:
                             "realtime": bool(b.realtime) if b else None, "torque": self._torque,
                             "camera": [b.intrinsics.width, b.intrinsics.height] if b else None},
                 "arm": self._arm, "joint_names": list(JOINT_NAMES),
-                "joint_limits_deg": _r(np.degrees([b.robot.joint_lower, b.robot.joint_upper]), 1) if b else None,
+                "joint_limits_deg": rounded(np.degrees([b.robot.joint_lower, b.robot.joint_upper]), 1) if b else None,
                 "busy": self._job, "progress": self._progress,
                 "frames": {k: v[0] for k, v in self._frames.items()},
                 "calibration": self._cal_info, "grid": self._grid, "detections": self._detections,
@@ -588,10 +527,10 @@ class Controller:
         cal = self._cal
         out = []
         for i, w in enumerate(self._teach):
-            d = {"index": i + 1, "q_deg": _r(np.degrees(w["q"]), 1), "gripper": w["gripper"], "tool": w["tool"]}
+            d = {"index": i + 1, "q_deg": rounded(np.degrees(w["q"]), 1), "gripper": w["gripper"], "tool": w["tool"]}
             if cal is not None:
                 p = [w["tool"]["x"], w["tool"]["y"], w["tool"]["z"]]
-                d["pixel"] = _r(cal.camera.project(np.array([p]))[0][0])
+                d["pixel"] = rounded(cal.camera.project(np.array([p]))[0][0])
             out.append(d)
         return out
 
