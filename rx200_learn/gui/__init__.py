@@ -2,6 +2,6 @@
 
 ``server`` (HTTP + CLI), ``controller`` (arm loop and perception threads), ``backend`` (sim env or real arm),
 ``motion`` (click to grab / drop, teach and repeat), ``overlays`` (what the views draw, as JSON), ``plots`` (the
-paper's Figs. 8-9), ``recording``
-(rx200-record from the page), ``static/`` (the page: HTML, JS, CSS; no external scripts).
+paper's Figs. 8-9), ``recording`` (rx200-record from the page), ``static/`` (the page: HTML, JS, CSS; no external
+scripts).
 """
