@@ -1,6 +1,6 @@
-"""One recorded episode: a Policy drives a backend from a seeded reset until success, the time limit, or the
-policy being done (then ``settle_steps`` more steps for the blocks to come to rest, as the expert runner does).
-Every control step becomes one dataset frame (the observation before the step, the action, its outcome)."""
+"""One recorded episode: the shared rollout loop (``rx200_learn.envs.rollout.run_policy``) with a tap on the
+backend that turns every control step into one dataset frame (the observation before the step, the action, the
+step's reward / success) and marks the last frame done."""
 
 from __future__ import annotations
 
@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rx200_learn.data.features import make_frame
-from rx200_learn.policies.base import is_done
-from scripted_experts.runner import SETTLE_STEPS
+from rx200_learn.envs.rollout import SETTLE_STEPS, run_policy
 
 
 @dataclass
@@ -32,47 +31,70 @@ class EpisodeOutcome:
     timing: dict = field(default_factory=dict)
 
 
+class _Tap:
+    """Wraps a backend (gym env or real arm): remembers the observation before each step and times reset / step."""
+
+    def __init__(self, backend, fps: float):
+        self.backend, self.fps = backend, fps
+        self.obs = None
+        self.last = None
+        self.instruction = ""
+        self.t_reset = self.t_step = 0.0
+
+    @property
+    def unwrapped(self):
+        return self.backend.unwrapped
+
+    @property
+    def metadata(self):
+        return getattr(self.backend, "metadata", {"render_fps": self.fps})
+
+    def reset(self, **kw):
+        t = time.perf_counter()
+        self.obs, info = self.backend.reset(**kw)
+        self.instruction = str(info.get("task") or getattr(self.unwrapped, "task_description", "") or "")
+        self.t_reset += time.perf_counter() - t
+        return self.obs, info
+
+    def step(self, action):
+        t = time.perf_counter()
+        nobs, reward, terminated, truncated, info = self.backend.step(action)
+        self.t_step += time.perf_counter() - t
+        self.last = (self.obs, reward, info)
+        self.obs = nobs
+        return nobs, reward, terminated, truncated, info
+
+
 def run_episode(backend, make_policy: Callable, seed: int, fps: float, features: dict,
-                on_frame: Callable[[dict], None], settle_steps: int = SETTLE_STEPS,
-                on_step: Callable[[dict, np.ndarray, dict], None] | None = None) -> EpisodeOutcome:
-    """Run one episode; ``make_policy()`` is called after the reset (experts read the episode from the env).
-    ``on_frame(frame)`` receives each dataset frame; ``on_step(obs, action, info)`` (optional) each step."""
+                on_frame: Callable[[dict], None], settle_steps: int = SETTLE_STEPS) -> EpisodeOutcome:
+    """Run one episode with ``run_policy``; ``on_frame(frame)`` receives each dataset frame in order (a frame is
+    handed on once the next step shows it was not the last)."""
+    tap = _Tap(backend, fps)
+    actions: list[np.ndarray] = []
+    pending: list[tuple] = []
+    t_write = 0.0
+
+    def emit(done: bool) -> None:
+        nonlocal t_write
+        t = time.perf_counter()
+        obs, action, reward, info = pending.pop()
+        on_frame(make_frame(obs, action, float(reward), done, bool(info.get("is_success", False)),
+                            tap.instruction, features))
+        t_write += time.perf_counter() - t
+
+    def on_step(_next_obs, action, _info):
+        if pending:
+            emit(False)
+        obs, reward, info = tap.last
+        pending.append((obs, np.asarray(action, np.float32), reward, info))
+        actions.append(np.asarray(action, np.float32))
+
     t0 = time.perf_counter()
-    obs, info = backend.reset(seed=seed)
-    policy = make_policy()
-    policy.reset(seed)
-    settle = int(getattr(policy, "settle_steps", settle_steps))
-    instruction = str(info.get("task") or getattr(backend.unwrapped, "task_description", "") or "")
-    t_policy = t_env = t_write = 0.0
-    t_reset = time.perf_counter() - t0
-    actions, steps, after_done = [], 0, 0
-    while True:
-        a = time.perf_counter()
-        action = np.asarray(policy.select_action(obs), np.float32).reshape(6)
-        b = time.perf_counter()
-        nobs, reward, terminated, truncated, info = backend.step(action)
-        c = time.perf_counter()
-        steps += 1
-        stop = bool(terminated or truncated)
-        if is_done(policy):
-            after_done += 1
-            stop = stop or after_done > settle
-        on_frame(make_frame(obs, action, float(reward), stop, bool(info.get("is_success", False)), instruction,
-                            features))
-        if on_step is not None:
-            on_step(nobs, action, info)
-        t_policy, t_env, t_write = t_policy + b - a, t_env + c - b, t_write + time.perf_counter() - c
-        actions.append(action)
-        obs = nobs
-        if stop:
-            break
-    success = bool(info.get("is_success", False))
-    reason = str(info.get("reason", ""))
-    if not success and not reason:
-        reason = "time limit" if truncated else "policy finished without success"
-    log = getattr(policy, "log", None)
-    if log and not success:
-        reason = f"{reason}; expert: {log[-1]}"
-    return EpisodeOutcome(int(seed), success, float(info.get("score", 0.0)), steps, steps / float(fps),
-                          time.perf_counter() - t0, reason, instruction, np.stack(actions),
-                          {"reset_s": t_reset, "policy_s": t_policy, "env_step_s": t_env, "write_s": t_write})
+    r = run_policy(tap, make_policy, seed, settle_steps=settle_steps, on_step=on_step)
+    if pending:
+        emit(True)
+    wall = time.perf_counter() - t0
+    timing = {"reset_s": tap.t_reset, "env_step_s": tap.t_step, "write_s": t_write,
+              "policy_s": wall - tap.t_reset - tap.t_step - t_write}
+    return EpisodeOutcome(r.seed, r.success, r.score, r.steps, r.steps / float(fps), wall, r.reason,
+                          tap.instruction, np.stack(actions) if actions else np.zeros((0, 6), np.float32), timing)

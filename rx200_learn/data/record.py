@@ -276,7 +276,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
             if seed in have:
                 continue
             outcome = run_episode(backend, lambda s=seed, i=index: source.policy(backend, s, i), seed,
-                                  cfg.dataset.fps, p.features, store.add_frame)
+                                  cfg.dataset.fps, p.features, store.add_frame, source.settle_steps)
             rec = _record_of(outcome, cfg, p, source.name, index)
             t = time.perf_counter()
             if outcome.success or not sim:
@@ -286,7 +286,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
                 store.discard()
                 if failures is not None:
                     again = run_episode(backend, lambda a=outcome.actions: ReplayPolicy(a), seed, cfg.dataset.fps,
-                                        p.features, failures.add_frame)
+                                        p.features, failures.add_frame, settle_steps=0)
                     rec = failures.commit({**rec, "replayed_success": again.success})
                     rec["kept"] = "failures"
                 else:

@@ -20,6 +20,7 @@ import draccus
 import numpy as np
 
 from rx200_learn.data.backend import is_sim
+from rx200_learn.envs.rollout import SETTLE_STEPS
 from rx200_learn.errors import ConfigError
 
 
@@ -41,6 +42,7 @@ class Source:
 
     name = "source"
     task, level = "", 1
+    settle_steps = SETTLE_STEPS  # steps after the policy is done, for the blocks to come to rest
 
     def seed_for(self, index: int, seed: int) -> int:
         return seed
@@ -140,9 +142,7 @@ class ReplaySourceConfig(SourceConfig):
 
 
 class ReplayPolicy:
-    """Plays a fixed action sequence; done (with no settling) after the last one."""
-
-    settle_steps = 0
+    """Plays a fixed action sequence; done after the last one (record it with settle_steps=0)."""
 
     def __init__(self, actions: np.ndarray):
         self.actions = np.asarray(actions, np.float32)
@@ -173,6 +173,7 @@ def episode_actions(root: str | Path, episode: int, repo_id: str = "local/replay
 
 class ReplaySource(Source):
     name = "replay"
+    settle_steps = 0  # the replayed episode already holds its settling steps
 
     def __init__(self, root: str, repo_id: str, first: int):
         from rx200_learn.data.store import read_records

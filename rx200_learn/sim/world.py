@@ -387,27 +387,29 @@ class SimWorld:
             return self.camera.intrinsics.centre_cropped(c.obs_width, c.obs_height)[0]
         return self.camera.intrinsics.scaled(c.obs_width, c.obs_height)
 
-    def _observation_window(self) -> tuple[int, int]:
-        """(render width, first column kept) of the dataset image."""
+    def _observation_window(self) -> tuple[int, int, int, int]:
+        """(render width, render height, first column, first row kept) of the dataset image."""
         c = self.config
         if not c.obs_crop:
-            return c.obs_width, 0
-        _, render_w, x0 = self.camera.intrinsics.centre_cropped(c.obs_width, c.obs_height)
-        return render_w, x0
+            return c.obs_width, c.obs_height, 0, 0
+        return self.camera.intrinsics.centre_cropped(c.obs_width, c.obs_height)[1:]
+
+    def _crop(self, image: np.ndarray) -> np.ndarray:
+        c = self.config
+        if not c.obs_crop:
+            return image
+        _, _, x0, y0 = self._observation_window()
+        return np.ascontiguousarray(image[y0:y0 + c.obs_height, x0:x0 + c.obs_width])
 
     def render_observation(self) -> np.ndarray:
         """The dataset camera image (obs_height, obs_width, 3) uint8 (centre-cropped with obs_crop)."""
-        c = self.config
-        render_w, x0 = self._observation_window()
-        rgb = self.render_rgb(render_w, c.obs_height)
-        return rgb if not c.obs_crop else np.ascontiguousarray(rgb[:, x0:x0 + c.obs_width])
+        w, h, _, _ = self._observation_window()
+        return self._crop(self.render_rgb(w, h))
 
     def render_observation_depth(self) -> np.ndarray:
         """Depth (obs_height, obs_width) uint16 mm aligned with ``render_observation``."""
-        c = self.config
-        render_w, x0 = self._observation_window()
-        depth = self.render_depth(render_w, c.obs_height)
-        return depth if not c.obs_crop else np.ascontiguousarray(depth[:, x0:x0 + c.obs_width])
+        w, h, _, _ = self._observation_window()
+        return self._crop(self.render_depth(w, h))
 
     def render_depth(self, width: int | None = None, height: int | None = None, noise: bool | None = None
                      ) -> np.ndarray:

@@ -38,17 +38,24 @@ class Intrinsics:
         return Intrinsics(width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
                           (self.cy + 0.5) * sy - 0.5)
 
-    def centre_cropped(self, width: int, height: int) -> tuple[Intrinsics, int, int]:
-        """The camera scaled to ``height`` rows (aspect kept) and centre-cropped to ``width`` columns, e.g. 320x240
-        from a 427x240 render of a 16:9 camera. Returns (intrinsics of the cropped image, render width, first
-        column kept); cx moves left by that column."""
-        render_w = round(self.width * height / self.height)
+    def centre_cropped(self, width: int, height: int) -> tuple[Intrinsics, int, int, int, int]:
+        """The camera rendered at the smallest size of its own aspect with at least ``height`` rows (``height``
+        itself where the aspect allows, e.g. 427x240 for 320x240 from 16:9) and centre-cropped to width x height.
+        Returns (intrinsics of the crop, render width, render height, first column, first row kept); cx and cy
+        move by the columns and rows cut."""
+        for render_h in range(height, height + self.height):
+            render_w = round(self.width * render_h / self.height)
+            try:
+                full = self.scaled(render_w, render_h)
+                break
+            except ValueError:
+                continue
         if width > render_w:
             raise ValueError(f"{width}x{height}: a centre crop needs width <= {render_w} (the camera's "
                              f"{self.width}x{self.height} aspect at {height} rows)")
-        full = self.scaled(render_w, height)
-        x0 = (render_w - width) // 2
-        return replace(full, width=width, cx=full.cx - x0), render_w, x0
+        x0, y0 = (render_w - width) // 2, (render_h - height) // 2
+        crop = replace(full, width=width, height=height, cx=full.cx - x0, cy=full.cy - y0)
+        return crop, render_w, render_h, x0, y0
 
 
 @dataclass(frozen=True)

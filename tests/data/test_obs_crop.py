@@ -12,11 +12,16 @@ from rx200_learn.vision.camera import load_camera
 
 def test_intrinsics_of_a_centre_crop_match_the_scaled_camera():
     k = load_camera().intrinsics
-    crop, render_w, x0 = k.centre_cropped(320, 240)
+    crop, render_w, render_h, x0, y0 = k.centre_cropped(320, 240)
     full = k.scaled(render_w, 240)
-    assert (render_w, x0) == (427, 53)
+    assert (render_w, render_h, x0, y0) == (427, 240, 53, 0)
     assert (crop.width, crop.height, crop.fx, crop.fy, crop.cy) == (320, 240, full.fx, full.fy, full.cy)
     assert crop.cx == pytest.approx(full.cx - 53)
+    # 96 rows have no exact 16:9 width: the next exact size (176x99) is rendered and cropped in both directions
+    crop, render_w, render_h, x0, y0 = k.centre_cropped(128, 96)
+    full = k.scaled(176, 99)
+    assert (render_w, render_h, x0, y0) == (176, 99, 24, 1)
+    assert (crop.cx, crop.cy, crop.fx) == (pytest.approx(full.cx - 24), pytest.approx(full.cy - 1), full.fx)
     with pytest.raises(ValueError, match="centre crop needs width"):
         k.centre_cropped(500, 240)
 
