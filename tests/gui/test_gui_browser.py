@@ -148,4 +148,5 @@ def test_expert_run_with_progress_stays_responsive(page, api, artifacts):
     page.wait_for_function("() => document.getElementById('task-result').textContent.includes('seed 4')",
                            timeout=120_000)
     assert "success" in page.inner_text("#task-result"), page.inner_text("#task-result")
+    _wait_plots(page, api.state()["last_run"]["id"])
     save_screenshot(page, artifacts, "06_expert_run.png")
