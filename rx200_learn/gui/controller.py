@@ -84,6 +84,11 @@ class GuiError(RX200Error):
 
     status = 400
 
+    def __init__(self, message: str, status: int | None = None):
+        super().__init__(message)
+        if status is not None:
+            self.status = status
+
 
 class Busy(GuiError):
     status = 409

@@ -125,6 +125,11 @@ class Handler(BaseHTTPRequestHandler):
         self._guarded(self._post)
 
     def _body(self) -> dict:
+        ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
+        if ctype != "application/json":
+            # a cross-site form post cannot send this type without a CORS preflight (which is never answered): no
+            # other web page the browser has open can move the arm
+            raise GuiError(f"POST bodies must be Content-Type: application/json, got {ctype or 'none'!r}", 415)
         n = int(self.headers.get("Content-Length") or 0)
         if n > MAX_BODY:
             raise GuiError(f"request body too large ({n} bytes)")
@@ -149,6 +154,12 @@ class Handler(BaseHTTPRequestHandler):
                 raise GuiError(f"{path}: missing {key!r} in the JSON body")
             return body[key]
 
+        def flag(key) -> bool:
+            v = need(key)
+            if not isinstance(v, bool):
+                raise GuiError(f"{path}: {key!r} must be true or false, got {v!r}")
+            return v
+
         routes = {
             "/api/calibrate": lambda: c.calibrate(),
             "/api/click": lambda: c.click(body.get("view", "colour"), float(need("u")), float(need("v"))),
@@ -156,13 +167,13 @@ class Handler(BaseHTTPRequestHandler):
             "/api/repeat": c.repeat,
             "/api/clear": c.clear_teach,
             "/api/joints": lambda: c.move_joints(need("deg")),
-            "/api/gripper": lambda: c.set_gripper(bool(need("open"))),
+            "/api/gripper": lambda: c.set_gripper(flag("open")),
             "/api/sleep": c.sleep_pose,
             "/api/stop": c.stop,
             "/api/scene": lambda: c.reset_scene(need("task"), body.get("level", 1), body.get("seed", 0)),
             "/api/task": lambda: c.run_task(need("task"), body.get("level", 1), body.get("seed", 0)),
             "/api/backend": lambda: c.select_backend(need("name")),
-            "/api/torque": lambda: c.set_torque(bool(need("on"))),
+            "/api/torque": lambda: c.set_torque(flag("on")),
             "/api/record": lambda: c.record(need("task"), body.get("level", 1), body.get("seed", 0),
                                             body.get("episodes", 1)),
         }

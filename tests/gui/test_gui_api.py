@@ -156,6 +156,10 @@ def test_arm_moves_and_the_page_stays_responsive(client):
     assert client.post("/api/joints", {"deg": "x"})[0] == 400
     assert client.post("/api/joints", {})[0] == 400
     assert client.post("/api/joints", data=b"{not json")[0] == 400
+    form = urllib.request.Request(client.url + "/api/joints", b'{"deg": [0, 0, 0, 0, 0]}',
+                                  {"Content-Type": "text/plain"})  # what another site's form could send
+    assert client._do(form)[0] == 415
+    assert client.post("/api/gripper", {"open": "false"})[0] == 400
     status, plan = client.post("/api/joints", {"deg": [60, -20, 10, 30, 0]})
     assert status == 200, plan
     lat = []
