@@ -27,6 +27,7 @@ from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
 STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; charset=utf-8",
           "style.css": "text/css; charset=utf-8"}
 MAX_BODY = 64 * 1024
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
 def _static(name: str) -> bytes:
@@ -124,6 +125,15 @@ class Handler(BaseHTTPRequestHandler):
     def do_POST(self) -> None:  # noqa: N802
         self._guarded(self._post)
 
+    def _check_host(self) -> None:
+        """On a loopback address, only requests addressed to a loopback name (no DNS-rebinding site can post)."""
+        bound = self.server.server_address[0]
+        if bound not in LOOPBACK:
+            return
+        host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]").lower()
+        if host not in LOOPBACK:
+            raise GuiError(f"the panel on {bound} answers requests to localhost only, not to {host!r}", 403)
+
     def _body(self) -> dict:
         ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
         if ctype != "application/json":
@@ -146,6 +156,7 @@ class Handler(BaseHTTPRequestHandler):
 
     def _post(self) -> None:
         path = urlparse(self.path).path
+        self._check_host()
         body = self._body()
         c = self.controller
 

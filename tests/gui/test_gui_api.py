@@ -159,6 +159,9 @@ def test_arm_moves_and_the_page_stays_responsive(client):
     form = urllib.request.Request(client.url + "/api/joints", b'{"deg": [0, 0, 0, 0, 0]}',
                                   {"Content-Type": "text/plain"})  # what another site's form could send
     assert client._do(form)[0] == 415
+    rebound = urllib.request.Request(client.url + "/api/sleep", b"{}", {"Content-Type": "application/json",
+                                                                        "Host": "evil.example:8000"})
+    assert client._do(rebound)[0] == 403  # a DNS-rebinding page cannot post either
     assert client.post("/api/gripper", {"open": "false"})[0] == 400
     status, plan = client.post("/api/joints", {"deg": [60, -20, 10, 30, 0]})
     assert status == 200, plan
