@@ -280,7 +280,6 @@ def test_every_registry_env_resets_and_steps(name):
 def test_render_pixels_false_skips_the_observation_render_but_render_still_works():
     import gymnasium as gym
 
-    import rx200_learn  # noqa: F401
 
     env = gym.make("rx200_learn/ClickToGrab-v0", render_pixels=False, obs_width=64, obs_height=36)
     try:

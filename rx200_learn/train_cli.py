@@ -1,0 +1,138 @@
+"""rx200-train: stock ``lerobot-train`` with offline-safe defaults and presets from configs/train/.
+
+    rx200-train --dataset.repo_id=local/NAME --dataset.root=DIR --policy.type=act --steps=N --batch_size=B \\
+        --output_dir=OUT
+    rx200-train --preset=diffusion_cpu --dataset.repo_id=local/NAME --dataset.root=DIR --output_dir=OUT
+    rx200-train ... --print_command=true                  # show the lerobot-train command and stop
+    rx200-train ... --num_processes=4                     # several GPUs: the same run under `accelerate launch`
+
+Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
+the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto). Without
+``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
+diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
+``rx200-eval --policy.type=lerobot --policy.path=...`` and stock ``lerobot-eval --policy.path=...`` take.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from rx200_learn.errors import ConfigError
+
+PRESETS = Path(__file__).resolve().parents[1] / "configs" / "train"
+DEFAULTS = {
+    "policy.pretrained_backbone_weights": "null",  # the ImageNet weights would be downloaded
+    "policy.push_to_hub": "false",
+    "wandb.enable": "false",
+    "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
+}
+OWN = ("preset", "print_command", "num_processes")
+
+
+def _parse(argv: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for a in argv:
+        if not a.startswith("--") or "=" not in a:
+            raise ConfigError(f"arguments look like --key=value, got {a!r}")
+        k, v = a[2:].split("=", 1)
+        out[k] = v
+    return out
+
+
+def _value(v) -> str:
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return str(v)
+
+
+def load_preset(name: str) -> dict[str, str]:
+    """A preset by name (configs/train/NAME.yaml) or path: a flat mapping of lerobot-train flags."""
+    path = Path(name) if name.endswith((".yaml", ".yml")) else PRESETS / f"{name}.yaml"
+    if not path.is_file():
+        names = sorted(p.stem for p in PRESETS.glob("*.yaml"))
+        raise ConfigError(f"--preset={name}: no such preset; expected one of {names} or a .yaml path")
+    data = yaml.safe_load(path.read_text())
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a preset is a mapping of lerobot-train flags (policy.type: act, ...)")
+    return {str(k): _value(v) for k, v in data.items()}
+
+
+def _cuda() -> bool:
+    try:
+        import torch
+
+        return bool(torch.cuda.is_available())
+    except ImportError:
+        return False
+
+
+def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
+    """(the command to run, the merged flags); ConfigError for anything that would fail later."""
+    cli = _parse(argv)
+    own = {k: cli.pop(k) for k in OWN if k in cli}
+    preset = own.get("preset")
+    if preset is None and "policy.type" in cli:
+        auto = f"{cli['policy.type']}_{'gpu' if _cuda() else 'cpu'}"
+        preset = auto if (PRESETS / f"{auto}.yaml").is_file() else None
+    flags = {**DEFAULTS, **(load_preset(preset) if preset else {}), **cli}
+    if "policy.type" not in flags and "policy.path" not in flags and "config_path" not in flags:
+        raise ConfigError("say which policy to train: --policy.type=act|diffusion|... or --preset=NAME")
+    if flags.get("policy.device", "auto") == "auto":
+        flags["policy.device"] = "cuda" if _cuda() else "cpu"
+    root = flags.get("dataset.root")
+    if not root or not (Path(root) / "meta" / "info.json").is_file():
+        raise ConfigError(f"--dataset.root={root!r} is not a LeRobot dataset (no meta/info.json); record one with "
+                          f"rx200-record")
+    flags.setdefault("dataset.repo_id", f"local/{Path(root).name}")
+    out = flags.get("output_dir")
+    if not out:
+        raise ConfigError("--output_dir=OUT is required (the checkpoint goes to OUT/checkpoints/last/pretrained_model)")
+    if Path(out).exists() and flags.get("resume", "false") != "true":
+        raise ConfigError(f"--output_dir={out} exists; pick a new folder or pass --resume=true "
+                          f"--config_path={out}/checkpoints/last/pretrained_model/train_config.json")
+    args = [f"--{k}={v}" for k, v in flags.items()]
+    n = int(own.get("num_processes", "1"))
+    if n > 1:
+        cmd = [sys.executable, "-m", "accelerate.commands.launch", "--multi_gpu", f"--num_processes={n}",
+               "-m", "lerobot.scripts.lerobot_train", *args]
+    else:
+        cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_train", *args]
+    if own.get("print_command", "false") == "true":
+        flags["print_command"] = "true"
+    return cmd, flags
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        cmd, flags = build_command(argv)
+    except ConfigError as exc:
+        print(f"rx200-train: {exc}", file=sys.stderr)
+        return 2
+    print("rx200-train:", shlex.join(cmd), flush=True)
+    if flags.get("print_command") == "true":
+        return 0
+    env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1")}
+    rc = subprocess.run(cmd, env=env).returncode
+    if rc != 0:
+        print(f"rx200-train: lerobot-train exited with {rc}", file=sys.stderr)
+        return rc
+    ckpt = Path(flags["output_dir"]) / "checkpoints" / "last" / "pretrained_model"
+    if not (ckpt / "config.json").is_file():
+        print(f"rx200-train: training ended but {ckpt} has no checkpoint", file=sys.stderr)
+        return 1
+    print(f"rx200-train: checkpoint {ckpt}\n  evaluate: rx200-eval --policy.type=lerobot --policy.path={ckpt} "
+          f"--suite=configs/eval/learning.yaml")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

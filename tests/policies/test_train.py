@@ -1,0 +1,89 @@
+"""rx200-train (flags, presets, errors) and the train -> evaluate round trip: a checkpoint trained here gives the
+same result in rx200-eval and in stock lerobot-eval on the same seeds."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rx200_learn.errors import ConfigError
+from rx200_learn.train_cli import build_command, load_preset
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def fake_dataset(tmp_path):
+    root = tmp_path / "ds"
+    (root / "meta").mkdir(parents=True)
+    (root / "meta" / "info.json").write_text("{}")
+    return root
+
+
+def test_presets_defaults_and_command_line_precedence(tmp_path):
+    root = fake_dataset(tmp_path)
+    cmd, flags = build_command([f"--dataset.root={root}", "--policy.type=act", "--steps=7",
+                                f"--output_dir={tmp_path / 'out'}", "--policy.dim_model=64"])
+    assert cmd[1:3] == ["-m", "lerobot.scripts.lerobot_train"]
+    assert flags["steps"] == "7" and flags["policy.dim_model"] == "64"  # the command line wins over the preset
+    assert flags["policy.pretrained_backbone_weights"] == "null" and flags["policy.push_to_hub"] == "false"
+    assert flags["policy.device"] in ("cpu", "cuda") and flags["dataset.repo_id"] == "local/ds"
+    assert flags["batch_size"] == load_preset(f"act_{flags['policy.device'].replace('cuda', 'gpu')}")["batch_size"]
+    cmd, _ = build_command([f"--dataset.root={root}", "--preset=diffusion_cpu", f"--output_dir={tmp_path / 'o'}",
+                            "--num_processes=4"])
+    assert "accelerate.commands.launch" in cmd and "--num_processes=4" in cmd
+    assert "--policy.down_dims=[256,512,1024]" in cmd
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--policy.type=act", "--output_dir=x"], "not a LeRobot dataset"),
+    (["--output_dir=x"], "which policy"),
+    (["--policy.type=act"], "--output_dir"),
+    (["--preset=warp_drive"], "no such preset"),
+    (["policy.type=act"], "--key=value"),
+])
+def test_bad_arguments_fail_before_training(tmp_path, args, match):
+    root = fake_dataset(tmp_path)
+    with pytest.raises(ConfigError, match=match):
+        build_command([f"--dataset.root={root}" if "not a LeRobot" not in match else "--dataset.root=/nope", *args])
+
+
+def test_existing_output_dir_needs_resume(tmp_path):
+    root = fake_dataset(tmp_path)
+    (tmp_path / "out").mkdir()
+    with pytest.raises(ConfigError, match="exists"):
+        build_command([f"--dataset.root={root}", "--policy.type=act", f"--output_dir={tmp_path / 'out'}"])
+    r = subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={root}", "--policy.type=act",
+                        f"--output_dir={tmp_path / 'new'}", "--print_command=true"], capture_output=True, text=True)
+    assert r.returncode == 0 and "lerobot.scripts.lerobot_train" in r.stdout and not (tmp_path / "new").exists()
+
+
+@pytest.mark.slow
+def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
+    from rx200_learn.data.record import DatasetConfig, RecordConfig, record
+
+    root = tmp_path / "ds"
+    record(RecordConfig(task="click_to_grab", level=1, episodes=2, seed=0, obs_width=64, obs_height=36,
+                        progress=False, dataset=DatasetConfig(repo_id="local/rt", root=str(root))))
+    out = tmp_path / "train"
+    subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", "--dataset.repo_id=local/rt",
+                    f"--dataset.root={root}", "--preset=act_cpu", "--steps=2", "--batch_size=2", "--save_freq=2",
+                    "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT, capture_output=True)
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    assert (ckpt / "config.json").is_file()
+    ours = tmp_path / "ours"
+    subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--policy.type=lerobot", f"--policy.path={ckpt}",
+                    "--task=click_to_grab", "--level=1", "--episodes=2", "--seed=500", f"--output_dir={ours}"],
+                   check=True, cwd=ROOT, capture_output=True)
+    stock = tmp_path / "stock"
+    subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={ckpt}",
+                    "--env.type=rx200", "--env.discover_packages_path=rx200_learn.envs", "--env.task=click_to_grab",
+                    "--env.level=1", "--env.obs_width=64", "--env.obs_height=36", "--eval.n_episodes=2",
+                    "--eval.batch_size=1", "--seed=500", "--policy.device=cpu", f"--output_dir={stock}"],
+                   check=True, cwd=ROOT, capture_output=True)
+    a = json.loads((ours / "eval_info.json").read_text())
+    b = json.loads((stock / "eval_info.json").read_text())
+    assert a["per_task"][0]["metrics"]["successes"] == b["per_task"][0]["metrics"]["successes"]
+    assert a["per_task"][0]["metrics"]["sum_rewards"] == pytest.approx(b["per_task"][0]["metrics"]["sum_rewards"],
+                                                                        abs=1e-4)
