@@ -18,6 +18,44 @@ def _unique_by_seed(records: list[dict]) -> list[dict]:
     return out
 
 
+def fix_episode_file_indices(root: Path) -> None:
+    """Make every row's ``meta/episodes/chunk_index`` / ``file_index`` name the file it is in. LeRobot 0.6.1's
+    aggregate_datasets copies the sources' values, so a later resume or aggregate looks for files that do not
+    exist; call it on a freshly aggregated dataset (its files are new, not shared with a committed version)."""
+    import pandas as pd
+
+    for path in sorted((Path(root) / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        chunk, file = int(path.parent.name.split("-")[1]), int(path.stem.split("-")[1])
+        df = pd.read_parquet(path)
+        if (df["meta/episodes/chunk_index"] == chunk).all() and (df["meta/episodes/file_index"] == file).all():
+            continue
+        df["meta/episodes/chunk_index"], df["meta/episodes/file_index"] = chunk, file
+        df.to_parquet(path, index=False)
+
+
+def file_count(root: Path) -> int:
+    """Data parquet files of a dataset (one per committed episode until compacted)."""
+    return len(list((Path(root) / "data").glob("*/*.parquet")))
+
+
+def compact(root: Path, repo_id: str, work: Path) -> None:
+    """Rewrite a dataset with its episodes packed into LeRobot's default file sizes (aggregate_datasets of the
+    dataset alone), swapped in like a commit."""
+    root, work = Path(root), Path(work)
+    if file_count(root) <= 1:
+        return
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    work.mkdir(parents=True, exist_ok=True)
+    packed = work / f"packed-{uuid.uuid4().hex[:8]}"
+    aggregate_datasets(repo_ids=[repo_id], aggr_repo_id=repo_id, roots=[root], aggr_root=packed)
+    fix_episode_file_indices(packed)
+    for name in (RECORDS_FILE, DROPPED_FILE, "meta/rx200_recording.json", "README.md"):
+        if (root / name).is_file():
+            shutil.copy2(root / name, packed / name)
+    swap_in(root, work, packed)
+
+
 def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped: list[dict] | None = None) -> int:
     """Append the datasets ``parts`` (in the order given) to the dataset at ``root`` (created when absent) and
     delete them; episode records are renumbered in the merged order, dropped-episode records joined. Returns
@@ -41,6 +79,7 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
         if full:
             aggregate_datasets(repo_ids=[repo_id] * len(sources), aggr_repo_id=repo_id, roots=sources,
                                aggr_root=merged)
+            fix_episode_file_indices(merged)
         else:  # only dropped records to add
             from rx200_learn.data.store import link_tree
 

@@ -35,7 +35,7 @@ import draccus
 from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.features import dataset_features
-from rx200_learn.data.merge import merge_into
+from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, ReplayPolicy, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
@@ -55,6 +55,7 @@ class DatasetConfig:
     preset: str | None = None  # encoder speed preset: 0..13 for libsvtav1, ultrafast..veryslow for h264/hevc
     include_depth: bool = False  # also observation.images.overhead_depth (uint16 mm, lossless video)
     environment_state: bool = True  # sim: observation.environment_state (block poses + goal)
+    compact: bool = True  # at the end, pack the one-file-per-episode commits into LeRobot's default file sizes
 
 
 @dataclass
@@ -377,6 +378,10 @@ def record(cfg: RecordConfig) -> dict:
         if main_lock is not None:
             main_lock.close()
     if not interrupted:
+        if cfg.dataset.compact and records:
+            compact(p.root, cfg.dataset.repo_id, p.work)
+            if cfg.keep_failures:
+                compact(p.failures_root, cfg.dataset.repo_id + "-failures", p.work)
         shutil.rmtree(p.work, ignore_errors=True)
     summary = summarise(cfg, p, records, time.perf_counter() - t0, interrupted)
     _note_run(cfg, p, summary)

@@ -8,9 +8,11 @@ from data_helpers import load, small_config, table
 
 from rx200_learn.data.features import ACTION_KEY, ENV_STATE_KEY, IMAGE_KEY, STATE_KEY
 from rx200_learn.data.info import main as info_main
+from rx200_learn.data.merge import file_count
 from rx200_learn.data.record import main as record_main
 from rx200_learn.data.record import plan, record
 from rx200_learn.data.sources import ReplaySourceConfig
+from rx200_learn.data.store import read_records
 from rx200_learn.envs.rx200_env import ACTION_NAMES
 from rx200_learn.errors import ConfigError
 
@@ -45,6 +47,7 @@ def test_dataset_loads_with_lerobot_and_has_the_issue_features(recorded):
     assert [(r["episode_index"], r["seed"], r["task"], r["level"], r["success"], r["source"]) for r in recs] == [
         (0, 0, "click_to_grab", 1, True, "expert"), (1, 1, "click_to_grab", 1, True, "expert")]
     assert recs[0]["package_version"] and recs[0]["frames"] == int((t.episode_index == 0).sum())
+    assert file_count(root) == 1  # the per-episode commits were packed at the end (--dataset.compact)
     runs = json.loads((root / "meta" / "rx200_recording.json").read_text())["runs"]
     assert runs[-1]["config"]["task"] == "click_to_grab" and runs[-1]["added"] == 2
 
@@ -161,3 +164,18 @@ def test_real_backend_that_cannot_be_imported_is_a_clear_error(tmp_path, monkeyp
     with pytest.raises(ConfigError, match="keep_failures=true needs --backend=sim"):
         plan(small_config(tmp_path / "ds", backend="real", keep_failures=True))
     assert not any(tmp_path.iterdir())
+
+
+def test_resume_adds_the_missing_seeds_to_a_compacted_dataset(recorded, tmp_path):
+    import pandas as pd
+
+    root = tmp_path / "res"
+    record(small_config(root, episodes=1))
+    s = record(small_config(root, episodes=2, resume=True))
+    assert (s["attempted"], s["episodes_in_dataset"]) == (1, 2)  # seed 0 was there; only seed 1 recorded
+    assert [r["seed"] for r in read_records(root)] == [0, 1]
+    assert load(root).num_episodes == 2 and file_count(root) == 1
+    meta = pd.read_parquet(root / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    assert meta["meta/episodes/file_index"].tolist() == [0, 0]  # each row names the file it is in
+    a, b = table(recorded[0]), table(root)
+    np.testing.assert_array_equal(np.stack(a[ACTION_KEY]), np.stack(b[ACTION_KEY]))
