@@ -10,6 +10,7 @@ the real board: ``judge`` (a callable, e.g. asking the operator) may; otherwise 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -35,12 +36,14 @@ def camera_size(obs_width: int, obs_height: int) -> tuple[tuple[int, int], bool]
 
 class RealArmBackend:
     """Gym-like backend on the real arm. ``robot`` / ``camera`` may be given (tests, the GUI); otherwise they are
-    built from ``port``, ``robot_id``, ``calibration_dir`` and ``camera_name`` and connected here."""
+    built from ``port``, ``robot_id``, ``calibration_dir`` and ``camera_name`` and connected here. Left out, those
+    come from the environment (RX200_PORT, RX200_ROBOT_ID, RX200_CALIBRATION_DIR, RX200_CAMERA), so a recorder that
+    passes only the sizes can still be pointed at the arm, else the defaults below."""
 
     def __init__(self, obs_width: int = 320, obs_height: int = 180, fps: int = 30, include_depth: bool = False,
                  obs_crop: bool | None = None, max_episode_seconds: float | None = None, task: str = "",
-                 port: str = "/dev/ttyDXL", robot_id: str = "rx200", calibration_dir: str | None = None,
-                 camera_name: str = "Intel RealSense L515", robot=None, camera=None, clock: Clock | None = None,
+                 port: str | None = None, robot_id: str | None = None, calibration_dir: str | None = None,
+                 camera_name: str | None = None, robot=None, camera=None, clock: Clock | None = None,
                  on_reset: Callable[[], None] | None = None, judge: Callable[[], bool] | None = None):
         del obs_crop  # decided by the size (camera_size), as the sim does
         if not (isinstance(fps, int | float) and fps > 0):
@@ -51,7 +54,11 @@ class RealArmBackend:
         self.max_episode_steps = None if max_episode_seconds is None else math.ceil(max_episode_seconds * fps)
         self.clock = clock or Clock()
         self.on_reset, self.judge = on_reset, judge
-        self.robot = robot or self._make_robot(port, robot_id, calibration_dir)
+        env = os.environ.get
+        port = port or env("RX200_PORT", "/dev/ttyDXL")
+        camera_name = camera_name or env("RX200_CAMERA", "Intel RealSense L515")
+        self.robot = robot or self._make_robot(port, robot_id or env("RX200_ROBOT_ID", "rx200"),
+                                               calibration_dir or env("RX200_CALIBRATION_DIR"))
         self.camera = camera
         if not self.robot.is_connected:
             self.robot.connect_calibrated()

@@ -86,3 +86,25 @@ def test_torque_off_for_teaching_then_on_holds_where_the_hand_left_it(backend_of
     b.set_torque(True)
     vclock.sleep(1.0)
     assert joints_of(fake_arm)[0] == pytest.approx(0.5, abs=3e-3)  # held there, no jump back
+
+
+def test_the_recorder_points_the_backend_at_the_arm_through_the_environment(make_follower, fake_arm, l515, tmp_path,
+                                                                           monkeypatch):
+    from conftest import PORT
+
+    from rx200_learn.hardware.backend import RealArmBackend
+
+    robot = make_follower()  # the operator calibrated this arm (id "test") before
+    robot.arm.connect()
+    robot.calibrate()
+    robot.arm.disconnect(torque_off=True)
+    for k, v in {"RX200_PORT": PORT, "RX200_ROBOT_ID": "test", "RX200_CALIBRATION_DIR": str(tmp_path / "cal"),
+                 "RX200_CAMERA": l515.serial}.items():
+        monkeypatch.setenv(k, v)
+    b = RealArmBackend(obs_width=320, obs_height=180, fps=30, include_depth=False)  # what rx200_learn.data passes
+    try:
+        assert b.robot.config.port == PORT and b.robot.is_connected and b.camera.is_connected
+        assert b._observation()["pixels"]["overhead"].shape == (180, 320, 3)
+    finally:
+        b.robot.config.sleep_on_disconnect = False
+        b.close()
