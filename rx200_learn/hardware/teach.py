@@ -77,12 +77,18 @@ def timed_path(q0: np.ndarray, waypoints: np.ndarray, slow_factor: float, rate: 
 
 
 def teach(robot, prompt: Callable[[str], str] = input) -> list[np.ndarray]:
-    """Record waypoints from a connected RX200Follower moved by hand (its torque is turned off)."""
+    """Record waypoints from a connected RX200Follower moved by hand (its torque is turned off); Ctrl-C or end of
+    input saves what was recorded."""
     prompt(TEACH_HELP)
     robot.arm.torque_off()
     waypoints: list[np.ndarray] = []
     while True:
-        answer = prompt(f"[{len(waypoints)} waypoints] Enter = record, u = undo, q = save and quit: ").strip().lower()
+        try:
+            answer = prompt(f"[{len(waypoints)} waypoints] Enter = record, u = undo, q = save and quit: ")
+        except (KeyboardInterrupt, EOFError):  # Ctrl-C / Ctrl-D: keep what was taught
+            print("\nstopped: saving the waypoints recorded so far")
+            return waypoints
+        answer = answer.strip().lower()
         if answer == "q":
             return waypoints
         if answer == "u":

@@ -100,3 +100,20 @@ def test_the_leader_arm_reads_in_the_followers_action_keys(fake_arm, tmp_path):
         assert action["gripper.pos"] == pytest.approx(0.0, abs=0.02)
     finally:
         leader.disconnect()
+
+
+def test_ctrl_c_while_teaching_keeps_the_waypoints(factory, vclock, tmp_path):
+    from rx200_learn.hardware.motion import Clock
+
+    answers = iter(["", ""])
+
+    def prompt(message):
+        try:
+            return next(answers)
+        except StopIteration:
+            raise KeyboardInterrupt from None
+
+    out = tmp_path / "t.json"
+    assert main([f"--port={PORT}", f"--output={out}"], robot_factory=factory, clock=Clock(vclock.now, vclock.sleep),
+                prompt=prompt) == 0
+    assert len(json.loads(out.read_text())["waypoints"]) == 1
