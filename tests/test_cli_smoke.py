@@ -104,9 +104,9 @@ def test_calibrate_cli(tmp_path):
     cal = load_calibration(tmp_path / "calibration.yaml")
     assert cal.tag_ids == (1, 2, 3, 4)
     assert (tmp_path / "rectified.png").exists() and (tmp_path / "tags.png").exists()
-    real = subprocess.run([sys.executable, "-m", "rx200_learn.calibrate_cli", "--backend=real"],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert real.returncode == 2 and "hardware" in real.stderr
+    real = subprocess.run([sys.executable, "-m", "rx200_learn.calibrate_cli", "--backend=real",
+                           f"--output_dir={tmp_path / 'real'}"], capture_output=True, text=True, cwd=ROOT)
+    assert real.returncode == 2 and "RealSense" in real.stderr  # no camera on this machine: a clear error
 
 
 def test_eval_cli_writes_lerobot_style_results(tmp_path):
