@@ -1,7 +1,7 @@
 """The real RX200 and its RealSense camera, with the sim env's names (LeRobot ``rx200_follower``, ``rx200_leader``).
 
-Modules, one job each: ``servos`` (ids, models, units), ``bus`` (the servo chain on LeRobot's Dynamixel bus),
-``calibration`` (zero-pose fit), ``motion`` (timed moves, safe stop), ``config_rx200_follower`` /
+Modules, one job each: ``errors``, ``servos`` (ids, models, units), ``bus`` (the servo chain on LeRobot's
+Dynamixel bus), ``calibration`` (zero-pose fit), ``motion`` (timed moves, safe stop), ``config_rx200_follower`` /
 ``rx200_follower`` (the Robot), ``config_rx200_leader`` / ``rx200_leader`` (the leader-arm teleoperator),
 ``realsense`` (the L515 with aligned depth in mm), ``safety`` (episode checks), ``replay`` (rx200-replay),
 ``teach`` (rx200-teach), ``backend`` (RealArmBackend for recorders), ``expert`` (the scripted expert on the arm).

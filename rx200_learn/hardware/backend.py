@@ -12,13 +12,12 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
 from rx200_learn.hardware.errors import UnsafeMotionError
 from rx200_learn.hardware.motion import Clock
-from rx200_learn.hardware.rx200_follower import ACTION_KEYS
+from rx200_learn.hardware.rx200_follower import ACTION_KEYS, make_follower
 
 CAMERA = "overhead"
 CAMERA_ASPECT = 16 / 9
@@ -57,8 +56,8 @@ class RealArmBackend:
         env = os.environ.get
         port = port or env("RX200_PORT", "/dev/ttyDXL")
         camera_name = camera_name or env("RX200_CAMERA", "Intel RealSense L515")
-        self.robot = robot or self._make_robot(port, robot_id or env("RX200_ROBOT_ID", "rx200"),
-                                               calibration_dir or env("RX200_CALIBRATION_DIR"))
+        self.robot = robot or make_follower(port, robot_id or env("RX200_ROBOT_ID", "rx200"),
+                                            calibration_dir or env("RX200_CALIBRATION_DIR"), self.clock)
         self.camera = camera
         if not self.robot.is_connected:
             self.robot.connect_calibrated()
@@ -68,14 +67,6 @@ class RealArmBackend:
             self.camera = open_l515(camera_name, fps=int(fps), width=self.camera_size[0], height=self.camera_size[1])
         self._steps = 0
         self._tick = self.clock.now()
-
-    def _make_robot(self, port: str, robot_id: str, calibration_dir: str | None):
-        from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
-        from rx200_learn.hardware.rx200_follower import RX200Follower
-
-        cfg = RX200FollowerConfig(port=port, id=robot_id,
-                                  calibration_dir=Path(calibration_dir) if calibration_dir else None)
-        return RX200Follower(cfg, clock=self.clock)
 
     @property
     def unwrapped(self):

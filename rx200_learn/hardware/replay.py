@@ -25,7 +25,7 @@ import numpy as np
 from rx200_learn.errors import RX200Error
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
-from rx200_learn.hardware.rx200_follower import ACTION_KEYS
+from rx200_learn.hardware.rx200_follower import ACTION_KEYS, make_follower
 from rx200_learn.hardware.safety import SafetyLimits, check_trajectory
 from rx200_learn.robot.model import default_model
 from rx200_learn.robot.timing import Segment, plan_paper
@@ -212,13 +212,10 @@ def replay_real(ep: RecordedEpisode, robot, velocity_scale: float, start_slow_fa
     return report
 
 
-def make_robot(cfg: ReplayConfig, clock: Clock | None = None):
-    from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
-    from rx200_learn.hardware.rx200_follower import RX200Follower
-
-    rc = RX200FollowerConfig(port=cfg.port, id=cfg.robot_id, sleep_on_disconnect=False,
-                             calibration_dir=Path(cfg.calibration_dir) if cfg.calibration_dir else None)
-    return RX200Follower(rc, clock=clock)
+def make_robot(cfg, clock: Clock | None = None):
+    """The follower of a CLI config with ``port``, ``robot_id``, ``calibration_dir`` (the CLI decides when it
+    rests, so no sleep on disconnect)."""
+    return make_follower(cfg.port, cfg.robot_id, cfg.calibration_dir, clock, sleep_on_disconnect=False)
 
 
 def run(cfg: ReplayConfig, robot_factory=None, clock: Clock | None = None, on_frame=None) -> dict:

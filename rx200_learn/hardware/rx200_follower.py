@@ -52,6 +52,17 @@ def action_vector(action: dict) -> np.ndarray:
     return v
 
 
+def make_follower(port: str, robot_id: str, calibration_dir: str | None = None, clock: Clock | None = None,
+                  sleep_on_disconnect: bool = True) -> RX200Follower:
+    """An RX200Follower without cameras, for the CLIs and backends (calibration: ``calibration_dir/robot_id.json``,
+    default LeRobot's folder)."""
+    from pathlib import Path
+
+    cfg = RX200FollowerConfig(port=port, id=robot_id, sleep_on_disconnect=sleep_on_disconnect,
+                              calibration_dir=Path(calibration_dir) if calibration_dir else None)
+    return RX200Follower(cfg, clock=clock)
+
+
 class RX200Follower(Robot):
     """The RX200 on a U2D2 (Dynamixel protocol 2.0, 1 Mbps), with optional cameras."""
 

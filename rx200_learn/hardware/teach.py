@@ -141,13 +141,12 @@ def _grip(robot, command: float, stop: StopRequest) -> None:
 
 
 def run(cfg: TeachConfig, robot_factory=None, clock: Clock | None = None, prompt=input) -> dict:
-    from rx200_learn.hardware.replay import ReplayConfig, make_robot
+    from rx200_learn.hardware.replay import make_robot
 
     waypoints = load_waypoints(cfg.repeat) if cfg.repeat else None
     if cfg.cycles < 1 or cfg.slow_factor < 1.0:
         raise RX200Error("--cycles must be >= 1 and --slow_factor >= 1")
-    rc = ReplayConfig(port=cfg.port, robot_id=cfg.robot_id, calibration_dir=cfg.calibration_dir)
-    robot = (robot_factory or make_robot)(rc, clock or Clock())
+    robot = (robot_factory or make_robot)(cfg, clock or Clock())
     robot.connect_calibrated()
     try:
         if waypoints is None:
