@@ -37,17 +37,22 @@ class RealArmBackend:
     """Gym-like backend on the real arm. ``robot`` / ``camera`` may be given (tests, the GUI); otherwise they are
     built from ``port``, ``robot_id``, ``calibration_dir`` and ``camera_name`` and connected here. Left out, those
     come from the environment (RX200_PORT, RX200_ROBOT_ID, RX200_CALIBRATION_DIR, RX200_CAMERA), so a recorder that
-    passes only the sizes can still be pointed at the arm, else the defaults below."""
+    passes only the sizes can still be pointed at the arm, else the defaults below. ``task``: a task name (its
+    instruction becomes ``task_description``, the frames' task) or free text."""
 
     def __init__(self, obs_width: int = 320, obs_height: int = 180, fps: int = 30, include_depth: bool = False,
                  obs_crop: bool | None = None, max_episode_seconds: float | None = None, task: str = "",
+                 level: int = 1,
                  port: str | None = None, robot_id: str | None = None, calibration_dir: str | None = None,
                  camera_name: str | None = None, robot=None, camera=None, clock: Clock | None = None,
                  on_reset: Callable[[], None] | None = None, judge: Callable[[], bool] | None = None):
         del obs_crop  # decided by the size (camera_size), as the sim does
         if not (isinstance(fps, int | float) and fps > 0):
             raise ValueError(f"fps must be positive, got {fps!r}")
-        self.fps, self.include_depth, self.task_description = float(fps), bool(include_depth), task
+        from rx200_learn.hardware.expert import instruction_for
+
+        self.fps, self.include_depth = float(fps), bool(include_depth)
+        self.task_description = instruction_for(task, level) if task else ""  # a task name -> its instruction
         self.obs_size = (int(obs_width), int(obs_height))
         self.camera_size, self._crop = camera_size(*self.obs_size)
         self.max_episode_steps = None if max_episode_seconds is None else math.ceil(max_episode_seconds * fps)

@@ -32,6 +32,18 @@ def real_episode(task, goal: dict | None = None):
     return Episode(Layout(), dict(goal or {}))
 
 
+def instruction_for(task: str, level: int = 1) -> str:
+    """The task's language instruction for a real-board episode (the dataset frames' task); tasks whose
+    instruction names blocks of the sampled layout (teach_and_repeat), and free text, give the text itself."""
+    from rx200_learn.envs.rx200_env import resolve_task
+
+    try:
+        t = resolve_task(task, level)
+        return t.instruction(real_episode(t))
+    except (RX200Error, LookupError, ValueError, TypeError):
+        return str(task)
+
+
 def make_real_expert(task, backend, level: int = 1, goal: dict | None = None, config=None, board=None):
     """A ScriptedExpert for ``task`` (a name or Task) on a RealArmBackend; it calibrates the camera from the
     board's AprilTags on its first look."""

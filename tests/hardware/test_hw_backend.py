@@ -108,3 +108,11 @@ def test_the_recorder_points_the_backend_at_the_arm_through_the_environment(make
     finally:
         b.robot.config.sleep_on_disconnect = False
         b.close()
+
+
+def test_the_frames_task_is_the_tasks_instruction():
+    from rx200_learn.hardware.expert import instruction_for
+
+    assert instruction_for("pick_and_sort") == "sort the blocks: small ones to the left, large ones to the right"
+    assert instruction_for("teach_and_repeat") == "teach_and_repeat"  # names the sampled blocks: not on the arm
+    assert instruction_for("put the red cube on the tag") == "put the red cube on the tag"
