@@ -9,11 +9,15 @@ from pathlib import Path
 from rx200_learn.data.store import DROPPED_FILE, RECORDS_FILE, append_lines, is_dataset, read_records, swap_in
 
 
+def _key(r: dict) -> tuple:
+    return r.get("task"), r.get("level"), r["seed"]
+
+
 def _unique_by_seed(records: list[dict]) -> list[dict]:
     seen, out = set(), []
     for r in records:
-        if r["seed"] not in seen:
-            seen.add(r["seed"])
+        if _key(r) not in seen:
+            seen.add(_key(r))
             out.append(r)
     return out
 
@@ -62,7 +66,8 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
     the number of episodes added."""
     root, work = Path(root), Path(work)
     parts = [Path(p) for p in parts]
-    full = [p for p in parts if is_dataset(p)]
+    have = {_key(r) for r in read_records(root)}
+    full = [p for p in parts if is_dataset(p) and not {_key(r) for r in read_records(p)} <= have]  # not merged yet
     dropped_all = _unique_by_seed(read_records(root, DROPPED_FILE)
                                   + [r for p in parts for r in read_records(p, DROPPED_FILE)] + list(dropped or []))
     added = sum(len(read_records(p)) for p in full)

@@ -99,3 +99,28 @@ def test_commit_failure_leaves_the_dataset_as_it_was(tmp_path, monkeypatch):
         s.commit({"seed": 2})
     assert (root / RECORDS_FILE).read_text() == before
     assert load(root, "local/s").num_episodes == 1
+
+
+def test_merge_appends_shards_in_order_once(tmp_path):
+    from rx200_learn.data.merge import merge_into
+
+    parts = []
+    for k, seeds in enumerate(([1, 2], [3])):
+        part = tmp_path / f"part{k}"
+        s = _store(part)
+        for seed in seeds:
+            for f in _frames(3, seed):
+                s.add_frame(f)
+            s.commit({"seed": seed, "task": "t", "level": 1})
+        s.close()
+        parts.append(part)
+    backup = tmp_path / "backup"
+    shutil.copytree(parts[1], backup / "part1")
+    root, work = tmp_path / "ds", tmp_path / "ds.work"
+    assert merge_into(root, "local/s", parts, work) == 3
+    assert [r["seed"] for r in read_records(root)] == [1, 2, 3] and not parts[0].exists()
+    # a shard left behind by a merge cut short is not merged twice
+    shutil.copytree(backup / "part1", parts[1])
+    assert merge_into(root, "local/s", [parts[1]], work) == 0
+    ds = load(root, "local/s")
+    assert ds.num_episodes == 3 and float(ds[6]["observation.state"][0]) == 3.0
