@@ -263,6 +263,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
     quiet()
     cfg, p = job.config, job.plan
     lock = _lock(job.work)
+    cache = _datasets_cache(job.work / "hf-datasets-cache")  # metadata loads of staging copies stay in work/
     backend = make_backend(p.backend)
     source = cfg.source.build()
     source.task, source.level = cfg.task, cfg.level
@@ -304,8 +305,29 @@ def run_job(job: Job, queue=None) -> list[dict]:
             failures.close()
         backend.close()
         source.close()
+        cache.close()
         lock.close()
     return out
+
+
+@contextlib.contextmanager
+def _cache_dir(path: Path):
+    import datasets
+
+    saved = datasets.config.HF_DATASETS_CACHE
+    datasets.config.HF_DATASETS_CACHE = path
+    try:
+        yield
+    finally:
+        datasets.config.HF_DATASETS_CACHE = saved
+
+
+def _datasets_cache(path: Path):
+    """Point the datasets library's cache at ``path`` until ``.close()`` (each resumed staging copy would leave
+    an Arrow cache in ~/.cache otherwise)."""
+    stack = contextlib.ExitStack()
+    stack.enter_context(_cache_dir(path))
+    return stack
 
 
 def quiet() -> None:
@@ -352,6 +374,7 @@ def record(cfg: RecordConfig) -> dict:
     interrupted = False
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     bar = Progress(cfg.episodes, cfg.progress)
+    cache = _datasets_cache(p.work / "hf-datasets-cache")
     try:
         main_lock = _lock(p.work / "main")
         _merge_shards(cfg, p, shards)  # what an interrupted parallel run left
@@ -377,11 +400,14 @@ def record(cfg: RecordConfig) -> dict:
         bar.close()
         if main_lock is not None:
             main_lock.close()
-    if not interrupted:
-        if cfg.dataset.compact and records:
+    try:
+        if not interrupted and cfg.dataset.compact and records:
             compact(p.root, cfg.dataset.repo_id, p.work)
             if cfg.keep_failures:
                 compact(p.failures_root, cfg.dataset.repo_id + "-failures", p.work)
+    finally:
+        cache.close()
+    if not interrupted:
         shutil.rmtree(p.work, ignore_errors=True)
     summary = summarise(cfg, p, records, time.perf_counter() - t0, interrupted)
     _note_run(cfg, p, summary)
