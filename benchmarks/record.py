@@ -158,6 +158,48 @@ def no_writer(args) -> dict:
     return _rates(frames, sim_s, wall, cpu, args.episodes)
 
 
+def per_frame_cpu(args, n: int = 300) -> dict:
+    """CPU milliseconds per 1/30 s frame of each stage measured alone (process CPU time, so the renderer's and the
+    encoder's own threads count): robust to other jobs on the machine, unlike the wall-time breakdown."""
+    import av
+    import gymnasium as gym
+    import numpy as np
+    from lerobot.configs import RGBEncoderConfig
+
+    from rx200_learn.envs.registration import env_id
+
+    out = {}
+    frames = []
+    for pixels in (False, True):
+        env = gym.make(env_id(args.task), level=args.level, obs_width=args.width, obs_height=args.height,
+                       obs_crop=plan(_config(args, Path(tempfile.mkdtemp()) / "x", 1)).backend.obs_crop,
+                       render_pixels=pixels)
+        obs, _ = env.reset(seed=args.seed)
+        q0 = obs["agent_pos"].copy()
+        c0 = _cpu()
+        for i in range(n):  # a slow sweep of the waist: the arm moves, the blocks settle
+            obs, *_ = env.step(np.append(q0[:5] + [0.002 * i, 0, 0, 0, 0], 1.0).astype(np.float32))
+            if pixels:
+                frames.append(obs["pixels"]["overhead"])
+        out["env_step_without_render" if not pixels else "env_step_with_render"] = 1000 * (_cpu() - c0) / n
+        env.close()
+    out["observation_render"] = out["env_step_with_render"] - out["env_step_without_render"]
+    preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
+    enc = RGBEncoderConfig(vcodec=args.vcodec, **({} if preset is None else {"preset": preset}))
+    path = Path(tempfile.mkdtemp()) / "bench.mp4"
+    c0 = _cpu()
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream(enc.vcodec, 30, options=enc.get_codec_options(as_strings=True))
+        stream.width, stream.height, stream.pix_fmt = args.width, args.height, enc.pix_fmt
+        for f in frames:
+            for packet in stream.encode(av.VideoFrame.from_ndarray(f, format="rgb24")):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    out["video_encode"] = 1000 * (_cpu() - c0) / n
+    return {k: round(v, 2) for k, v in out.items()}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--output", default="outputs/benchmarks/record.json")
@@ -191,6 +233,18 @@ def main(argv=None) -> int:
                                              / runs[0]["sim_seconds_per_wall_second"], 2) if len(runs) > 1 else None),
             "no_writer_1_worker": no_writer(args),
             "breakdown_1_worker": breakdown(args, tmp),
+            "cpu_ms_per_frame_alone": per_frame_cpu(args),
+        }
+        frames = runs[0]["frames"]
+        nw = result["no_writer_1_worker"]
+        alone = result["cpu_ms_per_frame_alone"]
+        result["cpu_ms_per_frame_1_worker"] = {
+            "total": round(1000 * runs[0]["cpu_seconds"] / frames, 2),
+            "sim_render_expert (no writer)": round(1000 * nw["cpu_seconds"] / nw["frames"], 2),
+            "recording (writer + encoder), by difference": round(
+                1000 * (runs[0]["cpu_seconds"] - nw["cpu_seconds"]) / frames, 2),
+            "of which video encoding alone": alone["video_encode"],
+            "budget for 10x real time": round(1000 / 30 / 10, 2),
         }
         result["machine"]["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
     finally:
