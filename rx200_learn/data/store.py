@@ -37,6 +37,26 @@ def is_dataset(root: str | Path) -> bool:
     return (Path(root) / "meta" / "info.json").is_file()
 
 
+def skip_empty_image_embedding() -> None:
+    """LeRobot 0.6.1's writer embeds image bytes with a per-row ``datasets.map`` on every saved episode, even
+    when no feature holds images (ours are videos): 2.7 ms per frame here. Skip that map when no feature needs
+    decoding (it would leave the table unchanged); datasets with image features go through LeRobot's own."""
+    import lerobot.datasets.dataset_writer as writer
+    from datasets.features.features import require_decoding
+
+    original = writer.embed_images
+    if getattr(original, "rx200_skips_empty", False):
+        return
+
+    def embed_images(dataset):
+        if not any(require_decoding(f) for f in dataset.features.values()):
+            return dataset
+        return original(dataset)
+
+    embed_images.rx200_skips_empty = True
+    writer.embed_images = embed_images
+
+
 def link_tree(src: Path, dst: Path) -> None:
     """Copy a dataset folder as hard links, except the files directly in ``meta/`` (rewritten in place by LeRobot's
     writer), which are copied."""
@@ -206,6 +226,7 @@ class EpisodeStore:
     def _open(self) -> None:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        skip_empty_image_embedding()
         self.work.mkdir(parents=True, exist_ok=True)
         staging = self.work / f"staging-{uuid.uuid4().hex[:8]}"
         if is_dataset(self.root):
