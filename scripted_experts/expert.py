@@ -27,6 +27,7 @@ from rx200_learn.vision.reconstruction import HeightMap
 
 GRASP_FRACTION = 0.3  # fingertips this fraction of the cube's height above its bottom when grasping
 ARM_AT_SURVEY = ((-55.0, 55.0), (-105.0, 148.0))  # x, y box (mm) the arm itself fills in the frame at the survey pose
+PLACE_DROP_MM = 4.0  # release this far above the measured surface: never press a stack down (depth noise ~2 mm)
 OCCUPIED_MM = 8.0  # a height-map cell this high holds something (depth noise stays below)
 
 
@@ -34,7 +35,6 @@ OCCUPIED_MM = 8.0  # a height-map cell this high holds something (depth noise st
 class ExpertConfig:
     control_hz: float = 30.0
     hover_mm: float = 60.0  # above a grasp or place point before the vertical approach
-    clearance_mm: float = 70.0  # carries pass this far above the tallest thing on the board
     approach_scale: float = 0.3  # velocity / acceleration scale of the last approach and the lift
     grip_seconds: float = 0.5
     release_seconds: float = 0.4
@@ -78,6 +78,7 @@ class ScriptedExpert:
         self.last_blocks: list[Block] = []
         self._placed: list[tuple[float, float, float, float]] = []  # (x, y, top z, edge) mm placed since the look
         self.heightmap: HeightMap | None = None  # what stands where at the last look (distractors included)
+        self._dilated: dict[float, HeightMap] = {}
 
     # ---------------------------------------------------------------------------------------------- policy
     def reset(self, seed: int | None = None) -> None:
@@ -154,18 +155,26 @@ class ScriptedExpert:
         return np.stack(pts, 1), np.array(radii)
 
     def path_clearance(self, q0, q1, held_edge: float | None = None) -> float:
-        """Smallest height (mm) of the gripper (and a held cube) above any seen column it passes over, along the
-        joint-space path q0 -> q1 (the fast profile moves along the straight joint line); +inf if it passes none."""
-        cols = self._obstacles()
-        if not len(cols):
-            return math.inf
+        """Smallest height (mm) of the gripper (and a held cube) above whatever it passes over along the joint
+        path q0 -> q1 (the fast profile moves along the straight joint line): the board, everything in the last
+        look's height map (each point as a ball of its radius) and the cubes placed since."""
         s = np.linspace(0.0, 1.0, 25)[:, None]
         qs = (1 - s) * np.asarray(q0, float) + s * np.asarray(q1, float)
         pts, radii = self._sweep_points(qs, held_edge)
-        d = np.hypot(pts[:, :, None, 0] - cols[None, None, :, 0], pts[:, :, None, 1] - cols[None, None, :, 1])
-        over = d < cols[None, None, :, 3] + radii[None, :, None]
-        gap = pts[:, :, None, 2] - cols[None, None, :, 2]
-        return float(np.min(np.where(over, gap, np.inf)))
+        gap = pts[:, :, 2].copy()  # above the board
+        if self.heightmap is not None:
+            for k, r in enumerate(radii):
+                hm = self._dilated.get(float(r))
+                if hm is None:
+                    hm = self._dilated[float(r)] = self.heightmap.dilated(r)
+                gap[:, k] -= hm.at(pts[:, k, :2])
+        cols = np.array([(x, y, z, e * 0.75) for x, y, z, e in self._placed], float).reshape(-1, 4)
+        if len(cols):
+            d = np.hypot(pts[:, :, None, 0] - cols[None, None, :, 0], pts[:, :, None, 1] - cols[None, None, :, 1])
+            over = d < cols[None, None, :, 3] + radii[None, :, None]
+            above = pts[:, :, None, 2] - cols[None, None, :, 2]
+            gap = np.minimum(gap, np.min(np.where(over, above, np.inf), axis=2))
+        return float(gap.min())
 
     def _open_for(self, edge: float) -> float:
         """Gripper command for a jaw gap ``pregrasp_mm`` wider than a cube of ``edge`` mm (fingers stay clear of
@@ -242,6 +251,7 @@ class ScriptedExpert:
             board = self.perception.board
             self.heightmap = HeightMap.from_depth(depth, self.perception.camera, board.x_range,
                                                   board.y_range).cleared(*ARM_AT_SURVEY)
+            self._dilated = {}
             move = None if self.failures >= self.config.max_failures else self.strategy.next_move(blocks, self)
             if move is None:
                 self.done, self._grip = True, 1.0
@@ -262,16 +272,13 @@ class ScriptedExpert:
                 self._grip = 1.0
             yield from self._transit(survey)
 
-    def _carry_z(self, extra: float) -> float:
-        return self.tallest() + self.config.clearance_mm + extra
-
     def _pick(self, b: Block) -> Iterator[np.ndarray]:
         c = self.config
         edge = self.edges[b.size]
         x, y, top = b.position
         z_grip = top - edge + GRASP_FRACTION * edge
         roll = self._jaw_roll(x, y, b.yaw, edge)
-        q_carry = self._ik_high(x, y, max(self._carry_z(0.0), top + c.hover_mm), top + c.hover_mm, roll)
+        q_carry = self._ik_high(x, y, top + c.hover_mm, top + c.hover_mm * 0.5, roll)
         q_above = self._ik(x, y, top + c.hover_mm * 0.5, roll)
         q_grip = self._ik(x, y, z_grip, roll)
         self._grip = self._open_for(edge)
@@ -287,7 +294,7 @@ class ScriptedExpert:
         yield from self._move(q_above, c.approach_scale * 1.5)
         if held:
             held = self._measured_gap() > edge - 6.0  # still there after the lift
-        yield from self._move(self._ik_high(x, y, max(self._carry_z(edge), top + c.hover_mm), top + c.hover_mm, roll))
+        yield from self._move(self._ik_high(x, y, top + edge + c.hover_mm, top + c.hover_mm * 0.5, roll))
         return held
 
     def _place(self, m: PickPlace) -> Iterator[np.ndarray]:
@@ -296,11 +303,11 @@ class ScriptedExpert:
         edge = self.edges[b.size]
         px, py = m.place_xy
         yaw = b.yaw if m.yaw is None else m.yaw
-        surface = self.perception.surface_height(self.last_depth, px, py)
-        z_tip = surface + GRASP_FRACTION * edge + 1.5
+        below = [b.height for b in self.last_blocks if math.hypot(b.position[0] - px, b.position[1] - py) < 15.0]
+        surface = self.perception.surface_height(self.last_depth, px, py, guess=max(below, default=0.0))
+        z_tip = surface + GRASP_FRACTION * edge + PLACE_DROP_MM
         roll = self._jaw_roll(px, py, yaw, edge)
-        q_carry = self._ik_high(px, py, max(self._carry_z(edge), surface + edge + c.hover_mm),
-                                surface + edge + c.hover_mm, roll)
+        q_carry = self._ik_high(px, py, surface + edge + c.hover_mm, surface + edge + c.hover_mm * 0.5, roll)
         q_above = self._ik(px, py, surface + edge + c.hover_mm * 0.5, roll)
         q_place = self._ik(px, py, z_tip, roll)
         yield from self._transit(q_carry, edge)

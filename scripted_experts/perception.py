@@ -67,12 +67,15 @@ class CameraPerception:
         """Height (mm) of whatever is at (x, y) on the board, from the depth image (the paper's trick for stacks)."""
         cam = self.camera
         z = guess
-        for _ in range(3):
+        for _ in range(8):  # a tall stack seen obliquely: the ray through (x, y, z) meets its side first
             uv, _ = cam.project(np.array([[x, y, z]]))
             p = pixel_to_world(uv, depth, cam, window=7)[0]
             if not np.all(np.isfinite(p)):
                 return guess
+            done = abs(float(p[2]) - z) < 0.5
             z = float(p[2])
+            if done:
+                break
         return max(z, 0.0)
 
     def pixel_to_board(self, uv, depth: np.ndarray) -> np.ndarray:

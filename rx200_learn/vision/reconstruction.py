@@ -109,3 +109,26 @@ class HeightMap:
         gx, gy = np.meshgrid(xs, ys)
         inside = np.hypot(gx - x, gy - y) <= radius
         return float(self.heights[inside].max()) if inside.any() else 0.0
+
+    def dilated(self, radius: float) -> HeightMap:
+        """Each cell raised to the highest cell within ``radius`` mm (what a ball of that radius would touch)."""
+        import cv2
+
+        k = max(0, int(math.ceil(radius / self.cell)))
+        if k == 0:
+            return self
+        yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
+        kernel = ((xx * xx + yy * yy) * self.cell ** 2 <= (radius + self.cell) ** 2).astype(np.uint8)
+        return HeightMap(cv2.dilate(self.heights.astype(np.float32), kernel).astype(float), self.x0, self.y0,
+                         self.cell)
+
+    def at(self, xy) -> np.ndarray:
+        """Heights (N,) mm of the cells under points (N, 2) mm; 0 outside the map."""
+        xy = np.atleast_2d(np.asarray(xy, float))
+        ny, nx = self.heights.shape
+        j = np.floor((xy[:, 0] - self.x0) / self.cell).astype(int)
+        i = np.floor((xy[:, 1] - self.y0) / self.cell).astype(int)
+        ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+        out = np.zeros(len(xy))
+        out[ok] = self.heights[i[ok], j[ok]]
+        return out

@@ -86,3 +86,14 @@ def test_a_missed_grasp_is_detected_and_retried(world):
     assert moved and expert.failures == 1 and expert.moves == 1
     s = world.block_states()[0]
     assert math.hypot(s.position[0] - 150, s.position[1] - 250) < 3.0
+
+
+def test_surface_height_of_a_tall_stack_seen_obliquely(world):
+    """A 5-high small stack at the far tag: the ray through the board point meets the stack's side first; the
+    measured top must still be the top (pressing a stack down by the difference topples it)."""
+    blocks = [PlacedBlock(BlockSpec("cube", "small", c), -250, -25, 25.0 * k)
+              for k, c in enumerate(["red", "orange", "yellow", "green", "blue"])]
+    world.reset(Layout.of(blocks), seed=2)
+    perception = CameraPerception(SimCamera(world), world.board)
+    _, depth = perception.look()
+    assert perception.surface_height(depth, -250.0, -25.0) == pytest.approx(125.0, abs=3.0)

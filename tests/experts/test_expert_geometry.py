@@ -36,6 +36,7 @@ def tool_path_clear_of(qs, x, y, top, radius):
 def test_a_retreat_from_a_tall_tower_goes_up_before_it_goes_home():
     tower = cube(150.0, -90.0, level=5)  # top at 190 mm
     ex = expert_seeing(tower)
+    ex._placed = [(150.0, -90.0, 190.0, 38.0)]  # as just placed (the height map of the last look is older)
     m = default_model()
     q_above = inverse([150.0, -90.0, 215.0], -math.pi / 2, top_down_roll((150, -90), 0.0), model=m)[0]
     survey = np.asarray(m.sleep_pose, float)
@@ -51,7 +52,7 @@ def test_a_clear_transit_is_one_straight_move():
     m = default_model()
     q0 = inverse([100.0, 250.0, 120.0], -math.pi / 2, 0.0, model=m)[0]
     q1 = inverse([200.0, 150.0, 120.0], -math.pi / 2, 0.0, model=m)[0]
-    assert ex.path_clearance(q0, q1) == math.inf
+    assert ex.path_clearance(q0, q1) > ex.config.sweep_margin_mm  # nothing but the board below
     ex._cmd = q0.copy()
     cmds = [a[:5].astype(float) for a in ex._transit(q1)]
     # a single synchronised profile: every joint moves monotonically toward the goal
@@ -70,3 +71,19 @@ def test_the_jaws_turn_away_from_a_close_neighbour():
     assert abs(abs(r - base) - math.pi / 2) < 1e-9
     # without the neighbour the default (least wrist rotation) is kept
     assert expert_seeing(cube(x, y))._jaw_roll(x, y, 0.0, 38.0) == base
+
+
+def test_the_height_map_makes_distractors_obstacles_for_transits():
+    from rx200_learn.vision.reconstruction import HeightMap
+
+    heights = np.zeros((100, 120))
+    hm = HeightMap(heights, -300.0, 0.0, 5.0)
+    hm.heights[50:56, 60:66] = 120.0  # a 30 mm wide, 120 mm tall object around (15, 265)
+    ex = expert_seeing()
+    ex.heightmap = hm
+    m = default_model()
+    q0 = inverse([-100.0, 265.0, 100.0], -math.pi / 2, 0.0, model=m)[0]
+    q1 = inverse([130.0, 265.0, 100.0], -math.pi / 2, 0.0, model=m)[0]
+    assert ex.path_clearance(q0, q1) < 0  # straight through it
+    assert hm.dilated(10.0).at([[15.0 + 22.0, 265.0]])[0] == 120.0  # 7 mm from its edge: a 10 mm ball touches it
+    assert hm.dilated(10.0).at([[15.0 + 35.0, 265.0]])[0] == 0.0
