@@ -199,6 +199,13 @@ class KeyboardSourceConfig(SourceConfig):
     realtime: bool = True  # pace the sim at the control rate (for a person at the keys)
     script: list[str] = field(default_factory=list)  # instead of the terminal: the keys pressed at each step
 
+    def check(self, backend_type: str) -> None:
+        import sys
+
+        if not self.script and not sys.stdin.isatty():
+            raise ConfigError("--source.type=keyboard needs a terminal on stdin (run rx200-record in a shell), or "
+                              "--source.script='[keys per step, ...]'")
+
     def build(self):
         from rx200_learn.data.teleop import KeyboardSource, ScriptedKeys, TerminalKeys
 
