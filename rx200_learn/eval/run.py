@@ -43,6 +43,7 @@ class EvalConfig:
     output_dir: str = "outputs/eval"
     workers: int = 1  # parallel processes (one render context each)
     videos: int = 0  # save the first N episodes of every cell as DIR/videos/<task>_level<L>/seed_<S>.mp4
+    merge: str = ""  # DIR,DIR,...: combine finished runs of one policy on disjoint cells into output_dir (no runs)
 
 
 def _levels(value, where: str) -> list[int]:
@@ -248,9 +249,44 @@ def write_results(out: Path, result: dict) -> None:
     (out / "eval_table.md").write_text(table(result) + "\n")
 
 
+def merge(folders: list[str], cfg: EvalConfig) -> dict:
+    """One result from several finished runs of the same policy on disjoint (task, level, seed) episodes (e.g. cells
+    split across processes or machines)."""
+    records, labels, seen = [], set(), set()
+    for f in folders:
+        info, eps = Path(f) / "eval_info.json", Path(f) / "episodes.jsonl"
+        if not info.is_file() or not eps.is_file():
+            raise ConfigError(f"--merge: {f} is not a finished rx200-eval run (no eval_info.json / episodes.jsonl)")
+        labels.add(json.loads(info.read_text()).get("policy"))
+        for line in eps.read_text().splitlines():
+            r = json.loads(line)
+            key = (r["task"], r["level"], r["seed"])
+            if key in seen:
+                raise ConfigError(f"--merge: {key} appears in more than one folder; merge disjoint runs only")
+            seen.add(key)
+            records.append(r)
+    if len(labels) != 1:
+        raise ConfigError(f"--merge: the folders hold different policies {sorted(map(str, labels))}")
+    records.sort(key=lambda r: (r["task"], r["level"], r["seed"]))
+    result = summarise(cfg, records, 0.0)
+    result["policy"], result["merged_from"] = labels.pop(), list(folders)
+    return result
+
+
 def main(argv=None) -> int:
     cfg = draccus.parse(EvalConfig, args=argv)
     out = Path(cfg.output_dir)
+    if cfg.merge:
+        try:
+            result = merge([f for f in cfg.merge.split(",") if f], cfg)
+            out.mkdir(parents=True, exist_ok=True)
+            write_results(out, result)
+        except ConfigError as exc:
+            print(f"rx200-eval: {exc}", file=sys.stderr)
+            return 2
+        print(table(result))
+        print(f"wrote {out / 'eval_info.json'} and episodes.jsonl (merged from {len(result['merged_from'])} runs)")
+        return 0
     journal = out / "episodes.partial.jsonl"
     try:
         _cells(cfg)

@@ -102,3 +102,15 @@ def test_eval_cli_baselines_suite_and_videos(tmp_path):
     assert bad.returncode == 2 and "config.json" in bad.stderr
     bad = eval_cli(f"--suite={tmp_path / 'nope.yaml'}", check=False)
     assert bad.returncode == 2 and "no such file" in bad.stderr
+
+
+def test_merge_combines_disjoint_runs_and_refuses_overlaps(tmp_path):
+    for name, seed in (("a", 3), ("b", 4)):
+        eval_cli("--policy.type=hold", "--task=click_to_grab", "--episodes=1", f"--seed={seed}",
+                 f"--output_dir={tmp_path / name}")
+    out = eval_cli(f"--merge={tmp_path / 'a'},{tmp_path / 'b'}", f"--output_dir={tmp_path / 'ab'}")
+    assert "merged from 2 runs" in out.stdout
+    info = json.loads((tmp_path / "ab" / "eval_info.json").read_text())
+    assert info["policy"] == "hold" and info["overall"]["n_episodes"] == 2
+    bad = eval_cli(f"--merge={tmp_path / 'a'},{tmp_path / 'a'}", f"--output_dir={tmp_path / 'aa'}", check=False)
+    assert bad.returncode == 2 and "more than one folder" in bad.stderr
