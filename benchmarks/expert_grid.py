@@ -1,0 +1,77 @@
+"""The expert's task x level grid as a README table, from rx200-eval outputs (camera and oracle runs).
+
+    rx200-eval --policy.type=expert --task=all --level=all --episodes=30 --seed=0 --workers=2 \\
+        --output_dir=outputs/eval_grid_camera
+    rx200-eval --policy.type=expert --policy.oracle=true --task=all --level=all --episodes=10 --seed=0 \\
+        --workers=2 --output_dir=outputs/eval_grid_oracle
+    python benchmarks/expert_grid.py --camera=outputs/eval_grid_camera --oracle=outputs/eval_grid_oracle \\
+        --output=outputs/benchmarks/expert_grid.json
+
+Prints a Markdown table (success % with Wilson 95 % interval per cell, camera and oracle, mean / max simulated
+episode time against the task's limit) and writes the same numbers as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+TASK_ORDER = ("click_to_grab", "teach_and_repeat", "pick_and_sort", "pick_and_stack", "line_them_up",
+              "stack_them_high", "to_the_sky")
+
+
+def load(folder: str | Path) -> dict:
+    return json.loads((Path(folder) / "eval_info.json").read_text())
+
+
+def cell(info: dict, task: str, level: int) -> dict | None:
+    return info["per_group"].get(f"{task}/level{level}")
+
+
+def grid(camera: dict, oracle: dict | None) -> dict:
+    out = {"cells": [], "overall_camera": camera["overall"], "overall_oracle": oracle["overall"] if oracle else None}
+    for task in TASK_ORDER:
+        for level in (1, 2, 3, 4):
+            c = cell(camera, task, level)
+            if c is None:
+                continue
+            o = cell(oracle, task, level) if oracle else None
+            out["cells"].append({"task": task, "level": level, "camera": c, "oracle": o})
+    return out
+
+
+def _pc(c: dict, digits: int = 1) -> str:
+    lo, hi = c["wilson95"]
+    return f"{c['pc_success']:.{digits}f} ({lo:.{digits}f}-{hi:.{digits}f})"
+
+
+def markdown(g: dict) -> str:
+    lines = ["| task | level | camera: success % (Wilson 95 %) | n | oracle: success % | n | sim s mean / max "
+             "| limit |", "|---|---|---|---|---|---|---|---|"]
+    for e in g["cells"]:
+        c, o = e["camera"], e["oracle"]
+        ostr, on = ("-", "-") if o is None else (_pc(o, 0), o["n_episodes"])
+        lines.append(f"| {e['task']} | {e['level']} | {_pc(c)} | {c['n_episodes']} | {ostr} | {on} | "
+                     f"{c['avg_sim_seconds']:.0f} / {c['max_sim_seconds']:.0f} | {c['limit_seconds']:.0f} |")
+    oc, oo = g["overall_camera"], g["overall_oracle"]
+    ostr = f"{_pc(oo)} | {oo['n_episodes']}" if oo else "- | -"
+    lines.append(f"| all | all | {_pc(oc)} | {oc['n_episodes']} | {ostr} | | |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--camera", required=True, help="rx200-eval output folder of the camera run")
+    ap.add_argument("--oracle", default=None, help="rx200-eval output folder of the oracle run")
+    ap.add_argument("--output", default="outputs/benchmarks/expert_grid.json")
+    a = ap.parse_args(argv)
+    g = grid(load(a.camera), load(a.oracle) if a.oracle else None)
+    Path(a.output).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.output).write_text(json.dumps(g, indent=2))
+    print(markdown(g))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
