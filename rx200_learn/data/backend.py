@@ -26,8 +26,8 @@ class BackendSpec:
     include_depth: bool = False
     obs_crop: bool = False
     max_episode_seconds: float | None = None
-    port: str = "/dev/ttyDXL"  # real arm: the U2D2's serial port
-    robot_id: str = "rx200"  # real arm: LeRobot calibration id
+    port: str | None = None  # real arm: the U2D2's serial port (None: the backend's default, $RX200_PORT)
+    robot_id: str | None = None  # real arm: LeRobot calibration id (None: $RX200_ROBOT_ID or rx200)
 
 
 def make_backend(spec: BackendSpec):
@@ -51,7 +51,7 @@ def make_backend(spec: BackendSpec):
                               f"here: {exc}. Use --backend=sim, or install the hardware extras.") from exc
         return RealArmBackend(obs_width=spec.obs_width, obs_height=spec.obs_height, fps=spec.fps,
                               include_depth=spec.include_depth, max_episode_seconds=spec.max_episode_seconds,
-                              task=spec.task, port=spec.port, robot_id=spec.robot_id)
+                              task=spec.task, level=spec.level, port=spec.port, robot_id=spec.robot_id)
     raise ConfigError(f"--backend must be one of {list(BACKENDS)}, got {spec.type!r}")
 
 

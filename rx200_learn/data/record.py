@@ -73,8 +73,8 @@ class RecordConfig:
     keep_failures: bool = False
     workers: int = 1  # local processes
     ray_address: str | None = None  # e.g. 127.0.0.1:6379 or "auto": shards run as Ray tasks
-    port: str = "/dev/ttyDXL"  # --backend=real: the arm's serial port
-    robot_id: str = "rx200"  # --backend=real: the arm's LeRobot calibration id
+    port: str | None = None  # --backend=real: the arm's serial port (default $RX200_PORT or /dev/ttyDXL)
+    robot_id: str | None = None  # --backend=real: the arm's calibration id (default $RX200_ROBOT_ID or rx200)
     resume: bool = False
     progress: bool = True
 
