@@ -25,6 +25,7 @@ bench: setup
 	$(PY) benchmarks/sim.py --output=outputs/benchmarks/sim.json
 	$(PY) benchmarks/perception.py --output=outputs/benchmarks/perception.json
 	$(PY) benchmarks/grasp.py --output=outputs/benchmarks/grasp.json
+	$(PY) benchmarks/record.py --output=outputs/benchmarks/record.json
 
 clean:
 	rm -rf .venv outputs .pytest_cache .hypothesis

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import joints_of
+from hw_helpers import joints_of
 
 from rx200_learn.hardware.errors import UnsafeMotionError
 
@@ -90,7 +90,7 @@ def test_torque_off_for_teaching_then_on_holds_where_the_hand_left_it(backend_of
 
 def test_the_recorder_points_the_backend_at_the_arm_through_the_environment(make_follower, fake_arm, l515, tmp_path,
                                                                            monkeypatch):
-    from conftest import PORT
+    from hw_helpers import PORT
 
     from rx200_learn.hardware.backend import RealArmBackend
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import joints_of
+from hw_helpers import joints_of
 
 from rx200_learn.envs.rx200_env import ACTION_NAMES
 from rx200_learn.hardware.errors import HardwareError, ServoError, UnsafeMotionError
@@ -161,7 +161,7 @@ def test_the_lerobot_calibrate_flow(make_follower, fake_arm):
 def test_lerobot_record_flags_build_a_follower_with_the_overhead_camera(fake_arm, l515, tmp_path):
     """What lerobot-record does with our flags: parse (plugins), build the robot by its type, observe."""
     import draccus
-    from conftest import ZeroPoseHelper
+    from hw_helpers import ZeroPoseHelper
     from lerobot.robots.utils import make_robot_from_config
     from lerobot.scripts.lerobot_record import RecordConfig
     from lerobot.utils.import_utils import register_third_party_plugins

@@ -4,8 +4,8 @@ sees the board through the sim camera. The task is judged from the simulator's t
 
 import numpy as np
 import pytest
-from conftest import PORT, ZeroPoseHelper
 from fake_dynamixel import FakeRX200, install
+from hw_helpers import PORT, ZeroPoseHelper
 
 from rx200_learn.hardware.servos import gripper_ticks_from_command, ticks_to_rad
 

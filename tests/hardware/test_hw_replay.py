@@ -6,7 +6,7 @@ import signal
 
 import numpy as np
 import pytest
-from conftest import expert_like_episode, joints_of, report_of, write_dataset
+from hw_helpers import expert_like_episode, joints_of, report_of, write_dataset
 
 from rx200_learn.hardware.replay import main
 from rx200_learn.hardware.safety import trajectory_problems

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import PORT, ZeroPoseHelper, joints_of, report_of
+from hw_helpers import PORT, ZeroPoseHelper, joints_of, report_of
 
 from rx200_learn.envs.rx200_env import ACTION_NAMES
 from rx200_learn.hardware.teach import main
