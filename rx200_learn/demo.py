@@ -5,9 +5,11 @@ block yaw), check every solution by FK, time the motion with the paper's rule an
 limit-respecting profile, map the board's reachability, show joint-offset calibration recovering an injected
 FK error, then replay the taught joint waypoints on the simulated arm (the paper's "Repeat": joint waypoints
 and gripper toggles, no perception) and check from the world state that the blocks were swapped. Writes
-kinematics_demo.json, teach_and_repeat.mp4 and the first and last frames to the output dir.
+kinematics_demo.json, teach_and_repeat.mp4 and the first and last frames to the output dir. Then the platform's
+main job in small: the scripted expert solves a task through the camera (expert_<task>.mp4), records a few
+pick_and_sort episodes to a LeRobot dataset (OUTPUT_DIR/dataset) and is evaluated on other seeds (OUTPUT_DIR/eval).
 
-    rx200-demo --output_dir=outputs/demo --seed=0 [--sim=false] [--video=false]
+    rx200-demo --output_dir=outputs/demo --seed=0 [--sim=false] [--video=false] [--dataset_episodes=3]
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ class DemoConfig:
     profile: str = "fast"  # "fast" (joint limits) or "paper" (the paper's timing rule) for the sim replay
     task: str = "pick_and_sort"  # the task the scripted expert then solves through the camera ("" to skip)
     level: int = 2
+    dataset_episodes: int = 3  # expert pick_and_sort level-1 episodes recorded to OUTPUT_DIR/dataset (0: skip)
+    eval_episodes: int = 3  # expert pick_and_sort level-1 episodes evaluated into OUTPUT_DIR/eval (0: skip)
 
 
 def _solve(p, yaw, q_ref):
@@ -176,6 +180,33 @@ def run_expert(cfg: DemoConfig, out_dir: Path) -> dict:
     return result
 
 
+def record_and_evaluate(cfg: DemoConfig, out_dir: Path) -> dict:
+    """The platform's main job in small: record expert episodes to a LeRobot dataset, evaluate the expert on
+    other seeds (rx200-eval's layout, with a video of the first episode)."""
+    import shutil
+
+    from rx200_learn.data.record import record_expert, summary_line
+    from rx200_learn.eval.run import EvalConfig, run, table, write_results
+
+    out: dict = {}
+    if cfg.dataset_episodes > 0:
+        root = out_dir / "dataset"
+        shutil.rmtree(root, ignore_errors=True)  # the demo's own output: re-running it starts afresh
+        s = record_expert(root, task="pick_and_sort", level=1, episodes=cfg.dataset_episodes, seed=cfg.seed,
+                          repo_id="local/rx200_demo", progress=False)
+        out["dataset"] = {"root": str(root), "episodes": s["episodes_in_dataset"], "summary": summary_line(s)}
+    if cfg.eval_episodes > 0:
+        ev = EvalConfig(task="pick_and_sort", level="1", episodes=cfg.eval_episodes, seed=1000 + cfg.seed,
+                        videos=1, output_dir=str(out_dir / "eval"))
+        result = run(ev)
+        write_results(Path(ev.output_dir), result)
+        g = result["per_group"]["pick_and_sort/level1"]
+        videos = result["per_task"][0]["metrics"]["video_paths"]
+        out["eval"] = {"dir": ev.output_dir, "pc_success": g["pc_success"], "n": g["n_episodes"],
+                       "table": table(result), "video": videos[0] if videos else None}
+    return out
+
+
 SWAP_A, SWAP_B = (-100.0, 225.0), (100.0, 225.0)
 
 
@@ -289,6 +320,18 @@ def main(argv: list[str] | None = None) -> int:
               f"{verdict} in {e['sim_seconds']:.1f} simulated s ({e['wall_seconds']:.1f} s wall)")
         if "video" in e:
             print(f"  video: {e['video']}")
+    main_job = record_and_evaluate(cfg, out)
+    result.update(main_job)
+    path.write_text(json.dumps(result, indent=2))
+    if "dataset" in main_job:
+        d = main_job["dataset"]
+        print(f"  dataset: {d['summary']}\n  inspect it: rx200-dataset-info {d['root']}")
+    if "eval" in main_job:
+        e = main_job["eval"]
+        print(f"  evaluation of the expert on {e['n']} other seeds ({e['dir']}/eval_info.json):")
+        print("    " + e["table"].replace("\n", "\n    "))
+        if e["video"]:
+            print(f"  video of one evaluated episode: {e['video']}")
     print(f"wrote {path}")
     ok = result.get("sim", {}).get("swapped", True) and result.get("expert", {}).get("success", True)
     return 0 if ok else 1

@@ -10,7 +10,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_demo_cli_writes_json(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "rx200_learn.demo", f"--output_dir={tmp_path}", "--seed=3"],
+        [sys.executable, "-m", "rx200_learn.demo", f"--output_dir={tmp_path}", "--seed=3", "--dataset_episodes=1",
+         "--eval_episodes=1"],
         capture_output=True, text=True, check=True, cwd=ROOT,
     )
     assert "teach-and-repeat" in out.stdout
@@ -27,6 +28,9 @@ def test_demo_cli_writes_json(tmp_path):
     expert = result["expert"]
     assert expert["success"], expert  # the scripted expert solved the task through the camera
     assert (tmp_path / "expert_pick_and_sort.mp4").stat().st_size > 10_000
+    assert result["dataset"]["episodes"] == 1 and (tmp_path / "dataset" / "meta" / "info.json").is_file()
+    assert result["eval"]["pc_success"] == 100.0 and Path(result["eval"]["video"]).is_file()
+    assert "rx200-dataset-info" in out.stdout and "eval_info.json" in out.stdout
 
 
 def test_demo_rejects_unknown_flag(tmp_path):
