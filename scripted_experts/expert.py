@@ -143,7 +143,7 @@ class ScriptedExpert:
 
     def _sweep_points(self, qs: np.ndarray, held_edge: float | None) -> tuple[np.ndarray, np.ndarray]:
         """Points (N, P, 3) mm of the gripper along a joint path (N, 5) and their radii (P,) mm: both fingertips,
-        the gripper body and, when holding a cube of ``held_edge`` mm, the cube's bottom corners."""
+        the gripper body and, holding a cube of ``held_edge`` mm, the cube's bottom (a ball of its half diagonal)."""
         T = forward_batch(qs, self.robot)
         tip, jaw, approach = T[:, :3, 3], T[:, :3, 0], T[:, :3, 1]
         half = self.robot.gripper.jaw_gap[1] / 2 + 8.0 if held_edge is None else held_edge / 2 + 8.0
@@ -210,8 +210,8 @@ class ScriptedExpert:
         return best
 
     def _transit(self, q_goal, held_edge: float | None = None) -> Iterator[np.ndarray]:
-        """A carry move that never sweeps through a stack: straight if the path clears every seen column by
-        sweep_margin_mm, else up over everything, across, and down."""
+        """A carry move that never sweeps through a stack: straight if the path clears the height map and the
+        cubes placed since by sweep_margin_mm, else up over everything, across, and down."""
         q_goal = np.asarray(q_goal, float)
         m = self.config.sweep_margin_mm
         if self.path_clearance(self._cmd, q_goal, held_edge) >= m:
