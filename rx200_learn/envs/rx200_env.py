@@ -10,7 +10,7 @@ Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
 obs_crop=True renders at obs_height with the camera's 16:9 aspect and centre-crops to obs_width (e.g. 320x240).
 With render_pixels=False the overhead frame is all zeros (no render): for policies that do not look at it, e.g.
-the scripted expert, which renders its own calibrated camera; it saves ~60 % of the step time.
+the scripted expert, which renders its own calibrated camera; it saved 55 % of an expert episode's time here.
 Ground truth (environment_state, the score) is for policies' training signal and judging; scripted experts see
 only pixels and agent_pos.
 """
