@@ -169,12 +169,13 @@ def run_expert(cfg: DemoConfig, out_dir: Path) -> dict:
               "success": rec.success, "score": rec.score, "sim_seconds": rec.sim_seconds,
               "wall_seconds": rec.wall_seconds, "reason": rec.reason}
     if frames:
+        from rx200_learn.eval.video import VideoWriter
+
         path = out_dir / f"expert_{cfg.task}.mp4"
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 15.0,
-                                 (cfg.video_width, cfg.video_height))
+        writer = VideoWriter(path, fps=15.0)
         for f in frames:
-            writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-        writer.release()
+            writer.add(f)
+        writer.close()
         cv2.imwrite(str(out_dir / f"expert_{cfg.task}_last.png"), cv2.cvtColor(frames[-1], cv2.COLOR_RGB2BGR))
         result["video"] = str(path)
     return result

@@ -37,9 +37,10 @@ from rx200_learn.data.episode import run_episode
 from rx200_learn.data.features import dataset_features
 from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
-from rx200_learn.data.sources import ExpertSourceConfig, ReplayPolicy, SourceConfig
+from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
 from rx200_learn.errors import ConfigError
+from rx200_learn.policies.replay import ReplayPolicy
 
 ROBOT_TYPE = "rx200"
 RECORDING_FILE = "meta/rx200_recording.json"

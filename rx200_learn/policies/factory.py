@@ -100,8 +100,8 @@ def _checkpoint_config(path: str) -> dict:
 
 def _replay_factory(root: str, repo_id: str, env) -> Callable[[], object]:
     """Replays the recorded episode whose task, level and seed match the env's current episode."""
-    from rx200_learn.data.sources import ReplayPolicy, episode_actions
     from rx200_learn.data.store import read_records
+    from rx200_learn.policies.replay import ReplayPolicy, episode_actions
 
     u = env.unwrapped
     index = {(r["task"], int(r["level"]), int(r["seed"])): int(r["episode_index"]) for r in read_records(root)}
