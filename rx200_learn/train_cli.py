@@ -5,9 +5,12 @@
     rx200-train --preset=diffusion_cpu --dataset.repo_id=local/NAME --dataset.root=DIR --output_dir=OUT
     rx200-train ... --print_command=true                  # show the lerobot-train command and stop
     rx200-train ... --num_processes=4                     # several GPUs: the same run under `accelerate launch`
+    rx200-train ... --inputs=state,environment_state      # what the policy sees (default: every observation)
 
 Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
-the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto). Without
+the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto).
+``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
+the dataset without its videos (OUT.lowdim_dataset, rx200_learn.data.views) and decodes no frames. Without
 ``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
 diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
 ``rx200-eval --policy.type=lerobot --policy.path=...`` and stock ``lerobot-eval --policy.path=...`` take.
@@ -32,7 +35,9 @@ DEFAULTS = {
     "wandb.enable": "false",
     "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
 }
-OWN = ("preset", "print_command", "num_processes")
+OWN = ("preset", "print_command", "num_processes", "inputs")
+INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.environment_state",
+                "images": "observation.images.", "depth": "observation.depth."}
 
 
 def _parse(argv: list[str]) -> dict[str, str]:
@@ -74,6 +79,30 @@ def _cuda() -> bool:
         return False
 
 
+def input_features(root: str | Path, inputs: str) -> str:
+    """--policy.input_features as JSON for the comma-separated groups (state, environment_state, images, depth)
+    or feature keys in ``inputs``, with the shapes LeRobot derives from the dataset at ``root``."""
+    import json
+
+    from lerobot.configs.types import FeatureType
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    features = {k: f for k, f in dataset_to_policy_features(info["features"]).items()
+                if f.type is not FeatureType.ACTION}
+    chosen: dict[str, object] = {}
+    for name in (n.strip() for n in inputs.split(",") if n.strip()):
+        prefix = INPUT_GROUPS.get(name, name)
+        hits = [k for k in features if k == prefix or (prefix.endswith(".") and k.startswith(prefix))]
+        if not hits:
+            raise ConfigError(f"--inputs: {name!r} matches no observation of {root} (it has {sorted(features)}); "
+                              f"use {sorted(INPUT_GROUPS)} or feature keys")
+        chosen.update({k: features[k] for k in hits})
+    if not chosen:
+        raise ConfigError("--inputs is empty; name at least one of state, environment_state, images")
+    return json.dumps({k: {"type": f.type.name, "shape": list(f.shape)} for k, f in chosen.items()})
+
+
 def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     """(the command to run, the merged flags); ConfigError for anything that would fail later."""
     cli = _parse(argv)
@@ -98,6 +127,16 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     if Path(out).exists() and flags.get("resume", "false") != "true":
         raise ConfigError(f"--output_dir={out} exists; pick a new folder or pass --resume=true "
                           f"--config_path={out}/checkpoints/last/pretrained_model/train_config.json")
+    preset_inputs = flags.pop("inputs", None)  # a preset may choose the inputs too; the command line wins
+    inputs = own.get("inputs", preset_inputs)
+    if inputs:
+        flags["policy.input_features"] = input_features(root, inputs)
+        if "observation.images." not in flags["policy.input_features"] and own.get("print_command") != "true":
+            from rx200_learn.data.views import lowdim_view
+
+            view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
+            flags["dataset.root"] = str(lowdim_view(root, view))
+            print(f"rx200-train: training on {view} (a copy of {root} without videos)", flush=True)
     args = [f"--{k}={v}" for k, v in flags.items()]
     n = int(own.get("num_processes", "1"))
     if n > 1:

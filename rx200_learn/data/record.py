@@ -265,9 +265,9 @@ def run_job(job: Job, queue=None) -> list[dict]:
     cfg, p = job.config, job.plan
     lock = _lock(job.work)
     cache = _datasets_cache(job.work / "hf-datasets-cache")  # metadata loads of staging copies stay in work/
-    backend = make_backend(p.backend)
     source = cfg.source.build()
     source.task, source.level = cfg.task, cfg.level
+    backend = source.wrap(make_backend(p.backend))
     store = _store(job.root, job.work, cfg, p)
     failures = _store(job.failures_root, job.work, cfg, p, "-failures") if cfg.keep_failures else None
     sim = cfg.backend == "sim"
@@ -280,7 +280,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
                 continue
             outcome = run_episode(backend, lambda s=seed, i=index: source.policy(backend, s, i), seed,
                                   cfg.dataset.fps, p.features, store.add_frame, source.settle_steps)
-            rec = _record_of(outcome, cfg, p, source.name, index)
+            rec = {**_record_of(outcome, cfg, p, source.name, index), **source.episode_info()}
             t = time.perf_counter()
             if outcome.success or not sim:
                 rec = store.commit(rec)

@@ -6,9 +6,13 @@
 - ``policy``   a LeRobot checkpoint (``--source.path=.../pretrained_model``)
 - ``replay``   the actions of episodes of a dataset (``--source.root=DIR``), from the same seed when the dataset
                has rx200 episode records
+- ``dagger``   DAgger's takeover episodes: a LeRobot checkpoint (``--source.path``) drives the arm for a random
+               number of steps (not recorded), then the camera-based expert takes over and is recorded (sim)
 
 ``build()`` gives a Source: ``seed_for(i, seed)`` (the seed of the i-th episode to record), ``policy(backend,
-seed)`` (a Policy for the episode, after ``backend.reset``) and ``close()``.
+seed)`` (a Policy for the episode, after ``backend.reset``), ``wrap(backend)`` (what the recorder drives: the backend
+itself, or for dagger the backend behind the learned policy's prefix), ``episode_info()`` (extra fields of the
+episode's record) and ``close()``.
 """
 
 from __future__ import annotations
@@ -50,6 +54,14 @@ class Source:
     def policy(self, backend, seed: int, index: int):
         """The Policy for recording episode ``index`` (seeded ``seed``), called after ``backend.reset``."""
         raise NotImplementedError
+
+    def wrap(self, backend):
+        """The backend the recorder drives (this one unchanged)."""
+        return backend
+
+    def episode_info(self) -> dict:
+        """Fields added to the record of the episode just recorded."""
+        return {}
 
     def close(self) -> None:
         pass
@@ -121,6 +133,54 @@ class PolicySource(Source):
     def policy(self, backend, seed, index):
         self.adapter.task = getattr(backend.unwrapped, "task_description", "")
         return self.adapter
+
+
+# ---------------------------------------------------------------------------------------------------- dagger
+@SourceConfig.register_subclass("dagger")
+@dataclass
+class DaggerSourceConfig(SourceConfig):
+    path: str = ""  # the learned policy whose states are labelled (a pretrained_model folder)
+    device: str = "cpu"
+    prefix_steps: list[int] = field(default_factory=lambda: [15, 150])  # the policy acts k ~ U[low, high] steps
+
+    def check(self, backend_type: str) -> None:
+        if backend_type != "sim":
+            raise ConfigError("--source.type=dagger runs the learned policy and the expert in the simulator; use "
+                              "--backend=sim")
+        PolicySourceConfig(self.path, self.device).check(backend_type)
+        if len(self.prefix_steps) != 2 or not 0 <= self.prefix_steps[0] <= self.prefix_steps[1]:
+            raise ConfigError(f"--source.prefix_steps='[low, high]' with 0 <= low <= high, got {self.prefix_steps}")
+
+    def build(self):
+        return DaggerSource(self.path, self.device, tuple(self.prefix_steps))
+
+
+class DaggerSource(Source):
+    """The expert recorded from where the learned policy left the arm (rx200_learn.policies.takeover)."""
+
+    def __init__(self, path: str, device: str = "cpu", prefix_steps: tuple[int, int] = (15, 150)):
+        from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+        self.learner = LeRobotPolicy(path, device)
+        self.prefix_steps = prefix_steps
+        self.name = f"dagger:{Path(path).resolve()}"
+        self._wrapped = None
+
+    def wrap(self, backend):
+        from rx200_learn.policies.takeover import PolicyPrefix
+
+        self.learner.task = getattr(backend.unwrapped, "task_description", "")
+        self._wrapped = PolicyPrefix(backend, self.learner, self.prefix_steps)
+        return self._wrapped
+
+    def policy(self, backend, seed, index):
+        _require_sim("dagger", backend)
+        from scripted_experts.runner import make_expert
+
+        return make_expert(backend)
+
+    def episode_info(self) -> dict:
+        return {"prefix_steps": self._wrapped.prefix_steps if self._wrapped is not None else 0}
 
 
 # ---------------------------------------------------------------------------------------------------- replay

@@ -87,3 +87,33 @@ def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
     assert a["per_task"][0]["metrics"]["successes"] == b["per_task"][0]["metrics"]["successes"]
     assert a["per_task"][0]["metrics"]["sum_rewards"] == pytest.approx(b["per_task"][0]["metrics"]["sum_rewards"],
                                                                         abs=1e-4)
+
+
+def test_inputs_choose_what_the_policy_sees(tmp_path):
+    from rx200_learn.data.views import lowdim_view
+
+    sample = lowdim_view(ROOT / "datasets" / "rx200_sample", tmp_path / "sample")  # a copy to add a feature to
+    info = json.loads((sample / "meta" / "info.json").read_text())
+    info["features"]["observation.environment_state"] = {"dtype": "float32", "shape": [84], "names": None}
+    info["features"]["observation.images.overhead"] = {"dtype": "video", "shape": [36, 64, 3],
+                                                       "names": ["height", "width", "channels"]}
+    (sample / "meta" / "info.json").write_text(json.dumps(info))
+    out = tmp_path / "out"
+    _cmd, flags = build_command([f"--dataset.root={sample}", "--preset=act_state_cpu", f"--output_dir={out}",
+                                 "--print_command=true"])
+    feats = json.loads(flags["policy.input_features"])
+    assert sorted(feats) == ["observation.environment_state", "observation.state"]
+    assert feats["observation.state"] == {"type": "STATE", "shape": [6]}
+    _cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=images,state",
+                                 f"--output_dir={out}"])
+    feats = json.loads(flags["policy.input_features"])
+    assert feats["observation.images.overhead"]["type"] == "VISUAL" and len(feats) == 2
+    assert flags["dataset.root"] == str(sample)  # a policy with images reads the dataset itself
+    _cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state",
+                                 f"--output_dir={out}"])
+    view = Path(flags["dataset.root"])
+    assert view == Path(f"{out}.lowdim_dataset") and (view / "meta" / "info.json").is_file()
+    assert "observation.images.overhead" not in json.loads((view / "meta" / "info.json").read_text())["features"]
+    with pytest.raises(ConfigError, match="matches no observation"):
+        build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state,lidar",
+                       f"--output_dir={out}"])

@@ -1,0 +1,203 @@
+"""rx200-dagger: DAgger with the scripted expert as the oracle, round over round on the same evaluation seeds.
+
+    rx200-dagger --policy.path=CKPT/pretrained_model --dataset.root=EXPERT_DATA --task=click_to_grab --level=1 \\
+        --rounds=2 --episodes=40 --train_steps=1000 --output_dir=outputs/dagger
+
+Round r (1..rounds), from the checkpoint of round r-1 (round 0: --policy.path):
+1. ``rx200-record --source.type=dagger``: the learned policy drives each episode for k ~ U[prefix_steps] steps
+   (not recorded), then the camera-based expert takes over from that state; its (state, action) pairs are appended
+   to OUT/dataset (a copy of --dataset.root made once; the original is never written);
+2. ``rx200-train --policy.path=<previous checkpoint>``: fine-tunes on the aggregate for --train_steps;
+3. ``rx200-eval`` of the new checkpoint on --eval_episodes seeds from --eval_seed (round 0 evaluates the starting
+   checkpoint), the same seeds every round.
+Each step is the platform's own command (printed as it runs), so any round can be re-run or resumed by hand.
+OUT/dagger.json: per round the checkpoint, dataset size, success rate with its Wilson 95 % interval, mean score;
+finished rounds are skipped when the command is run again with the same OUT.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import shutil
+import subprocess
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import draccus
+
+from rx200_learn.errors import ConfigError
+from rx200_learn.tasks.registry import task_names
+
+
+@dataclass
+class DaggerPolicy:
+    path: str = ""  # the starting LeRobot checkpoint (a pretrained_model folder)
+    device: str = "cpu"
+
+
+@dataclass
+class DaggerDataset:
+    root: str = ""  # the expert dataset the policy was trained on (copied to OUT/dataset, then aggregated)
+
+
+@dataclass
+class DaggerConfig:
+    policy: DaggerPolicy = field(default_factory=DaggerPolicy)
+    dataset: DaggerDataset = field(default_factory=DaggerDataset)
+    task: str = "click_to_grab"
+    level: int = 1
+    rounds: int = 2
+    episodes: int = 40  # takeover episodes recorded per round
+    seed: int = 20000  # round r records seeds seed + (r - 1) * episodes + i (keep them clear of training/eval seeds)
+    prefix_steps: list[int] = field(default_factory=lambda: [15, 150])  # learned-policy steps before the takeover
+    train_steps: int = 1000  # fine-tuning steps per round
+    batch_size: int = 0  # 0: the checkpoint's training batch size
+    inputs: str = ""  # rx200-train --inputs (default: the checkpoint's input features)
+    eval_episodes: int = 50
+    eval_seed: int = 100000  # the held-out seeds of configs/eval/learning.yaml
+    workers: int = 1  # for recording and evaluation
+    output_dir: str = "outputs/dagger"
+
+
+def _run(cmd: list[str]) -> None:
+    print("rx200-dagger: $", shlex.join(cmd), flush=True)
+    rc = subprocess.run(cmd).returncode
+    if rc != 0:
+        raise RuntimeError(f"step failed with exit code {rc}: {shlex.join(cmd)}")
+
+
+def _tool(module: str) -> list[str]:
+    return [sys.executable, "-m", module]
+
+
+def check(cfg: DaggerConfig) -> None:
+    """ConfigError for anything that would fail later (before any work)."""
+    ckpt = Path(cfg.policy.path)
+    if not (ckpt / "config.json").is_file():
+        raise ConfigError(f"--policy.path={cfg.policy.path!r}: no config.json there; pass a pretrained_model folder")
+    if not (ckpt / "train_config.json").is_file():
+        raise ConfigError(f"--policy.path={cfg.policy.path}: no train_config.json (rx200-dagger fine-tunes; pass a "
+                          f"checkpoint written by rx200-train / lerobot-train)")
+    if not (Path(cfg.dataset.root) / "meta" / "info.json").is_file():
+        raise ConfigError(f"--dataset.root={cfg.dataset.root!r} is not a LeRobot dataset (no meta/info.json)")
+    if cfg.task not in task_names():
+        raise ConfigError(f"--task={cfg.task!r}: unknown; expected one of {task_names()}")
+    if cfg.level not in (1, 2, 3, 4):
+        raise ConfigError(f"--level must be 1..4, got {cfg.level}")
+    for name in ("rounds", "episodes", "train_steps", "eval_episodes", "workers"):
+        if getattr(cfg, name) < 1:
+            raise ConfigError(f"--{name} must be >= 1, got {getattr(cfg, name)}")
+    if len(cfg.prefix_steps) != 2 or not 0 <= cfg.prefix_steps[0] <= cfg.prefix_steps[1]:
+        raise ConfigError(f"--prefix_steps='[low, high]' with 0 <= low <= high, got {cfg.prefix_steps}")
+    lo, hi = cfg.seed, cfg.seed + cfg.rounds * cfg.episodes
+    if lo < cfg.eval_seed + cfg.eval_episodes and cfg.eval_seed < hi:
+        raise ConfigError(f"the recorded seeds {lo}..{hi - 1} overlap the evaluation seeds {cfg.eval_seed}.."
+                          f"{cfg.eval_seed + cfg.eval_episodes - 1}; move --seed")
+
+
+def _image_size(ckpt: Path) -> tuple[int, int]:
+    """(height, width) of the checkpoint's camera input, or of the dataset default when it has none."""
+    feats = json.loads((ckpt / "config.json").read_text()).get("input_features", {})
+    img = feats.get("observation.images.overhead")
+    return (int(img["shape"][1]), int(img["shape"][2])) if img else (0, 0)
+
+
+def _dataset_image_size(root: Path) -> tuple[int, int]:
+    info = json.loads((root / "meta" / "info.json").read_text())
+    f = info["features"].get("observation.images.overhead")
+    return (int(f["shape"][0]), int(f["shape"][1])) if f else (96, 128)
+
+
+def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
+    """rx200-eval of ``ckpt`` on the round's fixed seeds -> {success_rate, wilson95, mean_score, episodes}."""
+    if not (out / "eval_info.json").is_file():
+        shutil.rmtree(out, ignore_errors=True)
+        _run([*_tool("rx200_learn.eval.run"), "--policy.type=lerobot", f"--policy.path={ckpt}",
+              f"--policy.device={cfg.policy.device}", f"--task={cfg.task}", f"--level={cfg.level}",
+              f"--episodes={cfg.eval_episodes}", f"--seed={cfg.eval_seed}", f"--workers={cfg.workers}",
+              f"--output_dir={out}"])
+    overall = json.loads((out / "eval_info.json").read_text())["overall"]
+    return {"success_rate": overall["pc_success"] / 100.0, "wilson95": [w / 100.0 for w in overall["wilson95"]],
+            "mean_score": overall["avg_sum_reward"], "episodes": overall["n_episodes"], "eval_dir": str(out)}
+
+
+def _episodes(root: Path) -> int:
+    return int(json.loads((root / "meta" / "info.json").read_text())["total_episodes"])
+
+
+def _train_batch(ckpt: Path) -> int:
+    return int(json.loads((ckpt / "train_config.json").read_text()).get("batch_size", 8))
+
+
+def run(cfg: DaggerConfig) -> dict:
+    check(cfg)
+    out = Path(cfg.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = out / "dataset"
+    if not (data / "meta" / "info.json").is_file():
+        shutil.rmtree(data, ignore_errors=True)
+        shutil.copytree(cfg.dataset.root, data)
+    report_path = out / "dagger.json"
+    report = json.loads(report_path.read_text()) if report_path.is_file() else {"rounds": []}
+    report["config"] = asdict(cfg)
+    done = {r["round"]: r for r in report["rounds"]}
+    ckpt = Path(cfg.policy.path).resolve()
+    height, width = _dataset_image_size(data)
+    for r in range(cfg.rounds + 1):
+        rdir = out / f"round{r}"
+        if r in done:
+            ckpt = Path(done[r]["checkpoint"])
+            continue
+        if r > 0:
+            lo = cfg.seed + (r - 1) * cfg.episodes
+            _run([*_tool("rx200_learn.data.record"), "--source.type=dagger", f"--source.path={ckpt}",
+                  f"--source.device={cfg.policy.device}", f"--source.prefix_steps={cfg.prefix_steps}",
+                  f"--task={cfg.task}", f"--level={cfg.level}", f"--episodes={cfg.episodes}", f"--seed={lo}",
+                  f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}", f"--obs_height={height}",
+                  f"--obs_width={width}", f"--workers={cfg.workers}", "--resume=true"])
+            train_out = rdir / "train"
+            shutil.rmtree(train_out, ignore_errors=True)
+            shutil.rmtree(Path(f"{train_out}.lowdim_dataset"), ignore_errors=True)
+            _run([*_tool("rx200_learn.train_cli"), f"--policy.path={ckpt}", f"--dataset.root={data}",
+                  f"--dataset.repo_id=local/{data.name}", f"--steps={cfg.train_steps}",
+                  f"--batch_size={cfg.batch_size or _train_batch(ckpt)}", f"--save_freq={cfg.train_steps}",
+                  *([f"--inputs={cfg.inputs}"] if cfg.inputs else []), f"--output_dir={train_out}"])
+            ckpt = (train_out / "checkpoints" / "last" / "pretrained_model").resolve()
+        result = evaluate(cfg, ckpt, rdir / "eval")
+        row = {"round": r, "checkpoint": str(ckpt), "dataset_episodes": _episodes(data), **result}
+        report["rounds"] = sorted([*report["rounds"], row], key=lambda x: x["round"])
+        report_path.write_text(json.dumps(report, indent=2))
+        print(f"rx200-dagger: round {r}: success {row['success_rate']:.0%} "
+              f"(Wilson 95 % {row['wilson95'][0]:.0%}-{row['wilson95'][1]:.0%}) on {row['episodes']} seeds, "
+              f"dataset {row['dataset_episodes']} episodes", flush=True)
+    print(table(report))
+    return report
+
+
+def table(report: dict) -> str:
+    lines = ["| round | dataset episodes | success | Wilson 95 % | mean score |", "|---|---|---|---|---|"]
+    for r in report["rounds"]:
+        lo, hi = r["wilson95"]
+        lines.append(f"| {r['round']} | {r['dataset_episodes']} | {r['success_rate']:.0%} | {lo:.0%}-{hi:.0%} | "
+                     f"{r['mean_score']:.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    cfg = draccus.parse(DaggerConfig, args=argv)
+    try:
+        run(cfg)
+    except ConfigError as exc:
+        print(f"rx200-dagger: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        print(f"rx200-dagger: {exc}; finished rounds are kept in {cfg.output_dir}/dagger.json, run again to go on",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
