@@ -97,14 +97,8 @@ def check(cfg: DaggerConfig) -> None:
                           f"{cfg.eval_seed + cfg.eval_episodes - 1}; move --seed")
 
 
-def _image_size(ckpt: Path) -> tuple[int, int]:
-    """(height, width) of the checkpoint's camera input, or of the dataset default when it has none."""
-    feats = json.loads((ckpt / "config.json").read_text()).get("input_features", {})
-    img = feats.get("observation.images.overhead")
-    return (int(img["shape"][1]), int(img["shape"][2])) if img else (0, 0)
-
-
 def _dataset_image_size(root: Path) -> tuple[int, int]:
+    """(height, width) of the dataset's camera frames: the takeover episodes are recorded at the same size."""
     info = json.loads((root / "meta" / "info.json").read_text())
     f = info["features"].get("observation.images.overhead")
     return (int(f["shape"][0]), int(f["shape"][1])) if f else (96, 128)

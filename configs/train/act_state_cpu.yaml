@@ -6,16 +6,16 @@ policy.type: act
 policy.device: cpu
 policy.pretrained_backbone_weights: null
 policy.push_to_hub: false
-policy.chunk_size: 50                      # 1.7 s of actions at 30 fps
-policy.n_action_steps: 20                  # re-plan every 0.67 s
-policy.dim_model: 256
-policy.dim_feedforward: 1024
+policy.chunk_size: 30                      # 1 s of actions at 30 fps
+policy.n_action_steps: 10                  # re-plan every 0.33 s
+policy.dim_model: 128                      # dim 256 + the VAE cost 15x more per step on this CPU
+policy.dim_feedforward: 512
 policy.n_encoder_layers: 2
-policy.n_vae_encoder_layers: 2
+policy.use_vae: false                      # the expert is deterministic: one mode per state
 policy.optimizer_lr: 1.0e-4
 batch_size: 32
-steps: 6000
+steps: 12000
 num_workers: 0
-save_freq: 1000
+save_freq: 2000
 log_freq: 100
 wandb.enable: false
