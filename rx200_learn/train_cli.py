@@ -22,6 +22,7 @@ import os
 import shlex
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -149,6 +150,16 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     return cmd, flags
 
 
+def write_summary(out: Path, flags: dict[str, str], wall_s: float) -> None:
+    """OUT/rx200_train.json: the flags lerobot-train ran with, the dataset's size and the wall time (s)."""
+    import json
+
+    info = json.loads((Path(flags["dataset.root"]) / "meta" / "info.json").read_text())
+    (out / "rx200_train.json").write_text(json.dumps({
+        "flags": flags, "wall_s": round(wall_s, 1), "dataset_episodes": info.get("total_episodes"),
+        "dataset_frames": info.get("total_frames"), "fps": info.get("fps")}, indent=2))
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
@@ -160,7 +171,9 @@ def main(argv=None) -> int:
     if flags.get("print_command") == "true":
         return 0
     env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1")}
+    t0 = time.time()
     rc = subprocess.run(cmd, env=env).returncode
+    wall = time.time() - t0
     if rc != 0:
         print(f"rx200-train: lerobot-train exited with {rc}", file=sys.stderr)
         return rc
@@ -168,6 +181,7 @@ def main(argv=None) -> int:
     if not (ckpt / "config.json").is_file():
         print(f"rx200-train: training ended but {ckpt} has no checkpoint", file=sys.stderr)
         return 1
+    write_summary(Path(flags["output_dir"]), flags, wall)
     print(f"rx200-train: checkpoint {ckpt}\n  evaluate: rx200-eval --policy.type=lerobot --policy.path={ckpt} "
           f"--suite=configs/eval/learning.yaml")
     return 0

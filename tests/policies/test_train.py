@@ -72,6 +72,8 @@ def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
                     "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT, capture_output=True)
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     assert (ckpt / "config.json").is_file()
+    summary = json.loads((out / "rx200_train.json").read_text())
+    assert summary["wall_s"] > 0 and summary["dataset_episodes"] == 2 and summary["flags"]["steps"] == "2"
     ours = tmp_path / "ours"
     subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--policy.type=lerobot", f"--policy.path={ckpt}",
                     "--task=click_to_grab", "--level=1", "--episodes=2", "--seed=500", f"--output_dir={ours}"],
