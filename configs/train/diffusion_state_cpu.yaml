@@ -8,12 +8,12 @@ policy.push_to_hub: false
 policy.horizon: 16
 policy.n_action_steps: 8
 policy.drop_n_last_frames: 7
-policy.down_dims: "[128,256,512]"
+policy.down_dims: "[64,128,256]"           # 5M parameters: 0.1-0.2 s per step on one core
 policy.noise_scheduler_type: DDIM
 policy.num_inference_steps: 10
 batch_size: 32
-steps: 6000
+steps: 8000
 num_workers: 0
-save_freq: 1000
+save_freq: 2000
 log_freq: 100
 wandb.enable: false
