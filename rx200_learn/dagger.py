@@ -54,7 +54,7 @@ class DaggerConfig:
     prefix_steps: list[int] = field(default_factory=lambda: [15, 150])  # learned-policy steps before the takeover
     train_steps: int = 1000  # fine-tuning steps per round
     batch_size: int = 0  # 0: the checkpoint's training batch size
-    inputs: str = ""  # rx200-train --inputs (default: the checkpoint's input features)
+    inputs: str = ""  # rx200-train --inputs for fine-tuning (default: the checkpoint's input features)
     eval_episodes: int = 50
     eval_seed: int = 100000  # the held-out seeds of configs/eval/learning.yaml
     workers: int = 1  # for recording and evaluation
@@ -117,6 +117,12 @@ def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
             "mean_score": overall["avg_sum_reward"], "episodes": overall["n_episodes"], "eval_dir": str(out)}
 
 
+def _checkpoint_inputs(ckpt: Path) -> str:
+    """The checkpoint's input feature keys, comma-separated (rx200-train --inputs: a policy without images then
+    fine-tunes on the dataset's no-video view)."""
+    return ",".join(json.loads((ckpt / "config.json").read_text())["input_features"])
+
+
 def _episodes(root: Path) -> int:
     return int(json.loads((root / "meta" / "info.json").read_text())["total_episodes"])
 
@@ -157,7 +163,7 @@ def run(cfg: DaggerConfig) -> dict:
             _run([*_tool("rx200_learn.train_cli"), f"--policy.path={ckpt}", f"--dataset.root={data}",
                   f"--dataset.repo_id=local/{data.name}", f"--steps={cfg.train_steps}",
                   f"--batch_size={cfg.batch_size or _train_batch(ckpt)}", f"--save_freq={cfg.train_steps}",
-                  *([f"--inputs={cfg.inputs}"] if cfg.inputs else []), f"--output_dir={train_out}"])
+                  f"--inputs={cfg.inputs or _checkpoint_inputs(ckpt)}", f"--output_dir={train_out}"])
             ckpt = (train_out / "checkpoints" / "last" / "pretrained_model").resolve()
         result = evaluate(cfg, ckpt, rdir / "eval")
         row = {"round": r, "checkpoint": str(ckpt), "dataset_episodes": _episodes(data), **result}
