@@ -38,7 +38,7 @@ DEFAULTS = {
 }
 OWN = ("preset", "print_command", "num_processes", "inputs")
 INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.environment_state",
-                "images": "observation.images.", "depth": "observation.depth."}
+                "images": "observation.images.", "depth": "observation.images.overhead_depth"}
 
 
 def _parse(argv: list[str]) -> dict[str, str]:
