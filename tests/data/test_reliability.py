@@ -23,12 +23,19 @@ def _env() -> dict:
     return {**os.environ, "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1", "SVT_LOG": "1"}
 
 
+def _default_sigint() -> None:
+    """In the child: Ctrl-C as in a terminal, also when pytest itself runs in the background (``cmd &`` starts it
+    with SIGINT ignored, which children inherit)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _record_until(root: Path, episodes: int, committed: int, sig: int, resume: bool) -> int:
     """Run rx200-record in a subprocess and send ``sig`` once ``committed`` episodes are in the dataset."""
     args = [f"--{k}={v}" for k, v in SMALL.items() if k != "progress"]
     cmd = [sys.executable, "-m", "rx200_learn.data.record", *args, f"--episodes={episodes}", "--seed=0",
            f"--dataset.root={root}", "--dataset.repo_id=local/test", "--progress=false", f"--resume={resume}"]
-    p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         preexec_fn=_default_sigint)
     deadline = time.monotonic() + 240
     while len(read_records(root)) < committed:
         assert p.poll() is None, p.stderr.read().decode()[-2000:]

@@ -295,7 +295,9 @@ def test_plan_drop_reports_unreachable_points():
 def test_cli_serves_and_quits(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "rx200_learn.gui", "--port=0", "--camera_width=320",
                              "--camera_height=180", f"--output_dir={tmp_path}"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # Ctrl-C works
+                            # even when pytest runs in the background (``cmd &`` ignores SIGINT for children)
     try:
         line = [""]
         reader = threading.Thread(target=lambda: line.__setitem__(0, proc.stdout.readline()), daemon=True)
