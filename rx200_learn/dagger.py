@@ -27,6 +27,7 @@ from pathlib import Path
 
 import draccus
 
+from rx200_learn.data.sources import DaggerSourceConfig
 from rx200_learn.errors import ConfigError
 from rx200_learn.tasks.registry import task_names
 
@@ -89,8 +90,7 @@ def check(cfg: DaggerConfig) -> None:
     for name in ("rounds", "episodes", "train_steps", "eval_episodes", "workers"):
         if getattr(cfg, name) < 1:
             raise ConfigError(f"--{name} must be >= 1, got {getattr(cfg, name)}")
-    if len(cfg.prefix_steps) != 2 or not 0 <= cfg.prefix_steps[0] <= cfg.prefix_steps[1]:
-        raise ConfigError(f"--prefix_steps='[low, high]' with 0 <= low <= high, got {cfg.prefix_steps}")
+    DaggerSourceConfig(cfg.policy.path, cfg.policy.device, list(cfg.prefix_steps)).check("sim")  # the recorder's
     lo, hi = cfg.seed, cfg.seed + cfg.rounds * cfg.episodes
     if lo < cfg.eval_seed + cfg.eval_episodes and cfg.eval_seed < hi:
         raise ConfigError(f"the recorded seeds {lo}..{hi - 1} overlap the evaluation seeds {cfg.eval_seed}.."
