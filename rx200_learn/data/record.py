@@ -549,9 +549,17 @@ def record_expert(root: str | Path, task: str = "pick_and_sort", level: int = 1,
                                dataset=DatasetConfig(repo_id=repo_id, root=str(root))))
 
 
+def _default_source(argv: list[str]) -> list[str]:
+    """``--source.X=...`` without ``--source.type`` means the default source (expert), as draccus needs it named."""
+    named = any(a.startswith(("--source.type=", "--source.type ")) or a == "--source.type" for a in argv)
+    if not named and any(a.startswith("--source.") for a in argv):
+        return ["--source.type=expert", *argv]
+    return argv
+
+
 def main(argv=None) -> int:
     quiet()
-    cfg = draccus.parse(RecordConfig, args=argv)
+    cfg = draccus.parse(RecordConfig, args=_default_source(sys.argv[1:] if argv is None else list(argv)))
     try:
         s = record(cfg)
     except ConfigError as exc:

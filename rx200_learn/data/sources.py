@@ -1,6 +1,7 @@
 """Sources of actions for recording, chosen with ``--source.type`` (draccus choice, as LeRobot's configs):
 
-- ``expert``   the scripted expert through the camera (``--source.oracle=true``: true poses, ablations only)
+- ``expert``   the scripted expert through the camera (``--source.oracle=true``: true poses, ablations only;
+               ``--source.action_noise=0.02``: DART-style noise (rad) on the executed joint targets, sim)
 - ``keyboard`` terminal end-effector teleop through the analytic IK (``rx200_learn.data.teleop``)
 - ``click``    pixel pick/place targets, executed by the expert's motions (``rx200_learn.data.click``)
 - ``policy``   a LeRobot checkpoint (``--source.path=.../pretrained_model``)
@@ -77,21 +78,45 @@ def _require_sim(name: str, backend) -> None:
 @dataclass
 class ExpertSourceConfig(SourceConfig):
     oracle: bool = False  # true block poses instead of the camera (ablations only; sim)
+    action_noise: float = 0.0  # rad: std of Gaussian noise on the executed joint targets, DART-style (sim)
 
     def check(self, backend_type: str) -> None:
         if backend_type != "sim" and self.oracle:
             raise ConfigError("--source.oracle=true reads the simulator's true poses; use --backend=sim")
+        if not 0.0 <= self.action_noise <= MAX_ACTION_NOISE:
+            raise ConfigError(f"--source.action_noise={self.action_noise}: the std (rad) of the noise on the executed "
+                              f"joint targets must be in [0, {MAX_ACTION_NOISE}] (e.g. 0.02)")
+        if backend_type != "sim" and self.action_noise > 0:
+            raise ConfigError("--source.action_noise perturbs the executed motion; use it with --backend=sim only")
 
     def build(self):
-        return ExpertSource(self.oracle)
+        return ExpertSource(self.oracle, self.action_noise)
+
+
+MAX_ACTION_NOISE = 0.2  # rad: more than this throws the arm around rather than off the expert's path
 
 
 class ExpertSource(Source):
+    """The scripted expert; with ``action_noise`` > 0 (rad) the arm executes its targets plus Gaussian noise
+    (rx200_learn.data.noise.ExecutionNoise) while the dataset records the expert's own targets."""
+
     name = "expert"
 
-    def __init__(self, oracle: bool = False):
-        self.oracle = oracle
+    def __init__(self, oracle: bool = False, action_noise: float = 0.0):
+        self.oracle, self.action_noise = oracle, float(action_noise)
         self.name = "expert_oracle" if oracle else "expert"
+        if self.action_noise > 0:
+            self.name += f"+noise{self.action_noise:g}"
+
+    def wrap(self, backend):
+        if self.action_noise <= 0:
+            return backend
+        from rx200_learn.data.noise import ExecutionNoise
+
+        return ExecutionNoise(backend, self.action_noise)
+
+    def episode_info(self) -> dict:
+        return {"action_noise_rad": self.action_noise} if self.action_noise > 0 else {}
 
     def policy(self, backend, seed, index):
         """The camera-based expert: in sim through the env's world, on the arm through its L515."""

@@ -106,13 +106,15 @@ def test_inputs_choose_what_the_policy_sees(tmp_path):
     feats = json.loads(flags["policy.input_features"])
     assert sorted(feats) == ["observation.environment_state", "observation.state"]
     assert feats["observation.state"] == {"type": "STATE", "shape": [6]}
-    _cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=images,state",
-                                 f"--output_dir={out}"])
+    cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=images,state",
+                                f"--output_dir={out}"])
     feats = json.loads(flags["policy.input_features"])
     assert feats["observation.images.overhead"]["type"] == "VISUAL" and len(feats) == 2
     assert flags["dataset.root"] == str(sample)  # a policy with images reads the dataset itself
-    _cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state",
-                                 f"--output_dir={out}"])
+    assert cmd[1:3] == ["-m", "lerobot.scripts.lerobot_train"]
+    cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state",
+                                f"--output_dir={out}"])
+    assert cmd[1:3] == ["-m", "rx200_learn.data.memory"]  # no images: lerobot-train with the frames in memory
     view = Path(flags["dataset.root"])
     assert view == Path(f"{out}.lowdim_dataset") and (view / "meta" / "info.json").is_file()
     assert "observation.images.overhead" not in json.loads((view / "meta" / "info.json").read_text())["features"]

@@ -1,0 +1,134 @@
+"""A LeRobot dataset's frame table held in memory as torch tensors, for training policies that see no images.
+
+LeRobot 0.6.1 reads every sample through Hugging Face ``datasets`` (one Arrow query per key per sample, each
+deep-copying the features): measured here ~3.6 ms per ACT sample with a 30-step action chunk, twice the
+update of a small state-based ACT. ``FrameTable`` answers the same queries from tensors (~0.05 ms):
+
+    table = FrameTable(hf_dataset)     # hf_dataset as DatasetReader loads it (transform: hf_transform_to_torch)
+    table[i]                           # one row: {key: tensor}, as hf_dataset[i]
+    table[key][indices]                # a column at rows: a sequence of tensors, as hf_dataset[key][indices]
+    table[indices]                     # rows: {key: [tensor, ...]}, as hf_dataset[indices]
+
+Anything else (``.data``, ``unique``, ``select_columns``, ...) goes to the wrapped Arrow dataset. Only numeric
+columns are held (LeRobot's frame tables have no others once videos are excluded); values are identical to the
+Arrow path, which tests/data/test_memory.py checks sample by sample through ``LeRobotDataset``.
+
+``install()`` makes LeRobot's ``DatasetReader`` load its frames into a ``FrameTable``;
+``python -m rx200_learn.data.memory ARGS`` runs ``lerobot-train ARGS`` with it installed (rx200-train does so for
+policies without image inputs).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def _numeric(t) -> bool:
+    import pyarrow as pa
+
+    return pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_boolean(t)
+
+
+class _Column:
+    def __init__(self, values):
+        self.values = values
+
+    def __getitem__(self, idx):
+        if isinstance(idx, (int, np.integer)):
+            return self.values[int(idx)].clone()
+        return self.values[list(idx)].unbind(0)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+
+class FrameTable:
+    """Drop-in for the reader's ``hf_dataset`` (row, column and row-list queries) backed by torch tensors."""
+
+    def __init__(self, hf_dataset):
+        import pyarrow as pa
+        import torch
+
+        self.arrow = hf_dataset
+        table = hf_dataset.data
+        self.columns: dict[str, torch.Tensor] = {}
+        if getattr(hf_dataset, "_indices", None) is not None:
+            raise TypeError("FrameTable: the dataset is a row selection of its table")
+        for name in table.column_names:
+            col = table.column(name).combine_chunks()
+            if pa.types.is_fixed_size_list(col.type) and _numeric(col.type.value_type):
+                values = col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), col.type.list_size)
+            elif _numeric(col.type):
+                values = col.to_numpy(zero_copy_only=False)
+            else:
+                raise TypeError(f"FrameTable: column {name!r} ({col.type}) is not numeric")
+            self.columns[name] = torch.from_numpy(np.array(values, copy=True))  # own, writable memory
+        self.n = len(hf_dataset)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, idx):
+        if isinstance(idx, str):
+            return _Column(self.columns[idx])
+        if isinstance(idx, (int, np.integer)):
+            i = int(idx)
+            return {k: v[i].clone() for k, v in self.columns.items()}  # a caller may write into its row
+        if isinstance(idx, Sequence) or isinstance(idx, np.ndarray):
+            rows = list(idx)
+            return {k: v[rows].unbind(0) for k, v in self.columns.items()}
+        return self.arrow[idx]
+
+    def __getattr__(self, name):
+        return getattr(self.arrow, name)
+
+
+def install() -> None:
+    """Make ``lerobot.datasets.dataset_reader.DatasetReader`` hold its frames in a FrameTable (idempotent)."""
+    from lerobot.datasets import dataset_reader
+
+    reader = dataset_reader.DatasetReader
+    if getattr(reader._load_hf_dataset, "_rx200_frame_table", False):
+        return
+    arrow_load = reader._load_hf_dataset
+
+    def _load_hf_dataset(self):
+        frames = arrow_load(self)
+        try:
+            return FrameTable(frames)
+        except TypeError as exc:  # e.g. a column of text: keep LeRobot's own reader
+            print(f"rx200: frames stay in Arrow ({exc})", file=sys.stderr)
+            return frames
+
+    _load_hf_dataset._rx200_frame_table = True
+    reader._load_hf_dataset = _load_hf_dataset
+
+
+@contextlib.contextmanager
+def installed():
+    """``install()`` for the duration of a with-block (tests; the previous reader afterwards)."""
+    from lerobot.datasets import dataset_reader
+
+    before = dataset_reader.DatasetReader._load_hf_dataset
+    install()
+    try:
+        yield
+    finally:
+        dataset_reader.DatasetReader._load_hf_dataset = before
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``lerobot-train`` with the in-memory frame table (for datasets without videos)."""
+    install()
+    from lerobot.scripts import lerobot_train
+
+    sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
+    lerobot_train.main()
+
+
+if __name__ == "__main__":
+    main()

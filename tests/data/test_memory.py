@@ -1,0 +1,54 @@
+"""FrameTable: LeRobot samples read from the in-memory frame table equal the Arrow ones exactly (every key,
+dtype and shape, action chunks padded past an episode's end included); text columns keep LeRobot's reader."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from rx200_learn.data import memory
+from rx200_learn.data.views import lowdim_view
+
+SAMPLE = Path(__file__).resolve().parents[2] / "datasets" / "rx200_sample"
+
+
+def _same(x: dict, y: dict) -> None:
+    assert x.keys() == y.keys()
+    for k, v in x.items():
+        if isinstance(v, torch.Tensor):
+            assert v.dtype == y[k].dtype and v.shape == y[k].shape and torch.equal(v, y[k]), k
+        else:
+            assert v == y[k], k
+
+
+def test_in_memory_samples_equal_lerobots_own(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    view = lowdim_view(SAMPLE, tmp_path / "view")
+    deltas = {"action": [i / 30 for i in range(30)], "observation.state": [-2 / 30, -1 / 30, 0.0]}
+    arrow = LeRobotDataset("local/view", root=view, delta_timestamps=deltas)
+    with memory.installed():
+        mem = LeRobotDataset("local/view", root=view, delta_timestamps=deltas)
+    assert isinstance(mem.hf_dataset, memory.FrameTable) and not isinstance(arrow.hf_dataset, memory.FrameTable)
+    ends = np.cumsum([mem.meta.episodes[i]["length"] for i in range(mem.meta.total_episodes)])
+    rows = sorted({0, 1, len(arrow) - 1, *(ends - 1).tolist(), *ends[:-1].tolist(),
+                   *np.random.default_rng(0).integers(0, len(arrow), 40).tolist()})
+    padded = 0
+    for i in rows:
+        x, y = arrow[i], mem[i]
+        _same(x, y)
+        padded += int(x["action_is_pad"].any())
+    assert padded > 0  # the chunk runs past an episode's end for some rows: padding is compared too
+    assert len(mem.hf_dataset) == len(arrow)
+    assert mem.hf_dataset.data.num_rows == len(arrow)  # the rest goes to the Arrow dataset
+
+
+def test_a_text_column_keeps_the_arrow_reader():
+    import datasets
+
+    ds = datasets.Dataset.from_dict({"index": [0, 1], "note": ["a", "b"]})
+    with pytest.raises(TypeError, match="'note'"):
+        memory.FrameTable(ds)
+    with pytest.raises(TypeError, match="row selection"):
+        memory.FrameTable(datasets.Dataset.from_dict({"index": [0, 1, 2]}).select([2, 0]))
