@@ -26,6 +26,7 @@ class PolicySpec:
     path: str = ""  # lerobot: a pretrained_model folder; replay: a recorded dataset's root
     device: str = "cpu"  # lerobot: torch device
     repo_id: str = "local/replay"  # replay: the dataset's repo id (local)
+    n_action_steps: int | None = None  # lerobot: actions executed per predicted chunk (default: the checkpoint's)
 
     @property
     def label(self) -> str:
@@ -41,7 +42,16 @@ class PolicySpec:
         if self.type not in POLICY_TYPES:
             raise ConfigError(f"--policy.type must be one of {list(POLICY_TYPES)}, got {self.type!r}")
         if self.type == "lerobot":
-            _checkpoint_config(self.path)
+            cfg = _checkpoint_config(self.path)
+            if self.n_action_steps is not None:
+                chunk = cfg.get("chunk_size", cfg.get("horizon"))
+                if "n_action_steps" not in cfg:
+                    raise ConfigError(f"--policy.n_action_steps: a {cfg.get('type')} checkpoint has no action chunks")
+                if not 1 <= self.n_action_steps <= (chunk or self.n_action_steps):
+                    raise ConfigError(f"--policy.n_action_steps={self.n_action_steps}: must be in [1, {chunk}] (the "
+                                      f"checkpoint predicts {chunk} actions per chunk)")
+        elif self.n_action_steps is not None:
+            raise ConfigError("--policy.n_action_steps is for --policy.type=lerobot")
         if self.type == "replay":
             from rx200_learn.data.store import is_dataset
 
@@ -73,7 +83,7 @@ class PolicySpec:
         if self.type == "lerobot":
             from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
-            adapter = LeRobotPolicy(self.path, self.device)
+            adapter = LeRobotPolicy(self.path, self.device, n_action_steps=self.n_action_steps)
 
             def lerobot():
                 adapter.task = u.task_description

@@ -19,9 +19,10 @@ from rx200_learn.errors import ConfigError
 class LeRobotPolicy:
     """Policy protocol over a pretrained LeRobot policy directory (config.json + model.safetensors +
     processor files). ``device`` as torch names it ("cpu", "cuda"). ``task`` is the language instruction given
-    to language-conditioned policies when the observation carries none."""
+    to language-conditioned policies when the observation carries none. ``n_action_steps`` overrides how many
+    actions of each predicted chunk are executed before the next prediction (ACT, Diffusion; None: as trained)."""
 
-    def __init__(self, path: str | Path, device: str = "cpu", task: str = ""):
+    def __init__(self, path: str | Path, device: str = "cpu", task: str = "", n_action_steps: int | None = None):
         path = Path(path)
         if not (path / "config.json").is_file():
             raise ConfigError(f"{path}: not a LeRobot pretrained policy directory (no config.json); pass e.g. "
@@ -33,6 +34,10 @@ class LeRobotPolicy:
         self.path, self.device, self.task = path, device, task
         cfg = PreTrainedConfig.from_pretrained(str(path))
         cfg.device = device
+        if n_action_steps is not None:
+            if not hasattr(cfg, "n_action_steps"):
+                raise ConfigError(f"{path}: a {cfg.type} policy has no n_action_steps to override")
+            cfg.n_action_steps = int(n_action_steps)
         self.policy = get_policy_class(cfg.type).from_pretrained(str(path), config=cfg).eval()
         self.policy.to(device)
         overrides = {"device_processor": {"device": device}}

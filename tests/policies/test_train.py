@@ -89,6 +89,35 @@ def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
     assert a["per_task"][0]["metrics"]["successes"] == b["per_task"][0]["metrics"]["successes"]
     assert a["per_task"][0]["metrics"]["sum_rewards"] == pytest.approx(b["per_task"][0]["metrics"]["sum_rewards"],
                                                                         abs=1e-4)
+    _shorter_chunks_are_executed(ckpt)
+
+
+def _shorter_chunks_are_executed(ckpt: Path) -> None:
+    """--policy.n_action_steps: the adapter predicts a new chunk every k steps instead of the checkpoint's."""
+    import gymnasium as gym
+
+    from rx200_learn.envs.registration import env_id
+    from rx200_learn.policies.factory import PolicySpec
+    from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+    trained = json.loads((ckpt / "config.json").read_text())["n_action_steps"]
+    env = gym.make(env_id("click_to_grab"), level=1, obs_width=64, obs_height=36)
+    obs, _ = env.reset(seed=3)
+    for k in (1, 3):
+        pol = LeRobotPolicy(ckpt, n_action_steps=k)
+        pol.reset(3)
+        calls = []
+        model = pol.policy.predict_action_chunk
+        pol.policy.predict_action_chunk = lambda batch, m=model, c=calls: c.append(1) or m(batch)
+        for _ in range(6):
+            pol.select_action(obs)
+        assert len(calls) == 6 // k and pol.policy.config.n_action_steps == k != trained
+    env.close()
+    PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=1).check()
+    with pytest.raises(ConfigError, match="must be in"):
+        PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=10_000).check()
+    with pytest.raises(ConfigError, match="for --policy.type=lerobot"):
+        PolicySpec(type="hold", n_action_steps=2).check()
 
 
 def test_inputs_choose_what_the_policy_sees(tmp_path):
