@@ -84,6 +84,8 @@ class FrameTable:
         return self.arrow[idx]
 
     def __getattr__(self, name):
+        if name == "arrow":  # not set yet (e.g. while unpickling in a DataLoader worker)
+            raise AttributeError(name)
         return getattr(self.arrow, name)
 
 

@@ -1,6 +1,7 @@
 """FrameTable: LeRobot samples read from the in-memory frame table equal the Arrow ones exactly (every key,
 dtype and shape, action chunks padded past an episode's end included); text columns keep LeRobot's reader."""
 
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,8 @@ def test_in_memory_samples_equal_lerobots_own(tmp_path):
     assert padded > 0  # the chunk runs past an episode's end for some rows: padding is compared too
     assert len(mem.hf_dataset) == len(arrow)
     assert mem.hf_dataset.data.num_rows == len(arrow)  # the rest goes to the Arrow dataset
+    copy = pickle.loads(pickle.dumps(mem.hf_dataset))  # DataLoader workers may get a pickled copy
+    _same(copy[3], mem.hf_dataset[3])
 
 
 def test_a_text_column_keeps_the_arrow_reader():
