@@ -63,7 +63,7 @@ def test_expert_source_wraps_the_backend_only_with_noise():
     assert ExpertSource().wrap(env) is env and ExpertSource().episode_info() == {}
     noisy = ExpertSource(action_noise=0.01)
     assert isinstance(noisy.wrap(env), ExecutionNoise) and noisy.wrap(env).joint_std == 0.01
-    assert noisy.episode_info() == {"action_noise_rad": 0.01} and noisy.name == "expert+noise0.01"
+    assert noisy.episode_info()["action_noise_rad"] == 0.01 and noisy.name == "expert+noise0.01"
 
 
 @pytest.mark.parametrize("std,backend,match", [(-0.01, "sim", r"\[0, 0.2\]"), (0.5, "sim", r"\[0, 0.2\]"),
@@ -79,3 +79,39 @@ def test_source_options_without_a_type_mean_the_expert():
     assert _default_source(["--source.action_noise=0.01"]) == ["--source.type=expert", "--source.action_noise=0.01"]
     assert _default_source(["--source.type=policy", "--source.path=p"]) == ["--source.type=policy", "--source.path=p"]
     assert _default_source(["--episodes=2"]) == ["--episodes=2"]
+
+
+def test_correlated_noise_drifts_with_the_asked_correlation_time():
+    env = ExecutionNoise(_Echo(), 0.03, correlation_s=0.3, control_hz=30)
+    env.reset(seed=5)
+    a = np.zeros(6, np.float32)
+    for _ in range(20000):
+        env.step(a)
+    d = np.stack(env.env.seen)[:, :5]
+    assert np.allclose(d.std(axis=0), 0.03, rtol=0.15)
+    lag1 = np.mean([np.corrcoef(d[:-1, j], d[1:, j])[0, 1] for j in range(5)])
+    assert lag1 == pytest.approx(np.exp(-1 / 9), abs=0.02)  # exp(-dt / tau), dt = 1/30 s, tau = 0.3 s
+    with pytest.raises(ValueError, match="correlation"):
+        ExecutionNoise(_Echo(), 0.03, correlation_s=-1)
+
+
+def test_noise_fades_out_near_the_board():
+    from rx200_learn.robot import default_model, inverse
+
+    robot = default_model()
+    env = ExecutionNoise(_Echo(), 0.05, fade_mm=(50.0, 110.0), robot=robot)
+    env.reset(seed=2)
+    low = np.r_[inverse([0.0, 250.0, 20.0], -np.pi / 2, 0.0, model=robot)[0], 0.5].astype(np.float32)
+    mid = np.r_[inverse([0.0, 250.0, 80.0], -np.pi / 2, 0.0, model=robot)[0], 0.5].astype(np.float32)
+    high = np.r_[inverse([0.0, 250.0, 200.0], -np.pi / 2, 0.0, model=robot)[0], 0.5].astype(np.float32)
+    assert env.scale(low) == 0.0 and env.scale(high) == 1.0 and env.scale(mid) == pytest.approx(0.5, abs=0.02)
+    env.step(low)
+    assert np.array_equal(env.executed, low)  # at the grasp the expert's own target is executed
+    env.step(high)
+    assert np.abs(env.executed - high)[:5].max() > 0
+    with pytest.raises(ValueError, match="fade"):
+        ExecutionNoise(_Echo(), 0.05, fade_mm=(110.0, 50.0))
+    with pytest.raises(ConfigError, match="noise_fade_mm"):
+        ExpertSourceConfig(action_noise=0.03, noise_fade_mm=[110.0, 50.0]).check("sim")
+    with pytest.raises(ConfigError, match="noise_correlation_s"):
+        ExpertSourceConfig(action_noise=0.03, noise_correlation_s=-1.0).check("sim")
