@@ -80,7 +80,7 @@ class ExpertSourceConfig(SourceConfig):
     oracle: bool = False  # true block poses instead of the camera (ablations only; sim)
     action_noise: float = 0.0  # rad: std of Gaussian noise on the executed joint targets, DART-style (sim)
     noise_correlation_s: float = 0.0  # s: the noise's correlation time (0: independent per step)
-    noise_fade_mm: list[float] | None = None  # [low, high] mm: no noise with the fingertip target below low, all above high
+    noise_fade_mm: list[float] | None = None  # [low, high] mm: no noise with the tool target below low, all above
 
     def check(self, backend_type: str) -> None:
         if backend_type != "sim" and self.oracle:
