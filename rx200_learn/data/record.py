@@ -35,7 +35,7 @@ import draccus
 from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.features import dataset_features
-from rx200_learn.data.merge import compact, merge_into
+from rx200_learn.data.merge import compact, file_count, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
@@ -45,6 +45,7 @@ from rx200_learn.policies.replay import ReplayPolicy
 ROBOT_TYPE = "rx200"
 RECORDING_FILE = "meta/rx200_recording.json"
 VCODECS = ("libsvtav1", "h264", "hevc")
+COMPACT_EVERY = 40  # pack a store's per-episode files once it has this many: each commit re-reads every file
 
 
 @dataclass
@@ -285,6 +286,8 @@ def run_job(job: Job, queue=None) -> list[dict]:
             if outcome.success or not sim:
                 rec = store.commit(rec)
                 rec["kept"] = "dataset"
+                if cfg.dataset.compact and file_count(job.root) >= COMPACT_EVERY:
+                    compact(job.root, cfg.dataset.repo_id, job.work)  # crash-safe as a commit
             else:
                 store.discard()
                 if failures is not None:

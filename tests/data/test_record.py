@@ -179,3 +179,18 @@ def test_resume_adds_the_missing_seeds_to_a_compacted_dataset(recorded, tmp_path
     assert meta["meta/episodes/file_index"].tolist() == [0, 0]  # each row names the file it is in
     a, b = table(recorded[0]), table(root)
     np.testing.assert_array_equal(np.stack(a[ACTION_KEY]), np.stack(b[ACTION_KEY]))
+
+
+def test_a_long_recording_packs_its_files_as_it_goes(recorded, tmp_path, monkeypatch):
+    """Every commit re-reads the dataset's files, so a store is packed each COMPACT_EVERY files (here 2)."""
+    from rx200_learn.data import merge, record as rec_mod
+
+    packs = []
+    real = merge.compact
+    monkeypatch.setattr(rec_mod, "COMPACT_EVERY", 2)
+    monkeypatch.setattr(rec_mod, "compact", lambda root, *a: packs.append(file_count(root)) or real(root, *a))
+    root = tmp_path / "long"
+    s = record(small_config(root, episodes=2, dataset={"compact": True}))
+    assert s["episodes_in_dataset"] == 2 and packs[0] == 2  # packed after the 2nd commit, before the end
+    assert file_count(root) == 1 and load(root).num_episodes == 2
+    np.testing.assert_array_equal(np.stack(table(recorded[0])[ACTION_KEY]), np.stack(table(root)[ACTION_KEY]))
