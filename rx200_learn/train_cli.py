@@ -11,7 +11,7 @@ Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the co
 the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto).
 ``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
 the dataset without its videos (OUT.lowdim_dataset, rx200_learn.data.views), decodes no frames and holds the
-frame table in memory (rx200_learn.data.memory: the same samples, 20x faster than LeRobot's Arrow reads). Without
+frame table in memory (rx200_learn.data.memory: the same samples, ~10x faster than LeRobot's Arrow reads). Without
 ``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
 diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
 ``rx200-eval --policy.type=lerobot --policy.path=...`` and stock ``lerobot-eval --policy.path=...`` take.
@@ -141,7 +141,7 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
             flags["dataset.root"] = str(lowdim_view(root, view))
             print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                   flush=True)
-            trainer = "rx200_learn.data.memory"  # lerobot-train, the frame table in memory (20x faster reads)
+            trainer = "rx200_learn.data.memory"  # lerobot-train, the frame table in memory (~10x faster reads)
     args = [f"--{k}={v}" for k, v in flags.items()]
     n = int(own.get("num_processes", "1"))
     if n > 1:

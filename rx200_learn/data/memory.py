@@ -1,8 +1,8 @@
 """A LeRobot dataset's frame table held in memory as torch tensors, for training policies that see no images.
 
 LeRobot 0.6.1 reads every sample through Hugging Face ``datasets`` (one Arrow query per key per sample, each
-deep-copying the features): measured here ~3.6 ms per ACT sample with a 30-step action chunk, twice the
-update of a small state-based ACT. ``FrameTable`` answers the same queries from tensors (~0.05 ms):
+deep-copying the features): 4.8 ms per ACT sample with a 30-step action chunk here, more than the update of a
+small state-based ACT. ``FrameTable`` answers the same queries from tensors: 0.42 ms (benchmarks/frame_reads.py):
 
     table = FrameTable(hf_dataset)     # hf_dataset as DatasetReader loads it (transform: hf_transform_to_torch)
     table[i]                           # one row: {key: tensor}, as hf_dataset[i]

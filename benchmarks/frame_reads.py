@@ -1,0 +1,61 @@
+"""Training-sample read benchmark -> JSON: milliseconds per LeRobot sample of a dataset without videos, read the
+stock way (Arrow, one query per key per sample) and from rx200_learn.data.memory.FrameTable, with an ACT-style
+30-step action chunk (the delta timestamps lerobot-train asks for with chunk_size 30).
+
+    python benchmarks/frame_reads.py --dataset=../datasets/rx200_sample --output=outputs/benchmarks/frame_reads.json
+
+The dataset is copied without its videos first (rx200_learn.data.views.lowdim_view), as rx200-train does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from _results import write_result
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _per_sample_ms(ds, rows: list[int]) -> float:
+    t = time.perf_counter()
+    for i in rows:
+        ds[i]
+    return (time.perf_counter() - t) / len(rows) * 1e3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dataset", default=str(ROOT / "datasets" / "rx200_sample"))
+    ap.add_argument("--samples", type=int, default=500)
+    ap.add_argument("--chunk", type=int, default=30)
+    ap.add_argument("--output", default="outputs/benchmarks/frame_reads.json")
+    args = ap.parse_args()
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.data import memory
+    from rx200_learn.data.views import lowdim_view
+
+    with tempfile.TemporaryDirectory() as tmp:
+        view = lowdim_view(args.dataset, Path(tmp) / "view")
+        fps = LeRobotDataset("local/view", root=view).fps
+        deltas = {"action": [i / fps for i in range(args.chunk)]}
+        arrow = LeRobotDataset("local/view", root=view, delta_timestamps=deltas)
+        with memory.installed():
+            mem = LeRobotDataset("local/view", root=view, delta_timestamps=deltas)
+        rows = np.random.default_rng(0).integers(0, len(arrow), args.samples).tolist()
+        _per_sample_ms(mem, rows[:20])  # warm both
+        _per_sample_ms(arrow, rows[:20])
+        a, m = _per_sample_ms(arrow, rows), _per_sample_ms(mem, rows)
+    write_result({"benchmark": "frame_reads", "dataset": str(args.dataset), "frames": len(arrow),
+                  "samples": args.samples, "action_chunk": args.chunk, "arrow_ms_per_sample": round(a, 3),
+                  "frame_table_ms_per_sample": round(m, 3), "speedup": round(a / m, 1)}, args.output)
+
+
+if __name__ == "__main__":
+    main()
