@@ -1,7 +1,8 @@
 """Sources of actions for recording, chosen with ``--source.type`` (draccus choice, as LeRobot's configs):
 
 - ``expert``   the scripted expert through the camera (``--source.oracle=true``: true poses, ablations only;
-               ``--source.action_noise=0.02``: DART-style noise (rad) on the executed joint targets, sim)
+               ``--source.action_noise=0.03``: DART-style noise (rad) on the executed joint targets, sim, with
+               ``noise_correlation_s`` (Ornstein-Uhlenbeck drift) and ``noise_fade_mm`` (none near the board))
 - ``keyboard`` terminal end-effector teleop through the analytic IK (``rx200_learn.data.teleop``)
 - ``click``    pixel pick/place targets, executed by the expert's motions (``rx200_learn.data.click``)
 - ``policy``   a LeRobot checkpoint (``--source.path=.../pretrained_model``)
