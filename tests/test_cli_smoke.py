@@ -137,3 +137,21 @@ def test_grasp_benchmark_small_run(tmp_path):
     r = json.loads(path.read_text())
     for size in ("small", "large"):
         assert r[size]["grasped"] == 2 and r[size]["slip_mm"]["under_1mm"] == 2
+
+
+def test_first_grasp_benchmark_measures_the_experts_reach(tmp_path):
+    path = tmp_path / "first_grasp.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "first_grasp.py"), "--policy.type=expert",
+                    "--episodes=2", "--seed=90000", f"--output={path}"], capture_output=True, text=True, check=True,
+                   cwd=ROOT)
+    r = json.loads(path.read_text())
+    assert r["closed"] == 2 and r["median_mm"] < 5.0 and r["within_10mm"] == 2  # the expert grasps at the centre
+    assert [row["seed"] for row in r["per_seed"]] == [90000, 90001]
+
+
+def test_frame_reads_benchmark_small_run(tmp_path):
+    path = tmp_path / "frame_reads.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "frame_reads.py"), "--samples=20",
+                    f"--output={path}"], capture_output=True, text=True, check=True, cwd=ROOT)
+    r = json.loads(path.read_text())
+    assert r["samples"] == 20 and r["arrow_ms_per_sample"] > 0 and r["frame_table_ms_per_sample"] > 0

@@ -183,7 +183,8 @@ def test_resume_adds_the_missing_seeds_to_a_compacted_dataset(recorded, tmp_path
 
 def test_a_long_recording_packs_its_files_as_it_goes(recorded, tmp_path, monkeypatch):
     """Every commit re-reads the dataset's files, so a store is packed each COMPACT_EVERY files (here 2)."""
-    from rx200_learn.data import merge, record as rec_mod
+    from rx200_learn.data import merge
+    from rx200_learn.data import record as rec_mod
 
     packs = []
     real = merge.compact
