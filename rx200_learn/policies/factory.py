@@ -30,11 +30,13 @@ class PolicySpec:
 
     @property
     def label(self) -> str:
-        """A short name for tables: expert, expert_oracle, lerobot:<type>:<folder>, replay, random, hold."""
+        """A short name for tables: expert, expert_oracle, lerobot:<type>:<folder>[:k<n_action_steps>], replay,
+        random, hold."""
         if self.type == "expert":
             return "expert_oracle" if self.oracle else "expert"
         if self.type == "lerobot":
-            return f"lerobot:{_checkpoint_config(self.path).get('type', '?')}:{Path(self.path).resolve().parent.name}"
+            label = f"lerobot:{_checkpoint_config(self.path).get('type', '?')}:{Path(self.path).resolve().parent.name}"
+            return label if self.n_action_steps is None else f"{label}:k{self.n_action_steps}"
         return self.type
 
     def check(self) -> None:

@@ -86,6 +86,7 @@ def test_policy_spec_errors_before_any_work(tmp_path):
     spec.check()
     assert spec.env_kwargs() == {"obs_width": 320, "obs_height": 240, "obs_crop": True}
     assert spec.label.startswith("lerobot:act:")
+    assert PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=5).label == f"{spec.label}:k5"
     assert PolicySpec().env_kwargs() == {"render_pixels": False}
 
 
