@@ -134,14 +134,15 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     trainer = "lerobot.scripts.lerobot_train"
     if inputs:
         flags["policy.input_features"] = input_features(root, inputs)
-        if "observation.images." not in flags["policy.input_features"] and own.get("print_command") != "true":
-            from rx200_learn.data.views import lowdim_view
-
-            view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
-            flags["dataset.root"] = str(lowdim_view(root, view))
-            print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
-                  flush=True)
+        if "observation.images." not in flags["policy.input_features"]:
             trainer = "rx200_learn.data.memory"  # lerobot-train, the frame table in memory (~10x faster reads)
+            if own.get("print_command") != "true":
+                from rx200_learn.data.views import lowdim_view
+
+                view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
+                flags["dataset.root"] = str(lowdim_view(root, view))
+                print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
+                      flush=True)
     args = [f"--{k}={v}" for k, v in flags.items()]
     n = int(own.get("num_processes", "1"))
     if n > 1:

@@ -141,6 +141,9 @@ def test_inputs_choose_what_the_policy_sees(tmp_path):
     assert feats["observation.images.overhead"]["type"] == "VISUAL" and len(feats) == 2
     assert flags["dataset.root"] == str(sample)  # a policy with images reads the dataset itself
     assert cmd[1:3] == ["-m", "lerobot.scripts.lerobot_train"]
+    cmd, _ = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state",
+                            f"--output_dir={out}", "--print_command=true"])
+    assert cmd[1:3] == ["-m", "rx200_learn.data.memory"]  # the printed command is the one that would run
     cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state",
                                 f"--output_dir={out}"])
     assert cmd[1:3] == ["-m", "rx200_learn.data.memory"]  # no images: lerobot-train with the frames in memory
