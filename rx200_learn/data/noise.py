@@ -7,7 +7,7 @@ the expert's own targets, so the data shows the expert's correction from the sta
 joint_std^2) per joint: independent per step for ``correlation_s`` = 0, else an Ornstein-Uhlenbeck process with that
 correlation time (s), so the arm drifts off the expert's path (lags, leads, sideways) the way a learned policy's
 compounding error does, instead of jittering about it. Each episode's noise is drawn from ``reset(seed=...)``'s
-seed, so a recording is repeatable. ``fade_mm`` = (low, high) scales the noise with the commanded fingertip's
+seed, so a recording is repeatable. ``fade_mm`` = (low, high) scales the noise with the commanded tool point's
 height above the board (forward kinematics of the target): none below ``low``, all of it above ``high`` mm, so the
 arm wanders in transit but the last approach to a grasp or a place stays the expert's (noise there mostly knocks
 the cube over and the episode is dropped); replaying the recorded actions open loop does not reproduce its states

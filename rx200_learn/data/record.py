@@ -35,7 +35,7 @@ import draccus
 from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.features import dataset_features
-from rx200_learn.data.merge import compact, file_count, merge_into
+from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
@@ -45,7 +45,7 @@ from rx200_learn.policies.replay import ReplayPolicy
 ROBOT_TYPE = "rx200"
 RECORDING_FILE = "meta/rx200_recording.json"
 VCODECS = ("libsvtav1", "h264", "hevc")
-COMPACT_EVERY = 40  # pack a store's per-episode files once it has this many: each commit re-reads every file
+COMPACT_EVERY = 40  # a store packs its per-episode files once it has this many (each commit re-reads them all)
 
 
 @dataclass
@@ -250,7 +250,8 @@ def _store(root: Path, work: Path, cfg: RecordConfig, plan_: Plan, suffix: str =
     preset = cfg.dataset.preset
     preset = int(preset) if isinstance(preset, str) and preset.isdigit() else preset
     return EpisodeStore(root, cfg.dataset.repo_id + suffix, plan_.features, cfg.dataset.fps, work,
-                        ROBOT_TYPE, cfg.dataset.vcodec, preset=preset)
+                        ROBOT_TYPE, cfg.dataset.vcodec, preset=preset,
+                        pack_every=COMPACT_EVERY if cfg.dataset.compact else None)
 
 
 def done_seeds(root: Path, failures_root: Path, task: str, level: int) -> set[int]:
@@ -286,8 +287,6 @@ def run_job(job: Job, queue=None) -> list[dict]:
             if outcome.success or not sim:
                 rec = store.commit(rec)
                 rec["kept"] = "dataset"
-                if cfg.dataset.compact and file_count(job.root) >= COMPACT_EVERY:
-                    compact(job.root, cfg.dataset.repo_id, job.work)  # crash-safe as a commit
             else:
                 store.discard()
                 if failures is not None:
@@ -554,7 +553,7 @@ def record_expert(root: str | Path, task: str = "pick_and_sort", level: int = 1,
 
 def _default_source(argv: list[str]) -> list[str]:
     """``--source.X=...`` without ``--source.type`` means the default source (expert), as draccus needs it named."""
-    named = any(a.startswith(("--source.type=", "--source.type ")) or a == "--source.type" for a in argv)
+    named = any(a.startswith("--source.type=") or a == "--source.type" for a in argv)
     if not named and any(a.startswith("--source.") for a in argv):
         return ["--source.type=expert", *argv]
     return argv

@@ -122,15 +122,17 @@ class EpisodeStore:
 
     ``work`` is a folder on the same file system for staging copies (created as needed). ``features`` and ``fps``
     as for ``LeRobotDataset.create``; ``vcodec`` the RGB video codec (``libsvtav1`` LeRobot's default, ``h264``) and
-    its ``preset`` (None: LeRobot's default; e.g. 12 for libsvtav1, "ultrafast" for h264).
+    its ``preset`` (None: LeRobot's default; e.g. 12 for libsvtav1, "ultrafast" for h264). ``pack_every``: pack
+    the per-episode files into one once there are this many (None: never; rx200-record passes 40).
     """
 
     def __init__(self, root: str | Path, repo_id: str, features: dict, fps: int, work: str | Path,
                  robot_type: str = "rx200", vcodec: str = "libsvtav1", streaming: bool = True,
-                 preset: int | str | None = None):
+                 preset: int | str | None = None, pack_every: int | None = None):
         self.root, self.work = Path(root), Path(work)
         self.repo_id, self.features, self.fps, self.robot_type = repo_id, features, int(fps), robot_type
         self.vcodec, self.streaming, self.preset = vcodec, streaming, preset
+        self.pack_every = pack_every
         self._ds = None
         self._staging: Path | None = None
         self._frames = 0
@@ -182,7 +184,19 @@ class EpisodeStore:
         self._commit_dropped(staging)
         swap_in(self.root, self.work, staging)
         self._records.append(record)
+        self._pack_if_due()
         return record
+
+    def _pack_if_due(self) -> None:
+        """Every commit re-reads each of the dataset's per-episode files (a 460-episode resume had slowed to ~90 s
+        per episode), so with ``pack_every`` the files are packed into one (rx200_learn.data.merge.compact, swapped
+        in like a commit) once there are that many."""
+        if not self.pack_every:
+            return
+        from rx200_learn.data.merge import compact, file_count  # merge builds on this module
+
+        if file_count(self.root) >= self.pack_every:
+            compact(self.root, self.repo_id, self.work)
 
     def flush(self) -> None:
         """Commit pending dropped-episode records on their own (when the dataset exists)."""

@@ -46,12 +46,14 @@ class PolicySpec:
         if self.type == "lerobot":
             cfg = _checkpoint_config(self.path)
             if self.n_action_steps is not None:
-                chunk = cfg.get("chunk_size", cfg.get("horizon"))
+                chunk = cfg.get("chunk_size")  # ACT; Diffusion executes at most horizon - n_obs_steps + 1
+                if chunk is None and "horizon" in cfg:
+                    chunk = int(cfg["horizon"]) - int(cfg.get("n_obs_steps", 1)) + 1
                 if "n_action_steps" not in cfg:
                     raise ConfigError(f"--policy.n_action_steps: a {cfg.get('type')} checkpoint has no action chunks")
                 if not 1 <= self.n_action_steps <= (chunk or self.n_action_steps):
                     raise ConfigError(f"--policy.n_action_steps={self.n_action_steps}: must be in [1, {chunk}] (the "
-                                      f"checkpoint predicts {chunk} actions per chunk)")
+                                      f"checkpoint predicts {chunk} usable actions per chunk)")
         elif self.n_action_steps is not None:
             raise ConfigError("--policy.n_action_steps is for --policy.type=lerobot")
         if self.type == "replay":

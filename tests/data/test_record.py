@@ -189,7 +189,7 @@ def test_a_long_recording_packs_its_files_as_it_goes(recorded, tmp_path, monkeyp
     packs = []
     real = merge.compact
     monkeypatch.setattr(rec_mod, "COMPACT_EVERY", 2)
-    monkeypatch.setattr(rec_mod, "compact", lambda root, *a: packs.append(file_count(root)) or real(root, *a))
+    monkeypatch.setattr(merge, "compact", lambda root, *a: packs.append(file_count(root)) or real(root, *a))
     root = tmp_path / "long"
     s = record(small_config(root, episodes=2, dataset={"compact": True}))
     assert s["episodes_in_dataset"] == 2 and packs[0] == 2  # packed after the 2nd commit, before the end

@@ -87,6 +87,13 @@ def test_policy_spec_errors_before_any_work(tmp_path):
     assert spec.env_kwargs() == {"obs_width": 320, "obs_height": 240, "obs_crop": True}
     assert spec.label.startswith("lerobot:act:")
     assert PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=5).label == f"{spec.label}:k5"
+    dp = tmp_path / "dp"
+    dp.mkdir()
+    (dp / "config.json").write_text(json.dumps({"type": "diffusion", "horizon": 16, "n_obs_steps": 2,
+                                                "n_action_steps": 8, "input_features": {}}))
+    PolicySpec(type="lerobot", path=str(dp), n_action_steps=15).check()
+    with pytest.raises(ConfigError, match=r"must be in \[1, 15\]"):  # horizon - n_obs_steps + 1
+        PolicySpec(type="lerobot", path=str(dp), n_action_steps=16).check()
     assert PolicySpec().env_kwargs() == {"render_pixels": False}
 
 
