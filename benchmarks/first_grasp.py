@@ -49,6 +49,7 @@ def main(argv=None) -> int:
     ap.add_argument("--policy.type", dest="type", default="expert")
     ap.add_argument("--policy.path", dest="path", default="")
     ap.add_argument("--policy.n_action_steps", dest="n_action_steps", type=int, default=None)
+    ap.add_argument("--policy.temporal_ensemble_coeff", dest="temporal_ensemble_coeff", type=float, default=None)
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=90000)
     ap.add_argument("--output", default="outputs/benchmarks/first_grasp.json")
@@ -57,7 +58,8 @@ def main(argv=None) -> int:
 
     from rx200_learn.envs.registration import env_id
 
-    spec = PolicySpec(type=args.type, path=args.path, n_action_steps=args.n_action_steps)
+    spec = PolicySpec(type=args.type, path=args.path, n_action_steps=args.n_action_steps,
+                      temporal_ensemble_coeff=args.temporal_ensemble_coeff)
     spec.check()
     env = gym.make(env_id("click_to_grab"), level=1, **spec.env_kwargs())
     make_policy = spec.factory(env)

@@ -6,12 +6,16 @@
     rx200-train ... --print_command=true                  # show the lerobot-train command and stop
     rx200-train ... --num_processes=4                     # several GPUs: the same run under `accelerate launch`
     rx200-train ... --inputs=state,environment_state      # what the policy sees (default: every observation)
+    rx200-train ... --inputs=state,environment_state,tool # + the tool point and each block relative to it
 
 Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
 the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto).
 ``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
 the dataset without its videos (OUT.lowdim_dataset, rx200_learn.data.views), decodes no frames and holds the
-frame table in memory (rx200_learn.data.memory: the same samples, ~10x faster than LeRobot's Arrow reads). Without
+frame table in memory (rx200_learn.data.memory: the same samples, ~10x faster than LeRobot's Arrow reads). ``tool``
+appends the tool features (rx200_learn.envs.tool_state) to environment_state in that copy; evaluation computes the
+same features live (rx200-eval: automatically from the checkpoint's input size; lerobot-eval: --env.tool_state=true).
+Without
 ``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
 diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
 ``rx200-eval --policy.type=lerobot --policy.path=...`` and stock ``lerobot-eval --policy.path=...`` take.
@@ -40,6 +44,7 @@ DEFAULTS = {
 OWN = ("preset", "print_command", "num_processes", "inputs")
 INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.environment_state",
                 "images": "observation.images.", "depth": "observation.images.overhead_depth"}
+TOOL_GROUP = "tool"  # not a recorded feature: appended to environment_state by the training view
 
 
 def _parse(argv: list[str]) -> dict[str, str]:
@@ -90,10 +95,14 @@ def input_features(root: str | Path, inputs: str) -> str:
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    names = [n.strip() for n in inputs.split(",") if n.strip()]
+    if TOOL_GROUP in names:
+        info = _with_tool_feature(root, info, names)
+        names.remove(TOOL_GROUP)
     features = {k: f for k, f in dataset_to_policy_features(info["features"]).items()
                 if f.type is not FeatureType.ACTION}
     chosen: dict[str, object] = {}
-    for name in (n.strip() for n in inputs.split(",") if n.strip()):
+    for name in names:
         prefix = INPUT_GROUPS.get(name, name)
         hits = [k for k in features if k == prefix or (prefix.endswith(".") and k.startswith(prefix))]
         if not hits:
@@ -103,6 +112,25 @@ def input_features(root: str | Path, inputs: str) -> str:
     if not chosen:
         raise ConfigError("--inputs is empty; name at least one of state, environment_state, images")
     return json.dumps({k: {"type": f.type.name, "shape": list(f.shape)} for k, f in chosen.items()})
+
+
+def _with_tool_feature(root: str | Path, info: dict, names: list[str]) -> dict:
+    """``info`` with environment_state as long as the training view makes it (``--inputs`` with ``tool``)."""
+    from rx200_learn.data.features import ENV_STATE_KEY
+    from rx200_learn.data.views import dataset_max_blocks
+    from rx200_learn.envs.tool_state import tool_state_size
+
+    if not {"environment_state", ENV_STATE_KEY} & set(names):
+        raise ConfigError("--inputs: 'tool' is appended to environment_state; add environment_state "
+                          "(e.g. --inputs=state,environment_state,tool)")
+    if any(n in ("images", "depth") or n.startswith("observation.images.") for n in names):
+        raise ConfigError("--inputs: 'tool' is available for policies without images (the training view that adds"
+                          " it drops the videos)")
+    feature = info["features"].get(ENV_STATE_KEY)
+    if feature is None or dataset_max_blocks(info) == 0:
+        raise ConfigError(f"--inputs: 'tool' needs {ENV_STATE_KEY} with block slots, which {root} lacks")
+    wide = {**feature, "shape": [feature["shape"][0] + tool_state_size(dataset_max_blocks(info))]}
+    return {**info, "features": {**info["features"], ENV_STATE_KEY: wide}}
 
 
 def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
@@ -140,7 +168,8 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 from rx200_learn.data.views import lowdim_view
 
                 view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
-                flags["dataset.root"] = str(lowdim_view(root, view))
+                tool = TOOL_GROUP in [n.strip() for n in inputs.split(",")]
+                flags["dataset.root"] = str(lowdim_view(root, view, tool_state=tool))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     args = [f"--{k}={v}" for k, v in flags.items()]

@@ -1,7 +1,10 @@
 """Views of a recorded dataset for training. ``lowdim_view(src, dst)``: the same LeRobot v3 dataset without its
 video features (data parquet and tasks shared as hard links where the filesystem allows, metadata rewritten), so
 a policy that sees only ``observation.state`` / ``observation.environment_state`` trains without decoding a video
-frame per sample (on this CPU decoding cost more than the update of a low-dimensional ACT)."""
+frame per sample (on this CPU decoding cost more than the update of a low-dimensional ACT).
+``lowdim_view(src, dst, tool_state=True)`` also appends the tool features (``rx200_learn.envs.tool_state``: the tool
+point and each block relative to it) to ``observation.environment_state``, computed from each frame's
+``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them."""
 
 from __future__ import annotations
 
@@ -10,7 +13,10 @@ import os
 import shutil
 from pathlib import Path
 
+from rx200_learn.data.features import ENV_STATE_KEY, STATE_KEY
 from rx200_learn.data.store import is_dataset
+from rx200_learn.envs.tool_state import tool_state as tool_features
+from rx200_learn.envs.tool_state import tool_state_names
 from rx200_learn.errors import ConfigError
 
 VIEW_NOTE = "meta/rx200_view.json"
@@ -24,47 +30,124 @@ def _link_or_copy(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def _fingerprint(src: Path) -> dict:
+def _fingerprint(src: Path, tool_state: bool) -> dict:
     info = src / "meta" / "info.json"
-    return {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size}
+    note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size}
+    return {**note, "tool_state": True} if tool_state else note
 
 
-def lowdim_view(src: str | Path, dst: str | Path) -> Path:
-    """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``."""
+def dataset_max_blocks(info: dict) -> int:
+    """Block slots in a recorded dataset's environment_state (its ``block{i}.present`` names)."""
+    names = info["features"].get(ENV_STATE_KEY, {}).get("names") or []
+    return sum(1 for n in names if str(n).endswith(".present"))
+
+
+def _check_tool_source(src: Path, info: dict) -> int:
+    feature = info["features"].get(ENV_STATE_KEY)
+    if feature is None:
+        raise ConfigError(f"{src}: the tool features need {ENV_STATE_KEY} (block poses), which this dataset lacks "
+                          f"(a real-arm recording); train without 'tool' in --inputs")
+    names = feature.get("names") or []
+    if any(str(n).startswith("tool.") for n in names):
+        raise ConfigError(f"{src}: {ENV_STATE_KEY} already holds the tool features")
+    max_blocks = dataset_max_blocks(info)
+    if max_blocks == 0:
+        raise ConfigError(f"{src}: {ENV_STATE_KEY} names no block slots (block{{i}}.present); cannot place the tool "
+                          f"features")
+    return max_blocks
+
+
+def _with_tool_state(table, max_blocks: int):
+    """The data table with the tool features appended to each frame's environment_state."""
+    import numpy as np
+    import pyarrow as pa
+
+    state = np.asarray(table.column(STATE_KEY).to_pylist(), np.float32)
+    env = np.asarray(table.column(ENV_STATE_KEY).to_pylist(), np.float32)
+    wide = np.concatenate([env, tool_features(state, env, max_blocks)], axis=1)
+    column = pa.array(list(wide), type=table.schema.field(ENV_STATE_KEY).type)
+    return table.set_column(table.column_names.index(ENV_STATE_KEY), ENV_STATE_KEY, column), wide
+
+
+def _episode_stats_columns(table, wide_by_episode: dict):
+    """The episodes table with its environment_state stats columns recomputed from the widened frames."""
+    import numpy as np
+    import pyarrow as pa
+    from lerobot.datasets.compute_stats import get_feature_stats
+
+    prefix = f"stats/{ENV_STATE_KEY}/"
+    rows = [get_feature_stats(wide_by_episode[int(e)], axis=0, keepdims=False)
+            for e in table.column("episode_index").to_pylist()]
+    for name in [c for c in table.column_names if c.startswith(prefix)]:
+        stat = name[len(prefix):]
+        values = pa.array([np.asarray(r[stat]).ravel().tolist() for r in rows], type=table.schema.field(name).type)
+        table = table.set_column(table.column_names.index(name), name, values)
+    return table
+
+
+def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False) -> Path:
+    """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``;
+    with ``tool_state`` the tool features are appended to environment_state (module docstring)."""
+    import numpy as np
     import pyarrow.parquet as pq
 
     src, dst = Path(src), Path(dst)
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
     note = dst / VIEW_NOTE
-    if note.is_file() and json.loads(note.read_text()) == _fingerprint(src):
+    if note.is_file() and json.loads(note.read_text()) == _fingerprint(src, tool_state):
         return dst
     if dst.exists():
         if not note.is_file():
             raise ConfigError(f"{dst} exists and is not a dataset view written here; remove it or pick another path")
         shutil.rmtree(dst)
     info = json.loads((src / "meta" / "info.json").read_text())
+    max_blocks = _check_tool_source(src, info) if tool_state else 0
     videos = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
     tmp = dst.with_name(dst.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
-    for path in sorted(src.rglob("*")):
+    files = sorted(p for p in src.rglob("*") if p.is_file())
+    wide_by_episode: dict[int, np.ndarray] = {}
+    for path in files:  # data first: the episodes' stats are recomputed from the widened frames
         rel = path.relative_to(src)
-        if not path.is_file() or rel.parts[0] == "videos" or rel.as_posix() in ("meta/info.json", "meta/stats.json"):
+        if tool_state and rel.parts[0] == "data" and path.suffix == ".parquet":
+            table, wide = _with_tool_state(pq.read_table(path), max_blocks)
+            episodes = np.asarray(table.column("episode_index").to_pylist())
+            wide_by_episode.update({int(e): wide[episodes == e] for e in np.unique(episodes)})
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            pq.write_table(table, tmp / rel)
+    for path in files:
+        rel = path.relative_to(src)
+        if rel.parts[0] == "videos" or rel.as_posix() in ("meta/info.json", "meta/stats.json") or (
+                tool_state and rel.parts[0] == "data" and path.suffix == ".parquet"):
             continue
         if rel.parts[:2] == ("meta", "episodes") and path.suffix == ".parquet":
             table = pq.read_table(path)
             keep = [c for c in table.column_names if not any(c.startswith((f"videos/{k}/", f"stats/{k}/"))
                                                              for k in videos)]
+            table = table.select(keep)
+            if tool_state:
+                table = _episode_stats_columns(table, wide_by_episode)
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-            pq.write_table(table.select(keep), tmp / rel)
+            pq.write_table(table, tmp / rel)
         else:
             _link_or_copy(path, tmp / rel)
     info["features"] = {k: f for k, f in info["features"].items() if k not in videos}
+    if tool_state:
+        feature = info["features"][ENV_STATE_KEY]
+        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks)
+        feature["shape"] = [len(feature["names"])]
     (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     stats_path = src / "meta" / "stats.json"
     if stats_path.is_file():
         stats = {k: v for k, v in json.loads(stats_path.read_text()).items() if k not in videos}
+        if tool_state:
+            from lerobot.datasets.compute_stats import get_feature_stats
+
+            every = np.concatenate([wide_by_episode[e] for e in sorted(wide_by_episode)])
+            stats[ENV_STATE_KEY] = {k: np.asarray(v).tolist()
+                                    for k, v in get_feature_stats(every, axis=0, keepdims=False).items()}
         (tmp / "meta" / "stats.json").write_text(json.dumps(stats, indent=4))
-    (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src)))
+    (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src, tool_state)))
     tmp.rename(dst)
     return dst

@@ -16,6 +16,7 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from rx200_learn.envs import registration
 from rx200_learn.envs.rx200_env import ACTION_NAMES, BLOCK_FIELDS, MAX_BLOCKS, resolve_task, state_size
+from rx200_learn.envs.tool_state import tool_state_names, tool_state_size
 from rx200_learn.errors import ConfigError
 from rx200_learn.sim.world import CAMERA, Randomization
 
@@ -43,6 +44,7 @@ class RX200EnvConfig(EnvConfig):
     multisample: int = 0
     max_episode_seconds: float | None = None
     max_blocks: int = MAX_BLOCKS  # block slots in environment_state
+    tool_state: bool = False  # append the tool point and blocks relative to it (policies trained with --inputs=tool)
     reward: str = "delta"  # "delta": score increase per step; "score": the score itself
     render_mode: str = "rgb_array"
     randomization: Randomization = field(default_factory=Randomization)  # domain randomisation (off)
@@ -57,6 +59,7 @@ class RX200EnvConfig(EnvConfig):
         except KeyError as e:
             raise ConfigError(f"env.task: {e.args[0]}") from e
         size = state_size(resolve_task(self.task, self.level), self.max_blocks)
+        size += tool_state_size(self.max_blocks) if self.tool_state else 0
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(ACTION_NAMES),)),
@@ -78,18 +81,20 @@ class RX200EnvConfig(EnvConfig):
         return {"level": self.level, "control_hz": self.fps, "obs_width": self.obs_width,
                 "obs_height": self.obs_height, "shadows": self.shadows, "multisample": self.multisample,
                 "max_episode_seconds": self.max_episode_seconds, "max_blocks": self.max_blocks, "reward": self.reward,
+                "tool_state": self.tool_state,
                 "render_mode": self.render_mode, "randomization": self.randomization}
 
     def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
         """LeRobotDataset features with names (for recorders): image, state, environment_state and action."""
         size = self.features["environment_state"].shape[0]
         blocks = [f"block{i}.{f}" for i in range(self.max_blocks) for f in BLOCK_FIELDS]
-        goal = [f"goal.{i}" for i in range(size - len(blocks))]
+        tool = tool_state_names(self.max_blocks) if self.tool_state else []
+        goal = [f"goal.{i}" for i in range(size - len(blocks) - len(tool))]
         vec = {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)}
         return {
             IMAGE_KEY: {"dtype": "video" if use_video else "image", "shape": (self.obs_height, self.obs_width, 3),
                         "names": ["height", "width", "channels"]},
             OBS_STATE: dict(vec),
-            OBS_ENV_STATE: {"dtype": "float32", "shape": (size,), "names": blocks + goal},
+            OBS_ENV_STATE: {"dtype": "float32", "shape": (size,), "names": blocks + goal + tool},
             ACTION: dict(vec),
         }

@@ -4,7 +4,9 @@ Observation (LeRobot's env convention):
   pixels/overhead    uint8 (H, W, 3) overhead camera at obs_width x obs_height
   agent_pos          float32 (6,): measured joint angles (rad) + measured gripper opening (0 closed .. 1 open)
   environment_state  float32 (5 * max_blocks + G,): per layout block [x, y, z (mm, centre), yaw (rad),
-                     present (1/0)], zero-padded to max_blocks (default 12), then the task's goal_vector (G)
+                     present (1/0)], zero-padded to max_blocks (default 16), then the task's goal_vector (G);
+                     with tool_state=True then the tool point and each block relative to it (3 + 3 * max_blocks,
+                     mm; see rx200_learn.envs.tool_state)
   depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
@@ -27,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rx200_learn.envs.registration import extra_task_path, load_class
+from rx200_learn.envs.tool_state import tool_state, tool_state_size
 from rx200_learn.sim.world import CAMERA, Randomization, SimConfig, SimWorld
 from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
 
@@ -98,7 +101,8 @@ class RX200Env(gym.Env):
                  obs_height: int = 180, shadows: bool = False, multisample: int = 0, control_hz: float = 30.0,
                  include_depth: bool = False, render_mode: str | None = "rgb_array", reward: str = "delta",
                  max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
-                 randomization: Randomization | None = None, render_pixels: bool = True, obs_crop: bool = False):
+                 randomization: Randomization | None = None, render_pixels: bool = True, obs_crop: bool = False,
+                 tool_state: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                              f"{render_mode!r}")
@@ -115,6 +119,7 @@ class RX200Env(gym.Env):
         if not (isinstance(max_blocks, int) and max_blocks > 0):
             raise ValueError(f"max_blocks must be a positive int, got {max_blocks!r}")
         self.max_blocks = max_blocks
+        self.tool_state = bool(tool_state)
         self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
         self.include_depth = bool(include_depth)
         self.render_pixels = bool(render_pixels)
@@ -156,8 +161,9 @@ class RX200Env(gym.Env):
 
     @property
     def state_size(self) -> int:
-        """Length of environment_state: 5 per block slot + the goal vector."""
-        return len(BLOCK_FIELDS) * self.max_blocks + self.goal_size
+        """Length of environment_state: 5 per block slot + the goal vector (+ the tool features)."""
+        tool = tool_state_size(self.max_blocks) if self.tool_state else 0
+        return len(BLOCK_FIELDS) * self.max_blocks + self.goal_size + tool
 
     @property
     def task_description(self) -> str:
@@ -227,12 +233,12 @@ class RX200Env(gym.Env):
         if goal.shape != (self.goal_size,):
             raise TaskError(f"{self.task.name}.goal_vector returned {goal.shape[0]} values, expected {self.goal_size}"
                             f" (it must have a fixed length per task)")
-        state[len(BLOCK_FIELDS) * self.max_blocks:] = goal
-        obs = {
-            "pixels": {CAMERA: pixels},
-            "agent_pos": np.append(w.joint_positions(), w.gripper_position()).astype(np.float32),
-            "environment_state": state,
-        }
+        n_blocks = len(BLOCK_FIELDS) * self.max_blocks
+        state[n_blocks:n_blocks + self.goal_size] = goal
+        agent_pos = np.append(w.joint_positions(), w.gripper_position()).astype(np.float32)
+        if self.tool_state:
+            state[n_blocks + self.goal_size:] = tool_state(agent_pos, state, self.max_blocks)
+        obs = {"pixels": {CAMERA: pixels}, "agent_pos": agent_pos, "environment_state": state}
         if self.include_depth:
             obs["depth"] = {CAMERA: w.render_observation_depth()[..., None]}
         return obs

@@ -27,16 +27,18 @@ class PolicySpec:
     device: str = "cpu"  # lerobot: torch device
     repo_id: str = "local/replay"  # replay: the dataset's repo id (local)
     n_action_steps: int | None = None  # lerobot: actions executed per predicted chunk (default: the checkpoint's)
+    temporal_ensemble_coeff: float | None = None  # lerobot ACT: predict every step, average the chunks (ACT paper)
 
     @property
     def label(self) -> str:
-        """A short name for tables: expert, expert_oracle, lerobot:<type>:<folder>[:k<n_action_steps>], replay,
-        random, hold."""
+        """A short name for tables: expert, expert_oracle, lerobot:<type>:<folder>[:k<n_action_steps>][:te<coeff>],
+        replay, random, hold."""
         if self.type == "expert":
             return "expert_oracle" if self.oracle else "expert"
         if self.type == "lerobot":
             label = f"lerobot:{_checkpoint_config(self.path).get('type', '?')}:{Path(self.path).resolve().parent.name}"
-            return label if self.n_action_steps is None else f"{label}:k{self.n_action_steps}"
+            label = label if self.n_action_steps is None else f"{label}:k{self.n_action_steps}"
+            return label if self.temporal_ensemble_coeff is None else f"{label}:te{self.temporal_ensemble_coeff:g}"
         return self.type
 
     def check(self) -> None:
@@ -54,8 +56,16 @@ class PolicySpec:
                 if not 1 <= self.n_action_steps <= (chunk or self.n_action_steps):
                     raise ConfigError(f"--policy.n_action_steps={self.n_action_steps}: must be in [1, {chunk}] (the "
                                       f"checkpoint predicts {chunk} usable actions per chunk)")
-        elif self.n_action_steps is not None:
-            raise ConfigError("--policy.n_action_steps is for --policy.type=lerobot")
+            if self.temporal_ensemble_coeff is not None:
+                if "temporal_ensemble_coeff" not in cfg:
+                    raise ConfigError(f"--policy.temporal_ensemble_coeff: a {cfg.get('type')} checkpoint has no "
+                                      f"temporal ensembling (ACT has)")
+                if self.n_action_steps not in (None, 1):
+                    raise ConfigError("--policy.temporal_ensemble_coeff predicts every step: leave out "
+                                      "--policy.n_action_steps or set it to 1")
+        elif self.n_action_steps is not None or self.temporal_ensemble_coeff is not None:
+            raise ConfigError("--policy.n_action_steps and --policy.temporal_ensemble_coeff are for "
+                              "--policy.type=lerobot")
         if self.type == "replay":
             from rx200_learn.data.store import is_dataset
 
@@ -87,7 +97,8 @@ class PolicySpec:
         if self.type == "lerobot":
             from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
-            adapter = LeRobotPolicy(self.path, self.device, n_action_steps=self.n_action_steps)
+            adapter = LeRobotPolicy(self.path, self.device, n_action_steps=self.n_action_steps,
+                                    temporal_ensemble_coeff=self.temporal_ensemble_coeff)
 
             def lerobot():
                 adapter.task = u.task_description

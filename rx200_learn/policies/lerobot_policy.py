@@ -3,7 +3,9 @@
 Loaded offline with LeRobot 0.6.1's inference recipe: config + policy class + the saved pre/post-processors.
 Observations are the env's (``pixels/overhead`` HWC uint8, ``agent_pos``, optional ``environment_state``),
 converted with ``lerobot.envs.utils.preprocess_observation``; only the features the checkpoint was trained on
-are passed. Actions come back as (6,) float32 in the env's units (rad, gripper 0..1).
+are passed. Actions come back as (6,) float32 in the env's units (rad, gripper 0..1). A checkpoint trained with
+``rx200-train --inputs=...,tool`` expects environment_state with the tool features appended; when the env does not
+append them (``tool_state=False``, the default) the adapter does, with the same function.
 """
 
 from __future__ import annotations
@@ -20,9 +22,12 @@ class LeRobotPolicy:
     """Policy protocol over a pretrained LeRobot policy directory (config.json + model.safetensors +
     processor files). ``device`` as torch names it ("cpu", "cuda"). ``task`` is the language instruction given
     to language-conditioned policies when the observation carries none. ``n_action_steps`` overrides how many
-    actions of each predicted chunk are executed before the next prediction (ACT, Diffusion; None: as trained)."""
+    actions of each predicted chunk are executed before the next prediction (ACT, Diffusion; None: as trained).
+    ``temporal_ensemble_coeff`` (ACT) predicts a chunk every step and executes the exponentially weighted mean of
+    the overlapping chunks' actions for this step (weights exp(-coeff * i), i = 0 for the oldest; ACT paper)."""
 
-    def __init__(self, path: str | Path, device: str = "cpu", task: str = "", n_action_steps: int | None = None):
+    def __init__(self, path: str | Path, device: str = "cpu", task: str = "", n_action_steps: int | None = None,
+                 temporal_ensemble_coeff: float | None = None):
         path = Path(path)
         if not (path / "config.json").is_file():
             raise ConfigError(f"{path}: not a LeRobot pretrained policy directory (no config.json); pass e.g. "
@@ -38,12 +43,18 @@ class LeRobotPolicy:
             if not hasattr(cfg, "n_action_steps"):
                 raise ConfigError(f"{path}: a {cfg.type} policy has no n_action_steps to override")
             cfg.n_action_steps = int(n_action_steps)
+        if temporal_ensemble_coeff is not None:
+            if not hasattr(cfg, "temporal_ensemble_coeff"):
+                raise ConfigError(f"{path}: a {cfg.type} policy has no temporal ensembling (ACT has)")
+            cfg.temporal_ensemble_coeff, cfg.n_action_steps = float(temporal_ensemble_coeff), 1
         self.policy = get_policy_class(cfg.type).from_pretrained(str(path), config=cfg).eval()
         self.policy.to(device)
         overrides = {"device_processor": {"device": device}}
         self.pre, self.post = make_pre_post_processors(self.policy.config, pretrained_path=str(path),
                                                        preprocessor_overrides=overrides)
         self.input_keys = set(self.policy.config.input_features)
+        env_feature = self.policy.config.input_features.get("observation.environment_state")
+        self.env_state_size = int(env_feature.shape[0]) if env_feature is not None else None
         self._torch = torch
         self.done = False
 
@@ -55,9 +66,24 @@ class LeRobotPolicy:
         self.pre.reset()
         self.post.reset()
 
+    def _with_tool_state(self, obs: dict[str, Any]) -> dict[str, Any]:
+        """``obs`` with the tool features appended to environment_state when the checkpoint expects them there."""
+        from rx200_learn.envs.tool_state import max_blocks_for_extra, tool_state
+
+        state = obs.get("environment_state")
+        if self.env_state_size is None or state is None or np.shape(state)[-1] == self.env_state_size:
+            return obs
+        max_blocks = max_blocks_for_extra(self.env_state_size - np.shape(state)[-1])
+        if max_blocks is None or np.shape(state)[-1] < 5 * max_blocks:
+            raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} values, "
+                              f"the env gives {np.shape(state)[-1]} (a different task or --env.max_blocks?)")
+        extra = tool_state(obs["agent_pos"], state, max_blocks)
+        return {**obs, "environment_state": np.concatenate([state, extra], axis=-1).astype(np.float32)}
+
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
         from lerobot.envs.utils import preprocess_observation
 
+        obs = self._with_tool_state(obs)
         batch = {k: v for k, v in preprocess_observation(obs).items() if k in self.input_keys}
         missing = self.input_keys - set(batch)
         if missing:

@@ -37,3 +37,50 @@ def test_lowdim_view_refuses_a_folder_it_did_not_write(tmp_path):
     assert (tmp_path / "mine" / "notes.txt").read_text() == "keep me"
     with pytest.raises(ConfigError, match="not a LeRobot dataset"):
         lowdim_view(tmp_path / "nothing", tmp_path / "v")
+
+
+def test_tool_view_appends_the_tool_features_with_their_stats(recorded, tmp_path):
+    import json
+
+    from lerobot.datasets.compute_stats import get_feature_stats
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.envs.tool_state import tool_state, tool_state_names, tool_state_size
+
+    src, _summary = recorded
+    plain = LeRobotDataset("local/src", root=lowdim_view(src, tmp_path / "plain"))
+    view = lowdim_view(src, tmp_path / "tool", tool_state=True)
+    wide = LeRobotDataset("local/tool", root=view)
+    n = plain.meta.features["observation.environment_state"]["shape"][0]
+    extra = tool_state_size(16)
+    feature = wide.meta.features["observation.environment_state"]
+    assert tuple(feature["shape"]) == (n + extra,) and feature["names"][n:] == tool_state_names(16)
+    assert len(wide) == len(plain)
+    frames = []
+    for i in range(len(wide)):
+        x, y = plain[i], wide[i]
+        env, state = y["observation.environment_state"].numpy(), y["observation.state"].numpy()
+        assert np.array_equal(env[:n], x["observation.environment_state"].numpy())
+        assert np.array_equal(env[n:], tool_state(state, env, 16))
+        frames.append(env)
+    expected = get_feature_stats(np.stack(frames), axis=0, keepdims=False)
+    stats = wide.meta.stats["observation.environment_state"]
+    np.testing.assert_allclose(stats["mean"], expected["mean"], rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(stats["q99"], expected["q99"], rtol=1e-5, atol=1e-3)
+    import pyarrow.parquet as pq
+
+    episodes = pq.read_table(sorted((view / "meta" / "episodes").rglob("*.parquet"))[0]).to_pylist()
+    first = episodes[0]
+    rows = [f for f, e in zip(frames, [wide[i]["episode_index"].item() for i in range(len(wide))], strict=True)
+            if e == first["episode_index"]]
+    np.testing.assert_allclose(first["stats/observation.environment_state/mean"], np.mean(rows, axis=0), atol=1e-3)
+    assert first["stats/observation.environment_state/count"] == [len(rows)]
+    note = json.loads((view / "meta" / "rx200_view.json").read_text())
+    assert note["tool_state"] is True
+    assert lowdim_view(src, view, tool_state=False) == view  # the option changed: rebuilt as a plain view
+    assert LeRobotDataset("local/again", root=view).meta.features["observation.environment_state"]["shape"][0] == n
+
+
+def test_tool_view_needs_block_poses(tmp_path):
+    with pytest.raises(ConfigError, match="lacks"):
+        lowdim_view(SAMPLE, tmp_path / "v", tool_state=True)

@@ -94,6 +94,9 @@ def test_policy_spec_errors_before_any_work(tmp_path):
     PolicySpec(type="lerobot", path=str(dp), n_action_steps=15).check()
     with pytest.raises(ConfigError, match=r"must be in \[1, 15\]"):  # horizon - n_obs_steps + 1
         PolicySpec(type="lerobot", path=str(dp), n_action_steps=16).check()
+    with pytest.raises(ConfigError, match="no temporal ensembling"):
+        PolicySpec(type="lerobot", path=str(dp), temporal_ensemble_coeff=0.01).check()
+    assert PolicySpec(type="lerobot", path=str(ckpt), temporal_ensemble_coeff=0.01).label == f"{spec.label}:te0.01"
     assert PolicySpec().env_kwargs() == {"render_pixels": False}
 
 

@@ -59,13 +59,20 @@ def test_existing_output_dir_needs_resume(tmp_path):
     assert r.returncode == 0 and "lerobot.scripts.lerobot_train" in r.stdout and not (tmp_path / "new").exists()
 
 
-@pytest.mark.slow
-def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
+@pytest.fixture(scope="module")
+def two_episodes(tmp_path_factory):
+    """Two click_to_grab expert episodes at 64x36, recorded once for this module."""
     from rx200_learn.data.record import DatasetConfig, RecordConfig, record
 
-    root = tmp_path / "ds"
+    root = tmp_path_factory.mktemp("rt") / "ds"
     record(RecordConfig(task="click_to_grab", level=1, episodes=2, seed=0, obs_width=64, obs_height=36,
                         progress=False, dataset=DatasetConfig(repo_id="local/rt", root=str(root))))
+    return root
+
+
+@pytest.mark.slow
+def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path, two_episodes):
+    root = two_episodes
     out = tmp_path / "train"
     subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", "--dataset.repo_id=local/rt",
                     f"--dataset.root={root}", "--preset=act_cpu", "--steps=2", "--batch_size=2", "--save_freq=2",
@@ -93,8 +100,10 @@ def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
 
 
 def _shorter_chunks_are_executed(ckpt: Path) -> None:
-    """--policy.n_action_steps: the adapter predicts a new chunk every k steps instead of the checkpoint's."""
+    """--policy.n_action_steps: the adapter predicts a new chunk every k steps instead of the checkpoint's;
+    --policy.temporal_ensemble_coeff: a chunk every step."""
     import gymnasium as gym
+    import numpy as np
 
     from rx200_learn.envs.registration import env_id
     from rx200_learn.policies.factory import PolicySpec
@@ -112,12 +121,91 @@ def _shorter_chunks_are_executed(ckpt: Path) -> None:
         for _ in range(6):
             pol.select_action(obs)
         assert len(calls) == 6 // k and pol.policy.config.n_action_steps == k != trained
+    pol = LeRobotPolicy(ckpt, temporal_ensemble_coeff=0.01)  # a chunk every step, averaged over the overlaps
+    pol.reset(3)
+    calls = []
+    model = pol.policy.predict_action_chunk
+    pol.policy.predict_action_chunk = lambda batch, m=model, c=calls: c.append(1) or m(batch)
+    first = [pol.select_action(obs) for _ in range(4)]
+    assert len(calls) == 4 and pol.policy.config.n_action_steps == 1
+    pol.reset(3)
+    np.testing.assert_allclose(pol.select_action(obs), first[0], atol=1e-6)  # reset clears the ensemble
+    PolicySpec(type="lerobot", path=str(ckpt), temporal_ensemble_coeff=0.01).check()
+    with pytest.raises(ConfigError, match="predicts every step"):
+        PolicySpec(type="lerobot", path=str(ckpt), temporal_ensemble_coeff=0.01, n_action_steps=5).check()
+    with pytest.raises(ConfigError, match="for --policy.type=lerobot"):
+        PolicySpec(type="expert", temporal_ensemble_coeff=0.01).check()
     env.close()
     PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=1).check()
     with pytest.raises(ConfigError, match="must be in"):
         PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=10_000).check()
     with pytest.raises(ConfigError, match="for --policy.type=lerobot"):
         PolicySpec(type="hold", n_action_steps=2).check()
+
+
+@pytest.mark.slow
+def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes):
+    """--inputs=...,tool: the checkpoint reads environment_state with the tool features; the adapter appends them
+    to a plain env's observation exactly as an env made with tool_state=True does."""
+    import gymnasium as gym
+    import numpy as np
+
+    from rx200_learn.envs.registration import env_id
+    from rx200_learn.envs.tool_state import tool_state_size
+    from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+    out = tmp_path / "train"
+    subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={two_episodes}",
+                    "--preset=act_state_cpu", "--inputs=state,environment_state,tool", "--steps=2", "--batch_size=2",
+                    "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
+                   capture_output=True)
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    feats = json.loads((ckpt / "config.json").read_text())["input_features"]
+    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
+    tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True)
+    try:
+        n = plain.unwrapped.state_size
+        assert feats["observation.environment_state"]["shape"] == [n + tool_state_size(plain.unwrapped.max_blocks)]
+        a, b = LeRobotPolicy(ckpt), LeRobotPolicy(ckpt)
+        oa, _ = plain.reset(seed=7)
+        ob, _ = tool.reset(seed=7)
+        a.reset(7)
+        b.reset(7)
+        for _ in range(12):
+            xa, xb = a.select_action(oa), b.select_action(ob)
+            np.testing.assert_allclose(xa, xb, atol=1e-6)
+            oa, *_ = plain.step(xa)
+            ob, *_ = tool.step(xb)
+        wrong = {**oa, "environment_state": oa["environment_state"][:-1]}
+        with pytest.raises(ConfigError, match="expects environment_state of"):
+            a.select_action(wrong)
+    finally:
+        plain.close()
+        tool.close()
+
+
+def test_tool_inputs_widen_environment_state_and_are_checked(tmp_path):
+    from rx200_learn.envs.tool_state import tool_state_size
+
+    root = tmp_path / "ds"
+    (root / "meta").mkdir(parents=True)
+    names = [f"block{i}.{f}" for i in range(16) for f in ("x", "y", "z", "yaw", "present")] + ["goal0", "goal1"]
+    info = {"features": {"observation.state": {"dtype": "float32", "shape": [6], "names": None},
+                         "observation.environment_state": {"dtype": "float32", "shape": [82], "names": names},
+                         "observation.images.overhead": {"dtype": "video", "shape": [36, 64, 3],
+                                                         "names": ["height", "width", "channels"]},
+                         "action": {"dtype": "float32", "shape": [6], "names": None}}}
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    out = f"--output_dir={tmp_path / 'out'}"
+    _cmd, flags = build_command([f"--dataset.root={root}", "--policy.type=act", out, "--print_command=true",
+                                 "--inputs=state,environment_state,tool"])
+    feats = json.loads(flags["policy.input_features"])
+    assert feats["observation.environment_state"]["shape"] == [82 + tool_state_size(16)]
+    assert feats["observation.state"]["shape"] == [6] and len(feats) == 2
+    with pytest.raises(ConfigError, match="add environment_state"):
+        build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=state,tool"])
+    with pytest.raises(ConfigError, match="without images"):
+        build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=images,environment_state,tool"])
 
 
 def test_inputs_choose_what_the_policy_sees(tmp_path):
