@@ -129,7 +129,12 @@ def _with_tool_feature(root: str | Path, info: dict, names: list[str]) -> dict:
     feature = info["features"].get(ENV_STATE_KEY)
     if feature is None or dataset_max_blocks(info) == 0:
         raise ConfigError(f"--inputs: 'tool' needs {ENV_STATE_KEY} with block slots, which {root} lacks")
-    wide = {**feature, "shape": [feature["shape"][0] + tool_state_size(dataset_max_blocks(info))]}
+    blocks = dataset_max_blocks(info)
+    goal = feature["shape"][0] - 5 * blocks
+    if goal % 2:
+        raise ConfigError(f"--inputs: 'tool' reads the goal part of {ENV_STATE_KEY} as xy points; {root} has "
+                          f"{goal} goal values")
+    wide = {**feature, "shape": [feature["shape"][0] + tool_state_size(blocks, goal)]}
     return {**info, "features": {**info["features"], ENV_STATE_KEY: wide}}
 
 

@@ -54,6 +54,9 @@ def _check_tool_source(src: Path, info: dict) -> int:
     if max_blocks == 0:
         raise ConfigError(f"{src}: {ENV_STATE_KEY} names no block slots (block{{i}}.present); cannot place the tool "
                           f"features")
+    if (feature["shape"][0] - 5 * max_blocks) % 2:
+        raise ConfigError(f"{src}: the goal part of {ENV_STATE_KEY} has an odd length; the tool features read it "
+                          f"as xy points")
     return max_blocks
 
 
@@ -135,7 +138,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False) -> P
     info["features"] = {k: f for k, f in info["features"].items() if k not in videos}
     if tool_state:
         feature = info["features"][ENV_STATE_KEY]
-        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks)
+        goal = feature["shape"][0] - 5 * max_blocks
+        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, goal)
         feature["shape"] = [len(feature["names"])]
     (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     stats_path = src / "meta" / "stats.json"

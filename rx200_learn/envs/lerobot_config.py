@@ -15,7 +15,14 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from rx200_learn.envs import registration
-from rx200_learn.envs.rx200_env import ACTION_NAMES, BLOCK_FIELDS, MAX_BLOCKS, resolve_task, state_size
+from rx200_learn.envs.rx200_env import (
+    ACTION_NAMES,
+    BLOCK_FIELDS,
+    MAX_BLOCKS,
+    goal_size,
+    resolve_task,
+    state_size,
+)
 from rx200_learn.envs.tool_state import tool_state_names, tool_state_size
 from rx200_learn.errors import ConfigError
 from rx200_learn.sim.world import CAMERA, Randomization
@@ -44,7 +51,7 @@ class RX200EnvConfig(EnvConfig):
     multisample: int = 0
     max_episode_seconds: float | None = None
     max_blocks: int = MAX_BLOCKS  # block slots in environment_state
-    tool_state: bool = False  # append the tool point and blocks relative to it (policies trained with --inputs=tool)
+    tool_state: bool = False  # append the tool point, blocks and goal relative to it (trained with --inputs=...,tool)
     reward: str = "delta"  # "delta": score increase per step; "score": the score itself
     render_mode: str = "rgb_array"
     randomization: Randomization = field(default_factory=Randomization)  # domain randomisation (off)
@@ -58,8 +65,9 @@ class RX200EnvConfig(EnvConfig):
             self.gym_id  # noqa: B018  (registers module:Class tasks; fails early on unknown names)
         except KeyError as e:
             raise ConfigError(f"env.task: {e.args[0]}") from e
-        size = state_size(resolve_task(self.task, self.level), self.max_blocks)
-        size += tool_state_size(self.max_blocks) if self.tool_state else 0
+        task = resolve_task(self.task, self.level)
+        size = state_size(task, self.max_blocks)
+        size += tool_state_size(self.max_blocks, goal_size(task)) if self.tool_state else 0
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(ACTION_NAMES),)),
@@ -88,7 +96,8 @@ class RX200EnvConfig(EnvConfig):
         """LeRobotDataset features with names (for recorders): image, state, environment_state and action."""
         size = self.features["environment_state"].shape[0]
         blocks = [f"block{i}.{f}" for i in range(self.max_blocks) for f in BLOCK_FIELDS]
-        tool = tool_state_names(self.max_blocks) if self.tool_state else []
+        goal_len = goal_size(resolve_task(self.task, self.level))
+        tool = tool_state_names(self.max_blocks, goal_len) if self.tool_state else []
         goal = [f"goal.{i}" for i in range(size - len(blocks) - len(tool))]
         vec = {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)}
         return {

@@ -5,8 +5,8 @@ Observation (LeRobot's env convention):
   agent_pos          float32 (6,): measured joint angles (rad) + measured gripper opening (0 closed .. 1 open)
   environment_state  float32 (5 * max_blocks + G,): per layout block [x, y, z (mm, centre), yaw (rad),
                      present (1/0)], zero-padded to max_blocks (default 16), then the task's goal_vector (G);
-                     with tool_state=True then the tool point and each block relative to it (3 + 3 * max_blocks,
-                     mm; see rx200_learn.envs.tool_state)
+                     with tool_state=True then the tool point, each block and each goal point relative to it
+                     (3 + 3 * max_blocks + G, mm; see rx200_learn.envs.tool_state)
   depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
@@ -162,7 +162,7 @@ class RX200Env(gym.Env):
     @property
     def state_size(self) -> int:
         """Length of environment_state: 5 per block slot + the goal vector (+ the tool features)."""
-        tool = tool_state_size(self.max_blocks) if self.tool_state else 0
+        tool = tool_state_size(self.max_blocks, self.goal_size) if self.tool_state else 0
         return len(BLOCK_FIELDS) * self.max_blocks + self.goal_size + tool
 
     @property
@@ -237,7 +237,8 @@ class RX200Env(gym.Env):
         state[n_blocks:n_blocks + self.goal_size] = goal
         agent_pos = np.append(w.joint_positions(), w.gripper_position()).astype(np.float32)
         if self.tool_state:
-            state[n_blocks + self.goal_size:] = tool_state(agent_pos, state, self.max_blocks)
+            plain = n_blocks + self.goal_size
+            state[plain:] = tool_state(agent_pos, state[:plain], self.max_blocks)
         obs = {"pixels": {CAMERA: pixels}, "agent_pos": agent_pos, "environment_state": state}
         if self.include_depth:
             obs["depth"] = {CAMERA: w.render_observation_depth()[..., None]}

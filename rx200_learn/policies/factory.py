@@ -98,7 +98,8 @@ class PolicySpec:
             from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
             adapter = LeRobotPolicy(self.path, self.device, n_action_steps=self.n_action_steps,
-                                    temporal_ensemble_coeff=self.temporal_ensemble_coeff)
+                                    temporal_ensemble_coeff=self.temporal_ensemble_coeff,
+                                    max_blocks=getattr(u, "max_blocks", None))
 
             def lerobot():
                 adapter.task = u.task_description

@@ -24,10 +24,12 @@ class LeRobotPolicy:
     to language-conditioned policies when the observation carries none. ``n_action_steps`` overrides how many
     actions of each predicted chunk are executed before the next prediction (ACT, Diffusion; None: as trained).
     ``temporal_ensemble_coeff`` (ACT) predicts a chunk every step and executes the exponentially weighted mean of
-    the overlapping chunks' actions for this step (weights exp(-coeff * i), i = 0 for the oldest; ACT paper)."""
+    the overlapping chunks' actions for this step (weights exp(-coeff * i), i = 0 for the oldest; ACT paper).
+    ``max_blocks``: the env's block slots in environment_state (where the goal vector starts, for the tool features;
+    default: the envs' default)."""
 
     def __init__(self, path: str | Path, device: str = "cpu", task: str = "", n_action_steps: int | None = None,
-                 temporal_ensemble_coeff: float | None = None):
+                 temporal_ensemble_coeff: float | None = None, max_blocks: int | None = None):
         path = Path(path)
         if not (path / "config.json").is_file():
             raise ConfigError(f"{path}: not a LeRobot pretrained policy directory (no config.json); pass e.g. "
@@ -36,7 +38,9 @@ class LeRobotPolicy:
         from lerobot.configs.policies import PreTrainedConfig
         from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-        self.path, self.device, self.task = path, device, task
+        if max_blocks is None:
+            from rx200_learn.envs.rx200_env import MAX_BLOCKS as max_blocks
+        self.path, self.device, self.task, self.max_blocks = path, device, task, int(max_blocks)
         cfg = PreTrainedConfig.from_pretrained(str(path))
         cfg.device = device
         if n_action_steps is not None:
@@ -68,16 +72,18 @@ class LeRobotPolicy:
 
     def _with_tool_state(self, obs: dict[str, Any]) -> dict[str, Any]:
         """``obs`` with the tool features appended to environment_state when the checkpoint expects them there."""
-        from rx200_learn.envs.tool_state import max_blocks_for_extra, tool_state
+        from rx200_learn.envs.tool_state import tool_state, tool_state_size
 
         state = obs.get("environment_state")
         if self.env_state_size is None or state is None or np.shape(state)[-1] == self.env_state_size:
             return obs
-        max_blocks = max_blocks_for_extra(self.env_state_size - np.shape(state)[-1])
-        if max_blocks is None or np.shape(state)[-1] < 5 * max_blocks:
+        n, goal = np.shape(state)[-1], np.shape(state)[-1] - 5 * self.max_blocks
+        if goal < 0 or goal % 2 or n + tool_state_size(self.max_blocks, goal) != self.env_state_size:
             raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} values, "
-                              f"the env gives {np.shape(state)[-1]} (a different task or --env.max_blocks?)")
-        extra = tool_state(obs["agent_pos"], state, max_blocks)
+                              f"the env gives {n} (with max_blocks={self.max_blocks}, tool features would make it "
+                              f"{n + tool_state_size(self.max_blocks, max(goal, 0) // 2 * 2)}): a different task or "
+                              f"max_blocks?")
+        extra = tool_state(obs["agent_pos"], state, self.max_blocks)
         return {**obs, "environment_state": np.concatenate([state, extra], axis=-1).astype(np.float32)}
 
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:

@@ -34,5 +34,6 @@ class BlockTask(Task):
         raise TaskError(f"{self.name} level {self.level}: every sampled episode was solved at the start")
 
     def goal_vector(self, episode: Episode) -> np.ndarray:
-        """The goal as a fixed-length float32 vector (mm) for the observation; empty unless a task has one."""
+        """The goal as a fixed-length float32 vector of xy points (mm: x0, y0, x1, y1, ...) for the observation; empty
+        unless a task has one. The tool features (rx200_learn.envs.tool_state) read it as points."""
         return np.zeros(0, np.float32)

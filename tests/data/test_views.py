@@ -52,16 +52,16 @@ def test_tool_view_appends_the_tool_features_with_their_stats(recorded, tmp_path
     view = lowdim_view(src, tmp_path / "tool", tool_state=True)
     wide = LeRobotDataset("local/tool", root=view)
     n = plain.meta.features["observation.environment_state"]["shape"][0]
-    extra = tool_state_size(16)
+    extra = tool_state_size(16, n - 80)
     feature = wide.meta.features["observation.environment_state"]
-    assert tuple(feature["shape"]) == (n + extra,) and feature["names"][n:] == tool_state_names(16)
+    assert tuple(feature["shape"]) == (n + extra,) and feature["names"][n:] == tool_state_names(16, n - 80)
     assert len(wide) == len(plain)
     frames = []
     for i in range(len(wide)):
         x, y = plain[i], wide[i]
         env, state = y["observation.environment_state"].numpy(), y["observation.state"].numpy()
         assert np.array_equal(env[:n], x["observation.environment_state"].numpy())
-        assert np.array_equal(env[n:], tool_state(state, env, 16))
+        assert np.array_equal(env[n:], tool_state(state, env[:n], 16))
         frames.append(env)
     expected = get_feature_stats(np.stack(frames), axis=0, keepdims=False)
     stats = wide.meta.stats["observation.environment_state"]

@@ -1,5 +1,6 @@
 """Tool features (rx200_learn.envs.tool_state): the tool point is forward kinematics, each present block's offset is
-its centre minus the tool point, absent slots are zero; the env appends the same numbers when asked to."""
+its centre minus the tool point, absent slots are zero, each goal point's offset is its xy minus the tool's; the env
+appends the same numbers when asked to."""
 
 import gymnasium as gym
 import numpy as np
@@ -9,7 +10,7 @@ from hypothesis import strategies as st
 
 import rx200_learn  # noqa: F401  (registers the gym ids)
 from rx200_learn.envs.registration import env_id
-from rx200_learn.envs.tool_state import max_blocks_for_extra, tool_state, tool_state_names, tool_state_size
+from rx200_learn.envs.tool_state import tool_state, tool_state_names, tool_state_size
 from rx200_learn.robot import default_model, forward
 
 JOINTS = st.lists(st.floats(-1.5, 1.5), min_size=5, max_size=5)
@@ -20,7 +21,7 @@ def _state(blocks: list[tuple[float, float, float] | None], goal: int = 4) -> np
     for i, b in enumerate(blocks):
         if b is not None:
             s[5 * i:5 * i + 5] = (*b, 0.3, 1.0)
-    s[5 * len(blocks):] = 123.0  # the goal is not read
+    s[5 * len(blocks):] = np.arange(goal) * 10.0 + 100.0  # goal points (100, 110), (120, 130), ...
     return s
 
 
@@ -30,11 +31,12 @@ def test_tool_point_is_forward_kinematics_and_offsets_are_differences(q, x, y, z
     s = _state([(x, y, z), None, (0.0, 200.0, 12.5)])
     f = tool_state(np.array([*q, 0.7]), s, max_blocks=3)
     tip = forward(np.array(q), default_model())[:3, 3]
-    assert f.shape == (tool_state_size(3),) == (12,) and f.dtype == np.float32
+    assert f.shape == (tool_state_size(3, 4),) == (16,) and f.dtype == np.float32
     np.testing.assert_allclose(f[:3], tip, atol=1e-3)
     np.testing.assert_allclose(f[3:6], np.array([x, y, z]) - tip, atol=1e-3)
     assert np.all(f[6:9] == 0)  # no block in slot 1
     np.testing.assert_allclose(f[9:12], np.array([0.0, 200.0, 12.5]) - tip, atol=1e-3)
+    np.testing.assert_allclose(f[12:], np.array([100.0, 110.0, 120.0, 130.0]) - np.tile(tip[:2], 2), atol=1e-3)
 
 
 def test_batches_match_rows_and_shapes_are_checked():
@@ -42,7 +44,7 @@ def test_batches_match_rows_and_shapes_are_checked():
     q = rng.uniform(-1, 1, (7, 6))
     s = np.stack([_state([tuple(rng.uniform(0, 200, 3)), None]) for _ in range(7)])
     batch = tool_state(q, s, 2)
-    assert batch.shape == (7, 9)
+    assert batch.shape == (7, 13)
     for i in range(7):
         np.testing.assert_array_equal(batch[i], tool_state(q[i], s[i], 2))
     with pytest.raises(ValueError, match="same leading shape"):
@@ -50,15 +52,16 @@ def test_batches_match_rows_and_shapes_are_checked():
     with pytest.raises(ValueError, match=">= 5"):
         tool_state(q[:, :4], s, 2)
     with pytest.raises(ValueError, match=">= 15"):
-        tool_state(q, s, 3)
+        tool_state(q, s[:, :14], 3)
+    with pytest.raises(ValueError, match="even"):
+        tool_state(q, s[:, :13], 2)  # 3 goal values are not xy points
 
 
-@given(st.integers(1, 64))
-def test_names_and_size_agree_and_invert(max_blocks):
-    assert len(tool_state_names(max_blocks)) == tool_state_size(max_blocks)
-    assert max_blocks_for_extra(tool_state_size(max_blocks)) == max_blocks
-    assert max_blocks_for_extra(tool_state_size(max_blocks) + 1) is None
-    assert max_blocks_for_extra(3) is None and max_blocks_for_extra(0) is None
+@given(st.integers(1, 64), st.integers(0, 12).map(lambda n: 2 * n))
+def test_names_and_size_agree(max_blocks, goal):
+    assert len(tool_state_names(max_blocks, goal)) == tool_state_size(max_blocks, goal) == 3 + 3 * max_blocks + goal
+    with pytest.raises(ValueError, match="even"):
+        tool_state_size(max_blocks, goal + 1)
 
 
 def test_env_appends_the_tool_features_after_the_goal():
@@ -66,7 +69,8 @@ def test_env_appends_the_tool_features_after_the_goal():
     tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True)
     try:
         n, m = plain.unwrapped.state_size, plain.unwrapped.max_blocks
-        assert tool.observation_space["environment_state"].shape == (n + tool_state_size(m),)
+        g = plain.unwrapped.goal_size
+        assert tool.observation_space["environment_state"].shape == (n + tool_state_size(m, g),)
         a, _ = plain.reset(seed=4)
         b, _ = tool.reset(seed=4)
         action = a["agent_pos"] + np.array([0.1, -0.2, 0.1, 0.0, 0.0, 0.0], np.float32)
@@ -75,12 +79,14 @@ def test_env_appends_the_tool_features_after_the_goal():
             b, *_ = tool.step(action)
         np.testing.assert_array_equal(b["environment_state"][:n], a["environment_state"])
         np.testing.assert_array_equal(b["environment_state"][n:],
-                                      tool_state(b["agent_pos"], b["environment_state"], m))
+                                      tool_state(b["agent_pos"], b["environment_state"][:n], m))
         assert tool.observation_space.contains(b)
         # the cube is where the tool features say: its world position minus the tool point
         cube = tool.unwrapped.world.block_states()[0].position
         tip = forward(b["agent_pos"][:5].astype(float), default_model())[:3, 3]
         np.testing.assert_allclose(b["environment_state"][n + 3:n + 6], cube - tip, atol=1e-2)
+        place = tool.unwrapped.episode.goal["place_xy"]  # click_to_grab's goal: [pick xy, place xy]
+        np.testing.assert_allclose(b["environment_state"][-2:], np.asarray(place) - tip[:2], atol=1e-2)
     finally:
         plain.close()
         tool.close()
@@ -91,8 +97,8 @@ def test_lerobot_env_config_carries_the_option():
 
     plain = RX200EnvConfig(task="click_to_grab")
     cfg = RX200EnvConfig(task="click_to_grab", tool_state=True)
-    extra = tool_state_size(cfg.max_blocks)
+    extra = tool_state_size(cfg.max_blocks, 4)
     assert cfg.features["environment_state"].shape[0] == plain.features["environment_state"].shape[0] + extra
     assert cfg.gym_kwargs["tool_state"] is True and plain.gym_kwargs["tool_state"] is False
     names = cfg.dataset_features()["observation.environment_state"]["names"]
-    assert len(names) == cfg.features["environment_state"].shape[0] and names[-extra:] == tool_state_names(16)
+    assert len(names) == cfg.features["environment_state"].shape[0] and names[-extra:] == tool_state_names(16, 4)

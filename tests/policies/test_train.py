@@ -165,7 +165,8 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
     tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True)
     try:
         n = plain.unwrapped.state_size
-        assert feats["observation.environment_state"]["shape"] == [n + tool_state_size(plain.unwrapped.max_blocks)]
+        extra = tool_state_size(plain.unwrapped.max_blocks, plain.unwrapped.goal_size)
+        assert feats["observation.environment_state"]["shape"] == [n + extra]
         a, b = LeRobotPolicy(ckpt), LeRobotPolicy(ckpt)
         oa, _ = plain.reset(seed=7)
         ob, _ = tool.reset(seed=7)
@@ -200,7 +201,7 @@ def test_tool_inputs_widen_environment_state_and_are_checked(tmp_path):
     _cmd, flags = build_command([f"--dataset.root={root}", "--policy.type=act", out, "--print_command=true",
                                  "--inputs=state,environment_state,tool"])
     feats = json.loads(flags["policy.input_features"])
-    assert feats["observation.environment_state"]["shape"] == [82 + tool_state_size(16)]
+    assert feats["observation.environment_state"]["shape"] == [82 + tool_state_size(16, 2)]
     assert feats["observation.state"]["shape"] == [6] and len(feats) == 2
     with pytest.raises(ConfigError, match="add environment_state"):
         build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=state,tool"])
