@@ -117,7 +117,7 @@ def input_features(root: str | Path, inputs: str) -> str:
 def _with_tool_feature(root: str | Path, info: dict, names: list[str]) -> dict:
     """``info`` with environment_state as long as the training view makes it (``--inputs`` with ``tool``)."""
     from rx200_learn.data.features import ENV_STATE_KEY
-    from rx200_learn.data.views import dataset_max_blocks
+    from rx200_learn.data.views import dataset_goal_size, dataset_max_blocks
     from rx200_learn.envs.tool_state import tool_state_size
 
     if not {"environment_state", ENV_STATE_KEY} & set(names):
@@ -129,8 +129,7 @@ def _with_tool_feature(root: str | Path, info: dict, names: list[str]) -> dict:
     feature = info["features"].get(ENV_STATE_KEY)
     if feature is None or dataset_max_blocks(info) == 0:
         raise ConfigError(f"--inputs: 'tool' needs {ENV_STATE_KEY} with block slots, which {root} lacks")
-    blocks = dataset_max_blocks(info)
-    goal = feature["shape"][0] - 5 * blocks
+    blocks, goal = dataset_max_blocks(info), dataset_goal_size(info)
     if goal % 2:
         raise ConfigError(f"--inputs: 'tool' reads the goal part of {ENV_STATE_KEY} as xy points; {root} has "
                           f"{goal} goal values")

@@ -3,7 +3,7 @@ video features (data parquet and tasks shared as hard links where the filesystem
 a policy that sees only ``observation.state`` / ``observation.environment_state`` trains without decoding a video
 frame per sample (on this CPU decoding cost more than the update of a low-dimensional ACT).
 ``lowdim_view(src, dst, tool_state=True)`` also appends the tool features (``rx200_learn.envs.tool_state``: the tool
-point and each block relative to it) to ``observation.environment_state``, computed from each frame's
+point, and each block and goal point relative to it) to ``observation.environment_state``, computed from each frame's
 ``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from pathlib import Path
 
 from rx200_learn.data.features import ENV_STATE_KEY, STATE_KEY
 from rx200_learn.data.store import is_dataset
+from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state_names
 from rx200_learn.envs.tool_state import tool_state as tool_features
-from rx200_learn.envs.tool_state import tool_state_names
 from rx200_learn.errors import ConfigError
 
 VIEW_NOTE = "meta/rx200_view.json"
@@ -42,6 +42,11 @@ def dataset_max_blocks(info: dict) -> int:
     return sum(1 for n in names if str(n).endswith(".present"))
 
 
+def dataset_goal_size(info: dict) -> int:
+    """Length of the goal vector in a recorded dataset's environment_state (what follows the block slots)."""
+    return info["features"][ENV_STATE_KEY]["shape"][0] - BLOCK_STRIDE * dataset_max_blocks(info)
+
+
 def _check_tool_source(src: Path, info: dict) -> int:
     feature = info["features"].get(ENV_STATE_KEY)
     if feature is None:
@@ -54,7 +59,7 @@ def _check_tool_source(src: Path, info: dict) -> int:
     if max_blocks == 0:
         raise ConfigError(f"{src}: {ENV_STATE_KEY} names no block slots (block{{i}}.present); cannot place the tool "
                           f"features")
-    if (feature["shape"][0] - 5 * max_blocks) % 2:
+    if dataset_goal_size(info) % 2:
         raise ConfigError(f"{src}: the goal part of {ENV_STATE_KEY} has an odd length; the tool features read it "
                           f"as xy points")
     return max_blocks
@@ -138,8 +143,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False) -> P
     info["features"] = {k: f for k, f in info["features"].items() if k not in videos}
     if tool_state:
         feature = info["features"][ENV_STATE_KEY]
-        goal = feature["shape"][0] - 5 * max_blocks
-        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, goal)
+        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, dataset_goal_size(info))
         feature["shape"] = [len(feature["names"])]
     (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     stats_path = src / "meta" / "stats.json"

@@ -72,17 +72,16 @@ class LeRobotPolicy:
 
     def _with_tool_state(self, obs: dict[str, Any]) -> dict[str, Any]:
         """``obs`` with the tool features appended to environment_state when the checkpoint expects them there."""
-        from rx200_learn.envs.tool_state import tool_state, tool_state_size
+        from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state, tool_state_size
 
         state = obs.get("environment_state")
         if self.env_state_size is None or state is None or np.shape(state)[-1] == self.env_state_size:
             return obs
-        n, goal = np.shape(state)[-1], np.shape(state)[-1] - 5 * self.max_blocks
+        n, goal = np.shape(state)[-1], np.shape(state)[-1] - BLOCK_STRIDE * self.max_blocks
         if goal < 0 or goal % 2 or n + tool_state_size(self.max_blocks, goal) != self.env_state_size:
-            raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} values, "
-                              f"the env gives {n} (with max_blocks={self.max_blocks}, tool features would make it "
-                              f"{n + tool_state_size(self.max_blocks, max(goal, 0) // 2 * 2)}): a different task or "
-                              f"max_blocks?")
+            raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} values; "
+                              f"the env gives {n}, and with the tool features (max_blocks={self.max_blocks}) that is "
+                              f"not {self.env_state_size} either: trained on a different task or max_blocks?")
         extra = tool_state(obs["agent_pos"], state, self.max_blocks)
         return {**obs, "environment_state": np.concatenate([state, extra], axis=-1).astype(np.float32)}
 
