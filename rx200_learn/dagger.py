@@ -27,9 +27,11 @@ from pathlib import Path
 
 import draccus
 
+from rx200_learn.data.features import ENV_STATE_KEY
 from rx200_learn.data.sources import DaggerSourceConfig
 from rx200_learn.errors import ConfigError
 from rx200_learn.tasks.registry import task_names
+from rx200_learn.train_cli import TOOL_GROUP
 
 
 @dataclass
@@ -117,10 +119,17 @@ def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
             "mean_score": overall["avg_sum_reward"], "episodes": overall["n_episodes"], "eval_dir": str(out)}
 
 
-def _checkpoint_inputs(ckpt: Path) -> str:
+def checkpoint_inputs(ckpt: Path, data: Path) -> str:
     """The checkpoint's input feature keys, comma-separated (rx200-train --inputs: a policy without images then
-    fine-tunes on the dataset's no-video view)."""
-    return ",".join(json.loads((ckpt / "config.json").read_text())["input_features"])
+    fine-tunes on the dataset's no-video view), plus ``tool`` when its environment_state is longer than the
+    dataset's (it was trained with the tool features)."""
+    feats = json.loads((ckpt / "config.json").read_text())["input_features"]
+    keys = list(feats)
+    env = feats.get(ENV_STATE_KEY)
+    recorded = json.loads((data / "meta" / "info.json").read_text())["features"].get(ENV_STATE_KEY)
+    if env is not None and recorded is not None and env["shape"][0] > recorded["shape"][0]:
+        keys.append(TOOL_GROUP)
+    return ",".join(keys)
 
 
 def _episodes(root: Path) -> int:
@@ -163,7 +172,7 @@ def run(cfg: DaggerConfig) -> dict:
             _run([*_tool("rx200_learn.train_cli"), f"--policy.path={ckpt}", f"--dataset.root={data}",
                   f"--dataset.repo_id=local/{data.name}", f"--steps={cfg.train_steps}",
                   f"--batch_size={cfg.batch_size or _train_batch(ckpt)}", f"--save_freq={cfg.train_steps}",
-                  f"--inputs={cfg.inputs or _checkpoint_inputs(ckpt)}", f"--output_dir={train_out}"])
+                  f"--inputs={cfg.inputs or checkpoint_inputs(ckpt, data)}", f"--output_dir={train_out}"])
             ckpt = (train_out / "checkpoints" / "last" / "pretrained_model").resolve()
         result = evaluate(cfg, ckpt, rdir / "eval")
         row = {"round": r, "checkpoint": str(ckpt), "dataset_episodes": _episodes(data), **result}

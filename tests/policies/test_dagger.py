@@ -48,6 +48,23 @@ def test_missing_checkpoint_or_dataset(tmp_path):
         DaggerSourceConfig(path=str(tmp_path / "ckpt")).check("real")
 
 
+def test_fine_tuning_keeps_the_checkpoint_inputs_and_its_tool_features(tmp_path):
+    from rx200_learn.dagger import checkpoint_inputs
+
+    data = tmp_path / "data"
+    (data / "meta").mkdir(parents=True)
+    (data / "meta" / "info.json").write_text(json.dumps({"features": {
+        "observation.environment_state": {"dtype": "float32", "shape": [84]}}}))
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    for size, expected in ((84, "observation.state,observation.environment_state"),
+                           (139, "observation.state,observation.environment_state,tool")):
+        (ckpt / "config.json").write_text(json.dumps({"input_features": {
+            "observation.state": {"type": "STATE", "shape": [6]},
+            "observation.environment_state": {"type": "ENV", "shape": [size]}}}))
+        assert checkpoint_inputs(ckpt, data) == expected
+
+
 @pytest.mark.slow
 def test_one_dagger_round_end_to_end(tmp_path):
     from rx200_learn.data.record import DatasetConfig, RecordConfig, record
