@@ -38,6 +38,7 @@ from rx200_learn.train_cli import TOOL_GROUP
 class DaggerPolicy:
     path: str = ""  # the starting LeRobot checkpoint (a pretrained_model folder)
     device: str = "cpu"
+    n_action_steps: int | None = None  # actions executed per predicted chunk, in takeovers and evaluation
 
 
 @dataclass
@@ -92,7 +93,8 @@ def check(cfg: DaggerConfig) -> None:
     for name in ("rounds", "episodes", "train_steps", "eval_episodes", "workers"):
         if getattr(cfg, name) < 1:
             raise ConfigError(f"--{name} must be >= 1, got {getattr(cfg, name)}")
-    DaggerSourceConfig(cfg.policy.path, cfg.policy.device, list(cfg.prefix_steps)).check("sim")  # the recorder's
+    DaggerSourceConfig(cfg.policy.path, cfg.policy.device, list(cfg.prefix_steps),  # the recorder's own check
+                       cfg.policy.n_action_steps).check("sim")
     lo, hi = cfg.seed, cfg.seed + cfg.rounds * cfg.episodes
     if lo < cfg.eval_seed + cfg.eval_episodes and cfg.eval_seed < hi:
         raise ConfigError(f"the recorded seeds {lo}..{hi - 1} overlap the evaluation seeds {cfg.eval_seed}.."
@@ -106,6 +108,11 @@ def _dataset_image_size(root: Path) -> tuple[int, int]:
     return (int(f["shape"][0]), int(f["shape"][1])) if f else (96, 128)
 
 
+def _chunk_flag(prefix: str, cfg: DaggerConfig) -> list[str]:
+    n = cfg.policy.n_action_steps
+    return [] if n is None else [f"{prefix}.n_action_steps={n}"]
+
+
 def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
     """rx200-eval of ``ckpt`` on the round's fixed seeds -> {success_rate, wilson95, mean_score, episodes}."""
     if not (out / "eval_info.json").is_file():
@@ -113,7 +120,7 @@ def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
         _run([*_tool("rx200_learn.eval.run"), "--policy.type=lerobot", f"--policy.path={ckpt}",
               f"--policy.device={cfg.policy.device}", f"--task={cfg.task}", f"--level={cfg.level}",
               f"--episodes={cfg.eval_episodes}", f"--seed={cfg.eval_seed}", f"--workers={cfg.workers}",
-              f"--output_dir={out}"])
+              *_chunk_flag("--policy", cfg), f"--output_dir={out}"])
     overall = json.loads((out / "eval_info.json").read_text())["overall"]
     return {"success_rate": overall["pc_success"] / 100.0, "wilson95": [w / 100.0 for w in overall["wilson95"]],
             "mean_score": overall["avg_sum_reward"], "episodes": overall["n_episodes"], "eval_dir": str(out)}
@@ -163,6 +170,7 @@ def run(cfg: DaggerConfig) -> dict:
             lo = cfg.seed + (r - 1) * cfg.episodes
             _run([*_tool("rx200_learn.data.record"), "--source.type=dagger", f"--source.path={ckpt}",
                   f"--source.device={cfg.policy.device}", f"--source.prefix_steps={cfg.prefix_steps}",
+                  *_chunk_flag("--source", cfg),
                   f"--task={cfg.task}", f"--level={cfg.level}", f"--episodes={cfg.episodes}", f"--seed={lo}",
                   f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}", f"--obs_height={height}",
                   f"--obs_width={width}", f"--workers={cfg.workers}", "--resume=true"])

@@ -185,6 +185,7 @@ class DaggerSourceConfig(SourceConfig):
     path: str = ""  # the learned policy whose states are labelled (a pretrained_model folder)
     device: str = "cpu"
     prefix_steps: list[int] = field(default_factory=lambda: [15, 150])  # the policy acts k ~ U[low, high] steps
+    n_action_steps: int | None = None  # actions the policy executes per predicted chunk (default: the checkpoint's)
 
     def check(self, backend_type: str) -> None:
         if backend_type != "sim":
@@ -193,18 +194,23 @@ class DaggerSourceConfig(SourceConfig):
         PolicySourceConfig(self.path, self.device).check(backend_type)
         if len(self.prefix_steps) != 2 or not 0 <= self.prefix_steps[0] <= self.prefix_steps[1]:
             raise ConfigError(f"--source.prefix_steps='[low, high]' with 0 <= low <= high, got {self.prefix_steps}")
+        if self.n_action_steps is not None:
+            from rx200_learn.policies.factory import PolicySpec
+
+            PolicySpec(type="lerobot", path=self.path, n_action_steps=self.n_action_steps).check()
 
     def build(self):
-        return DaggerSource(self.path, self.device, tuple(self.prefix_steps))
+        return DaggerSource(self.path, self.device, tuple(self.prefix_steps), self.n_action_steps)
 
 
 class DaggerSource(Source):
     """The expert recorded from where the learned policy left the arm (rx200_learn.policies.takeover)."""
 
-    def __init__(self, path: str, device: str = "cpu", prefix_steps: tuple[int, int] = (15, 150)):
+    def __init__(self, path: str, device: str = "cpu", prefix_steps: tuple[int, int] = (15, 150),
+                 n_action_steps: int | None = None):
         from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
-        self.learner = LeRobotPolicy(path, device)
+        self.learner = LeRobotPolicy(path, device, n_action_steps=n_action_steps)
         self.prefix_steps = prefix_steps
         self.name = f"dagger:{Path(path).resolve()}"
         self._wrapped = None
@@ -223,7 +229,9 @@ class DaggerSource(Source):
         return make_expert(backend)
 
     def episode_info(self) -> dict:
-        return {"prefix_steps": self._wrapped.prefix_steps if self._wrapped is not None else 0}
+        info = {"prefix_steps": self._wrapped.prefix_steps if self._wrapped is not None else 0}
+        n = self.learner.policy.config.n_action_steps if hasattr(self.learner.policy.config, "n_action_steps") else None
+        return {**info, "n_action_steps": n} if n is not None else info
 
 
 # ---------------------------------------------------------------------------------------------------- replay

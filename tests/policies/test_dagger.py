@@ -48,6 +48,20 @@ def test_missing_checkpoint_or_dataset(tmp_path):
         DaggerSourceConfig(path=str(tmp_path / "ckpt")).check("real")
 
 
+def test_chunk_length_is_checked_and_passed_to_takeovers_and_evaluation(tmp_path):
+    from rx200_learn.dagger import _chunk_flag
+
+    ckpt = fake_checkpoint(tmp_path)
+    cfg = DaggerConfig(policy=DaggerPolicy(str(ckpt), n_action_steps=5), dataset=DaggerDataset(str(SAMPLE)),
+                       output_dir=str(tmp_path / "out"))
+    with pytest.raises(ConfigError, match="no action chunks"):  # the fake checkpoint has no chunks
+        check(cfg)
+    (ckpt / "config.json").write_text(json.dumps({"type": "act", "chunk_size": 30, "n_action_steps": 10}))
+    check(cfg)
+    assert _chunk_flag("--source", cfg) == ["--source.n_action_steps=5"]
+    assert _chunk_flag("--policy", DaggerConfig()) == []
+
+
 def test_fine_tuning_keeps_the_checkpoint_inputs_and_its_tool_features(tmp_path):
     from rx200_learn.dagger import checkpoint_inputs
 
@@ -82,7 +96,7 @@ def test_one_dagger_round_end_to_end(tmp_path):
     r = subprocess.run([sys.executable, "-m", "rx200_learn.dagger", f"--policy.path={ckpt}", f"--dataset.root={data}",
                         "--task=click_to_grab", "--level=1", "--rounds=1", "--episodes=1", "--seed=300",
                         "--prefix_steps=[20,20]", "--train_steps=2", "--eval_episodes=1", "--eval_seed=900",
-                        f"--output_dir={out}"], cwd=ROOT, capture_output=True, text=True)
+                        "--policy.n_action_steps=5", f"--output_dir={out}"], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     report = json.loads((out / "dagger.json").read_text())
     assert [x["round"] for x in report["rounds"]] == [0, 1]
@@ -93,6 +107,7 @@ def test_one_dagger_round_end_to_end(tmp_path):
         assert 0.0 <= row["success_rate"] <= 1.0 and row["episodes"] == 1
     new = [x for x in read_records(out / "dataset") if x["seed"] == 300]
     assert len(new) == 1 and new[0]["source"].startswith("dagger:") and new[0]["prefix_steps"] == 20
+    assert new[0]["n_action_steps"] == 5 and r.stdout.count("--policy.n_action_steps=5") == 2  # both evaluations
     assert new[0]["success"]  # the expert finished from where the policy left the arm
     assert len(read_records(data)) == 2  # the original dataset is untouched
     again = subprocess.run([sys.executable, "-m", "rx200_learn.dagger", f"--policy.path={ckpt}",
