@@ -42,6 +42,28 @@ def file_count(root: Path) -> int:
     return len(list((Path(root) / "data").glob("*/*.parquet")))
 
 
+def float_episode_stats(root: Path) -> int:
+    """Store every per-episode stats column of ``root`` as floats (rewrites the meta/episodes files that hold
+    booleans; returns how many). LeRobot keeps the stats of a boolean feature (next.done) as booleans for a one-frame
+    episode and as floats otherwise, and aggregate_datasets cannot put both in one column, so a merge with a
+    one-frame episode (e.g. a DAgger takeover that ended at once) failed."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    fixed = 0
+    for path in sorted((Path(root) / "meta" / "episodes").glob("*/*.parquet")):
+        table = pq.read_table(path)
+        bools = [i for i, f in enumerate(table.schema) if f.name.startswith("stats/")
+                 and pa.types.is_list(f.type) and pa.types.is_boolean(f.type.value_type)]
+        if not bools:
+            continue
+        for i in bools:
+            table = table.set_column(i, table.schema[i].name, table.column(i).cast(pa.list_(pa.float64())))
+        pq.write_table(table, path)
+        fixed += 1
+    return fixed
+
+
 def compact(root: Path, repo_id: str, work: Path) -> None:
     """Rewrite a dataset with its episodes packed into LeRobot's default file sizes (aggregate_datasets of the
     dataset alone), swapped in like a commit."""
@@ -52,6 +74,7 @@ def compact(root: Path, repo_id: str, work: Path) -> None:
 
     work.mkdir(parents=True, exist_ok=True)
     packed = work / f"packed-{uuid.uuid4().hex[:8]}"
+    float_episode_stats(root)
     aggregate_datasets(repo_ids=[repo_id], aggr_repo_id=repo_id, roots=[root], aggr_root=packed)
     fix_episode_file_indices(packed)
     for name in (RECORDS_FILE, DROPPED_FILE, "meta/rx200_recording.json", "README.md"):
@@ -82,6 +105,8 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
         from lerobot.datasets.aggregate import aggregate_datasets
 
         if full:
+            for src in sources:
+                float_episode_stats(src)
             aggregate_datasets(repo_ids=[repo_id] * len(sources), aggr_repo_id=repo_id, roots=sources,
                                aggr_root=merged)
             fix_episode_file_indices(merged)

@@ -124,3 +124,29 @@ def test_merge_appends_shards_in_order_once(tmp_path):
     assert merge_into(root, "local/s", [parts[1]], work) == 0
     ds = load(root, "local/s")
     assert ds.num_episodes == 3 and float(ds[6]["observation.state"][0]) == 3.0
+
+
+def test_a_one_frame_episode_merges_and_packs(tmp_path):
+    """LeRobot writes a one-frame episode's next.done stats as booleans; merging and packing still work."""
+    import pyarrow.parquet as pq
+
+    from rx200_learn.data.merge import compact, merge_into
+
+    parts = []
+    for k, (seed, n) in enumerate(((1, 3), (2, 1), (3, 4))):
+        part = tmp_path / f"part{k}"
+        s = _store(part)
+        for f in _frames(n, seed):
+            s.add_frame(f)
+        s.commit({"seed": seed, "task": "t", "level": 1})
+        s.close()
+        parts.append(part)
+    one = pq.read_schema(next((parts[1] / "meta" / "episodes").glob("*/*.parquet")))
+    assert "bool" in str(one.field("stats/next.done/min").type)  # what LeRobot writes (the cause)
+    root, work = tmp_path / "ds", tmp_path / "ds.work"
+    assert merge_into(root, "local/s", parts[:1], work) == 1
+    assert merge_into(root, "local/s", parts[1:], work) == 2
+    compact(root, "local/s", work)
+    ds = load(root, "local/s")
+    assert ds.num_episodes == 3 and len(ds) == 8 and [r["seed"] for r in read_records(root)] == [1, 2, 3]
+    assert float(ds[3]["observation.state"][0]) == 2.0  # the one-frame episode, in its place
