@@ -86,6 +86,11 @@ def _cuda() -> bool:
         return False
 
 
+def _groups(inputs: str) -> list[str]:
+    """The comma-separated names of ``--inputs``."""
+    return [n.strip() for n in inputs.split(",") if n.strip()]
+
+
 def input_features(root: str | Path, inputs: str) -> str:
     """--policy.input_features as JSON for the comma-separated groups (state, environment_state, images, depth)
     or feature keys in ``inputs``, with the shapes LeRobot derives from the dataset at ``root``."""
@@ -95,7 +100,7 @@ def input_features(root: str | Path, inputs: str) -> str:
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
-    names = [n.strip() for n in inputs.split(",") if n.strip()]
+    names = _groups(inputs)
     if TOOL_GROUP in names:
         info = _with_tool_feature(root, info, names)
         names.remove(TOOL_GROUP)
@@ -172,8 +177,7 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 from rx200_learn.data.views import lowdim_view
 
                 view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
-                tool = TOOL_GROUP in [n.strip() for n in inputs.split(",")]
-                flags["dataset.root"] = str(lowdim_view(root, view, tool_state=tool))
+                flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in _groups(inputs)))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     args = [f"--{k}={v}" for k, v in flags.items()]

@@ -211,6 +211,7 @@ class DaggerSource(Source):
         from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
         self.learner = LeRobotPolicy(path, device, n_action_steps=n_action_steps)
+        self.n_action_steps = n_action_steps
         self.prefix_steps = prefix_steps
         self.name = f"dagger:{Path(path).resolve()}"
         self._wrapped = None
@@ -230,8 +231,7 @@ class DaggerSource(Source):
 
     def episode_info(self) -> dict:
         info = {"prefix_steps": self._wrapped.prefix_steps if self._wrapped is not None else 0}
-        n = self.learner.policy.config.n_action_steps if hasattr(self.learner.policy.config, "n_action_steps") else None
-        return {**info, "n_action_steps": n} if n is not None else info
+        return info if self.n_action_steps is None else {**info, "n_action_steps": self.n_action_steps}
 
 
 # ---------------------------------------------------------------------------------------------------- replay

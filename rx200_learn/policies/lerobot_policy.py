@@ -59,6 +59,7 @@ class LeRobotPolicy:
         self.input_keys = set(self.policy.config.input_features)
         env_feature = self.policy.config.input_features.get("observation.environment_state")
         self.env_state_size = int(env_feature.shape[0]) if env_feature is not None else None
+        self._checked_size: int | None = None  # an env-state length the tool-feature layout was checked for
         self._torch = torch
         self.done = False
 
@@ -77,11 +78,15 @@ class LeRobotPolicy:
         state = obs.get("environment_state")
         if self.env_state_size is None or state is None or np.shape(state)[-1] == self.env_state_size:
             return obs
-        n, goal = np.shape(state)[-1], np.shape(state)[-1] - BLOCK_STRIDE * self.max_blocks
-        if goal < 0 or goal % 2 or n + tool_state_size(self.max_blocks, goal) != self.env_state_size:
-            raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} values; "
-                              f"the env gives {n}, and with the tool features (max_blocks={self.max_blocks}) that is "
-                              f"not {self.env_state_size} either: trained on a different task or max_blocks?")
+        n = np.shape(state)[-1]
+        if n != self._checked_size:  # the layout check once per env-state length, not every step
+            goal = n - BLOCK_STRIDE * self.max_blocks
+            if goal < 0 or goal % 2 or n + tool_state_size(self.max_blocks, goal) != self.env_state_size:
+                raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} "
+                                  f"values; the env gives {n}, and with the tool features (max_blocks="
+                                  f"{self.max_blocks}) that is not {self.env_state_size} either: trained on a "
+                                  f"different task or max_blocks?")
+            self._checked_size = n
         extra = tool_state(obs["agent_pos"], state, self.max_blocks)
         return {**obs, "environment_state": np.concatenate([state, extra], axis=-1).astype(np.float32)}
 
