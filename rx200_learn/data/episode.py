@@ -66,9 +66,11 @@ class _Tap:
 
 
 def run_episode(backend, make_policy: Callable, seed: int, fps: float, features: dict,
-                on_frame: Callable[[dict], None], settle_steps: int = SETTLE_STEPS) -> EpisodeOutcome:
-    """Run one episode with ``run_policy``; ``on_frame(frame)`` receives each dataset frame in order (a frame is
-    handed on once the next step shows it was not the last)."""
+                on_frame: Callable[[dict], None], settle_steps: int = SETTLE_STEPS,
+                post_success_steps: int = 0) -> EpisodeOutcome:
+    """Run one episode with ``run_policy`` (``post_success_steps``: frames kept after the task is solved);
+    ``on_frame(frame)`` receives each dataset frame in order (a frame is handed on once the next step shows it was
+    not the last)."""
     tap = _Tap(backend, fps)
     actions: list[np.ndarray] = []
     pending: list[tuple] = []
@@ -90,7 +92,8 @@ def run_episode(backend, make_policy: Callable, seed: int, fps: float, features:
         actions.append(np.asarray(action, np.float32))
 
     t0 = time.perf_counter()
-    r = run_policy(tap, make_policy, seed, settle_steps=settle_steps, on_step=on_step)
+    r = run_policy(tap, make_policy, seed, settle_steps=settle_steps, on_step=on_step,
+                   post_success_steps=post_success_steps)
     if pending:
         emit(True)
     wall = time.perf_counter() - t0

@@ -72,6 +72,7 @@ class RecordConfig:
     obs_height: int = 180  # camera image (pixels); a 4:3 size such as 240x320 is centre-cropped from 16:9
     obs_width: int = 320
     episode_seconds: float | None = None  # time limit per episode (s); default the task's
+    post_success_seconds: float = 1.0  # keep recording this long after the task is solved (the release, retreat)
     keep_failures: bool = False
     workers: int = 1  # local processes
     ray_address: str | None = None  # e.g. 127.0.0.1:6379 or "auto": shards run as Ray tasks
@@ -161,6 +162,9 @@ def plan(cfg: RecordConfig) -> Plan:
                           f"{cfg.obs_height}x{cfg.obs_width}")
     if cfg.episode_seconds is not None and not cfg.episode_seconds > 0:
         raise ConfigError(f"--episode_seconds must be > 0, got {cfg.episode_seconds}")
+    if not cfg.post_success_seconds >= 0:
+        raise ConfigError(f"--post_success_seconds must be >= 0 (0 ends an episode at success), got "
+                          f"{cfg.post_success_seconds}")
     crop = _crop_for(cfg.obs_width, cfg.obs_height)
     _check_encoder(d.vcodec, d.preset)
     if not d.root:
@@ -281,7 +285,8 @@ def run_job(job: Job, queue=None) -> list[dict]:
             if seed in have:
                 continue
             outcome = run_episode(backend, lambda s=seed, i=index: source.policy(backend, s, i), seed,
-                                  cfg.dataset.fps, p.features, store.add_frame, source.settle_steps)
+                                  cfg.dataset.fps, p.features, store.add_frame, source.settle_steps,
+                                  round(cfg.post_success_seconds * cfg.dataset.fps))
             rec = {**_record_of(outcome, cfg, p, source.name, index), **source.episode_info()}
             t = time.perf_counter()
             if outcome.success or not sim:
@@ -291,7 +296,8 @@ def run_job(job: Job, queue=None) -> list[dict]:
                 store.discard()
                 if failures is not None:
                     again = run_episode(backend, lambda a=outcome.actions: ReplayPolicy(a), seed, cfg.dataset.fps,
-                                        p.features, failures.add_frame, settle_steps=0)
+                                        p.features, failures.add_frame, settle_steps=0,
+                                        post_success_steps=round(cfg.post_success_seconds * cfg.dataset.fps))
                     rec = failures.commit({**rec, "replayed_success": again.success})
                     rec["kept"] = "failures"
                 else:

@@ -43,6 +43,10 @@ def test_dataset_loads_with_lerobot_and_has_the_issue_features(recorded):
         assert e["next.done"].tolist() == [False] * (len(e) - 1) + [True]  # done on the last frame only
         assert bool(e["next.success"].iloc[-1]) and not bool(e["next.success"].iloc[0])
         assert 100 < len(e) < 400  # ~7 s at 30 fps
+        solved = e["next.success"].to_numpy(bool)
+        first = int(np.argmax(solved))  # the frame whose step solved the task, then 1 s more (the release)
+        assert solved[first:].all() and len(e) - first == 31
+        assert np.stack(e["action"])[first:, 5].min() > 0.5  # the gripper stays open after the release
     recs = [json.loads(x) for x in (root / "meta" / "rx200_episodes.jsonl").read_text().splitlines()]
     assert [(r["episode_index"], r["seed"], r["task"], r["level"], r["success"], r["source"]) for r in recs] == [
         (0, 0, "click_to_grab", 1, True, "expert"), (1, 1, "click_to_grab", 1, True, "expert")]
@@ -106,6 +110,7 @@ def test_failures_are_dropped_or_kept_apart(tmp_path):
     ({"obs_height": 100, "obs_width": 400}, "centre crop needs width"),
     ({"backend": "moon"}, "--backend must be one of"),
     ({"dataset": {"vcodec": "mjpeg"}}, "--dataset.vcodec"),
+    ({"post_success_seconds": -1.0}, "--post_success_seconds must be >= 0"),
 ])
 def test_bad_arguments_fail_before_any_work(tmp_path, change, message):
     with pytest.raises(ConfigError, match=message):
