@@ -2,8 +2,9 @@
 
 A policy is anything with ``reset(seed)`` and ``select_action(obs) -> (6,)``. The episode ends at success (or
 ``post_success_steps`` steps later: recordings keep the expert's release and retreat, so a learned policy sees what
-follows the last grasp or place), at the time limit, or when the policy's optional ``done`` flag is set (after ``settle_steps`` more steps for the blocks to come to rest), and optional ``failures`` /
-``moves`` counters and a ``log`` (list of str) are reported (the scripted expert has them).
+follows the last grasp or place), at the time limit, or when the policy's optional ``done`` flag is set (after
+``settle_steps`` more steps for the blocks to come to rest). Optional ``failures`` / ``moves`` counters and a
+``log`` (list of str) are reported (the scripted expert has them).
 """
 
 from __future__ import annotations
