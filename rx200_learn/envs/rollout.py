@@ -53,10 +53,11 @@ def run_policy(env, make_policy: Callable[[], object], seed: int, settle_steps: 
         steps += 1
         if on_step is not None:
             on_step(obs, action, info)
-        if terminated and solved_at is None:
+        if terminated and info.get("is_success") and solved_at is None:
             solved_at = steps
-        if truncated or (terminated and not info.get("is_success")) or (
-                solved_at is not None and steps - solved_at >= post_success_steps):
+        if truncated or (terminated and solved_at is None):  # the time limit, or an end that is not a success
+            break
+        if solved_at is not None and steps - solved_at >= post_success_steps:
             break
         if getattr(policy, "done", False):
             after_done += 1

@@ -9,12 +9,12 @@ from rx200_learn.policies.baselines import HoldPolicy
 
 class ScriptedSuccessEnv:
     """A stand-in env whose step k (1-based) reports success when k is in ``solved`` (terminated = success, as
-    RX200Env); truncates after ``limit`` steps."""
+    RX200Env); terminates without success at step ``fail_at``; truncates after ``limit`` steps."""
 
     metadata = {"render_fps": 30}
 
-    def __init__(self, solved: set[int], limit: int = 100):
-        self.solved, self.limit, self.k = solved, limit, 0
+    def __init__(self, solved: set[int], limit: int = 100, fail_at: int | None = None):
+        self.solved, self.limit, self.fail_at, self.k = solved, limit, fail_at, 0
         self.unwrapped = self
 
     def reset(self, seed=None):
@@ -25,7 +25,7 @@ class ScriptedSuccessEnv:
         self.k += 1
         ok = self.k in self.solved
         info = {"is_success": ok, "score": 1.0 if ok else 0.5, "reason": "" if ok else "block not at rest"}
-        return {"agent_pos": np.zeros(6, np.float32)}, 0.0, ok, self.k >= self.limit, info
+        return {"agent_pos": np.zeros(6, np.float32)}, 0.0, ok or self.k == self.fail_at, self.k >= self.limit, info
 
 
 def test_the_episode_ends_at_success_by_default():
@@ -53,3 +53,8 @@ def test_the_time_limit_still_ends_an_episode_in_its_post_success_steps():
 def test_without_success_the_episode_runs_to_the_time_limit(post):
     r = run_policy(ScriptedSuccessEnv(set(), limit=20), HoldPolicy, 0, post_success_steps=post)
     assert (r.success, r.steps, r.reason) == (False, 20, "block not at rest")
+
+
+def test_an_env_that_terminates_without_success_ends_the_episode_as_a_failure():
+    r = run_policy(ScriptedSuccessEnv(set(), fail_at=7), HoldPolicy, 0, post_success_steps=30)
+    assert (r.success, r.steps, r.reason) == (False, 7, "block not at rest")
