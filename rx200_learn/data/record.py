@@ -277,6 +277,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
     store = _store(job.root, job.work, cfg, p)
     failures = _store(job.failures_root, job.work, cfg, p, "-failures") if cfg.keep_failures else None
     sim = cfg.backend == "sim"
+    post_success = round(cfg.post_success_seconds * cfg.dataset.fps)  # frames kept after the task is solved
     have = done_seeds(job.root, job.failures_root, cfg.task, cfg.level)
     out: list[dict] = []
     try:
@@ -285,8 +286,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
             if seed in have:
                 continue
             outcome = run_episode(backend, lambda s=seed, i=index: source.policy(backend, s, i), seed,
-                                  cfg.dataset.fps, p.features, store.add_frame, source.settle_steps,
-                                  round(cfg.post_success_seconds * cfg.dataset.fps))
+                                  cfg.dataset.fps, p.features, store.add_frame, source.settle_steps, post_success)
             rec = {**_record_of(outcome, cfg, p, source.name, index), **source.episode_info()}
             t = time.perf_counter()
             if outcome.success or not sim:
@@ -296,8 +296,7 @@ def run_job(job: Job, queue=None) -> list[dict]:
                 store.discard()
                 if failures is not None:
                     again = run_episode(backend, lambda a=outcome.actions: ReplayPolicy(a), seed, cfg.dataset.fps,
-                                        p.features, failures.add_frame, settle_steps=0,
-                                        post_success_steps=round(cfg.post_success_seconds * cfg.dataset.fps))
+                                        p.features, failures.add_frame, settle_steps=0, post_success_steps=post_success)
                     rec = failures.commit({**rec, "replayed_success": again.success})
                     rec["kept"] = "failures"
                 else:

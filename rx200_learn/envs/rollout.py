@@ -46,7 +46,6 @@ def run_policy(env, make_policy: Callable[[], object], seed: int, settle_steps: 
     policy = make_policy()
     policy.reset(seed)
     steps, after_done, solved_at = 0, 0, None
-    truncated = False
     while True:
         action = np.asarray(policy.select_action(obs), np.float32).reshape(6)
         obs, _reward, terminated, truncated, info = env.step(action)
