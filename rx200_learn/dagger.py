@@ -31,7 +31,7 @@ from rx200_learn.data.features import ENV_STATE_KEY
 from rx200_learn.data.sources import DaggerSourceConfig
 from rx200_learn.errors import ConfigError
 from rx200_learn.tasks.registry import task_names
-from rx200_learn.train_cli import TOOL_GROUP
+from rx200_learn.train_cli import NEAR_GROUP, TOOL_GROUP
 
 
 @dataclass
@@ -129,13 +129,21 @@ def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
 def checkpoint_inputs(ckpt: Path, data: Path) -> str:
     """The checkpoint's input feature keys, comma-separated (rx200-train --inputs: a policy without images then
     fine-tunes on the dataset's no-video view), plus ``tool`` when its environment_state is longer than the
-    dataset's (it was trained with the tool features)."""
+    dataset's (it was trained with the tool features) and ``near`` when it is as long as the tool features with
+    their near-field group make it."""
+    from rx200_learn.data.views import dataset_goal_size, dataset_max_blocks
+    from rx200_learn.envs.tool_state import tool_state_size
+
     feats = json.loads((ckpt / "config.json").read_text())["input_features"]
     keys = list(feats)
     env = feats.get(ENV_STATE_KEY)
-    recorded = json.loads((data / "meta" / "info.json").read_text())["features"].get(ENV_STATE_KEY)
+    info = json.loads((data / "meta" / "info.json").read_text())
+    recorded = info["features"].get(ENV_STATE_KEY)
     if env is not None and recorded is not None and env["shape"][0] > recorded["shape"][0]:
         keys.append(TOOL_GROUP)
+        blocks, goal = dataset_max_blocks(info), dataset_goal_size(info)
+        if goal % 2 == 0 and env["shape"][0] == recorded["shape"][0] + tool_state_size(blocks, goal, True):
+            keys.append(NEAR_GROUP)
     return ",".join(keys)
 
 

@@ -7,6 +7,7 @@
     rx200-train ... --num_processes=4                     # several GPUs: the same run under `accelerate launch`
     rx200-train ... --inputs=state,environment_state      # what the policy sees (default: every observation)
     rx200-train ... --inputs=state,environment_state,tool # + the tool point and each block relative to it
+    rx200-train ... --inputs=state,environment_state,tool,near  # + their near-field copy (tanh(offset / 30 mm))
 
 Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
 the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto).
@@ -15,6 +16,7 @@ the dataset without its videos (OUT.lowdim_dataset, rx200_learn.data.views), dec
 frame table in memory (rx200_learn.data.memory: the same samples, ~10x faster than LeRobot's Arrow reads). ``tool``
 appends the tool features (rx200_learn.envs.tool_state) to environment_state in that copy; evaluation computes the
 same features live (rx200-eval: automatically from the checkpoint's input size; lerobot-eval: --env.tool_state=true).
+``near`` (with ``tool``) appends their near-field group too (lerobot-eval: also --env.near_field=true).
 Without
 ``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
 diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
@@ -45,6 +47,7 @@ OWN = ("preset", "print_command", "num_processes", "inputs")
 INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.environment_state",
                 "images": "observation.images.", "depth": "observation.images.overhead_depth"}
 TOOL_GROUP = "tool"  # not a recorded feature: appended to environment_state by the training view
+NEAR_GROUP = "near"  # the tool features' near-field group (rx200_learn.envs.tool_state), after them
 
 
 def _parse(argv: list[str]) -> dict[str, str]:
@@ -101,8 +104,14 @@ def input_features(root: str | Path, inputs: str) -> str:
 
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
     names = _groups(inputs)
+    near = NEAR_GROUP in names
+    if near:
+        if TOOL_GROUP not in names:
+            raise ConfigError("--inputs: 'near' is the near-field copy of the tool features; add 'tool' "
+                              "(e.g. --inputs=state,environment_state,tool,near)")
+        names.remove(NEAR_GROUP)
     if TOOL_GROUP in names:
-        info = _with_tool_feature(root, info, names)
+        info = _with_tool_feature(root, info, names, near)
         names.remove(TOOL_GROUP)
     features = {k: f for k, f in dataset_to_policy_features(info["features"]).items()
                 if f.type is not FeatureType.ACTION}
@@ -119,8 +128,9 @@ def input_features(root: str | Path, inputs: str) -> str:
     return json.dumps({k: {"type": f.type.name, "shape": list(f.shape)} for k, f in chosen.items()})
 
 
-def _with_tool_feature(root: str | Path, info: dict, names: list[str]) -> dict:
-    """``info`` with environment_state as long as the training view makes it (``--inputs`` with ``tool``)."""
+def _with_tool_feature(root: str | Path, info: dict, names: list[str], near_field: bool = False) -> dict:
+    """``info`` with environment_state as long as the training view makes it (``--inputs`` with ``tool``, and
+    ``near`` when ``near_field``)."""
     from rx200_learn.data.features import ENV_STATE_KEY
     from rx200_learn.data.views import dataset_goal_size, dataset_max_blocks
     from rx200_learn.envs.tool_state import tool_state_size
@@ -138,7 +148,7 @@ def _with_tool_feature(root: str | Path, info: dict, names: list[str]) -> dict:
     if goal % 2:
         raise ConfigError(f"--inputs: 'tool' reads the goal part of {ENV_STATE_KEY} as xy points; {root} has "
                           f"{goal} goal values")
-    wide = {**feature, "shape": [feature["shape"][0] + tool_state_size(blocks, goal)]}
+    wide = {**feature, "shape": [feature["shape"][0] + tool_state_size(blocks, goal, near_field)]}
     return {**info, "features": {**info["features"], ENV_STATE_KEY: wide}}
 
 
@@ -177,7 +187,9 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 from rx200_learn.data.views import lowdim_view
 
                 view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
-                flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in _groups(inputs)))
+                groups = _groups(inputs)
+                flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in groups,
+                                                        near_field=NEAR_GROUP in groups))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     args = [f"--{k}={v}" for k, v in flags.items()]

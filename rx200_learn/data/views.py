@@ -4,7 +4,8 @@ a policy that sees only ``observation.state`` / ``observation.environment_state`
 frame per sample (on this CPU decoding cost more than the update of a low-dimensional ACT).
 ``lowdim_view(src, dst, tool_state=True)`` also appends the tool features (``rx200_learn.envs.tool_state``: the tool
 point, and each block and goal point relative to it) to ``observation.environment_state``, computed from each frame's
-``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them."""
+``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them;
+``near_field=True`` appends the near-field group as well (training input group ``near``)."""
 
 from __future__ import annotations
 
@@ -30,10 +31,14 @@ def _link_or_copy(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def _fingerprint(src: Path, tool_state: bool) -> dict:
+def _fingerprint(src: Path, tool_state: bool, near_field: bool = False) -> dict:
     info = src / "meta" / "info.json"
     note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size}
-    return {**note, "tool_state": True} if tool_state else note
+    if tool_state:
+        note["tool_state"] = True
+    if near_field:
+        note["near_field"] = True
+    return note
 
 
 def dataset_max_blocks(info: dict) -> int:
@@ -65,14 +70,14 @@ def _check_tool_source(src: Path, info: dict) -> int:
     return max_blocks
 
 
-def _with_tool_state(table, max_blocks: int):
+def _with_tool_state(table, max_blocks: int, near_field: bool):
     """The data table with the tool features appended to each frame's environment_state."""
     import numpy as np
     import pyarrow as pa
 
     state = np.asarray(table.column(STATE_KEY).to_pylist(), np.float32)
     env = np.asarray(table.column(ENV_STATE_KEY).to_pylist(), np.float32)
-    wide = np.concatenate([env, tool_features(state, env, max_blocks)], axis=1)
+    wide = np.concatenate([env, tool_features(state, env, max_blocks, near_field)], axis=1)
     column = pa.array(list(wide), type=table.schema.field(ENV_STATE_KEY).type)
     return table.set_column(table.column_names.index(ENV_STATE_KEY), ENV_STATE_KEY, column), wide
 
@@ -93,17 +98,20 @@ def _episode_stats_columns(table, wide_by_episode: dict):
     return table
 
 
-def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False) -> Path:
+def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near_field: bool = False) -> Path:
     """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``;
-    with ``tool_state`` the tool features are appended to environment_state (module docstring)."""
+    with ``tool_state`` the tool features are appended to environment_state, with ``near_field`` (which needs
+    ``tool_state``) their near-field group too (module docstring)."""
     import numpy as np
     import pyarrow.parquet as pq
 
     src, dst = Path(src), Path(dst)
+    if near_field and not tool_state:
+        raise ConfigError("the near-field features extend the tool features: pass tool_state=True with near_field")
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
     note = dst / VIEW_NOTE
-    if note.is_file() and json.loads(note.read_text()) == _fingerprint(src, tool_state):
+    if note.is_file() and json.loads(note.read_text()) == _fingerprint(src, tool_state, near_field):
         return dst
     if dst.exists():
         if not note.is_file():
@@ -119,7 +127,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False) -> P
     for path in files:  # data first: the episodes' stats are recomputed from the widened frames
         rel = path.relative_to(src)
         if tool_state and rel.parts[0] == "data" and path.suffix == ".parquet":
-            table, wide = _with_tool_state(pq.read_table(path), max_blocks)
+            table, wide = _with_tool_state(pq.read_table(path), max_blocks, near_field)
             episodes = np.asarray(table.column("episode_index").to_pylist())
             wide_by_episode.update({int(e): wide[episodes == e] for e in np.unique(episodes)})
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -143,7 +151,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False) -> P
     info["features"] = {k: f for k, f in info["features"].items() if k not in videos}
     if tool_state:
         feature = info["features"][ENV_STATE_KEY]
-        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, dataset_goal_size(info))
+        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, dataset_goal_size(info), near_field)
         feature["shape"] = [len(feature["names"])]
     (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     stats_path = src / "meta" / "stats.json"
@@ -156,6 +164,6 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False) -> P
             stats[ENV_STATE_KEY] = {k: np.asarray(v).tolist()
                                     for k, v in get_feature_stats(every, axis=0, keepdims=False).items()}
         (tmp / "meta" / "stats.json").write_text(json.dumps(stats, indent=4))
-    (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src, tool_state)))
+    (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src, tool_state, near_field)))
     tmp.rename(dst)
     return dst

@@ -52,6 +52,7 @@ class RX200EnvConfig(EnvConfig):
     max_episode_seconds: float | None = None
     max_blocks: int = MAX_BLOCKS  # block slots in environment_state
     tool_state: bool = False  # append the tool point, blocks and goal relative to it (trained with --inputs=...,tool)
+    near_field: bool = False  # with tool_state: also their near-field group (trained with --inputs=...,tool,near)
     reward: str = "delta"  # "delta": score increase per step; "score": the score itself
     render_mode: str = "rgb_array"
     randomization: Randomization = field(default_factory=Randomization)  # domain randomisation (off)
@@ -67,7 +68,9 @@ class RX200EnvConfig(EnvConfig):
             raise ConfigError(f"env.task: {e.args[0]}") from e
         task = resolve_task(self.task, self.level)
         size = state_size(task, self.max_blocks)
-        size += tool_state_size(self.max_blocks, goal_size(task)) if self.tool_state else 0
+        if self.near_field and not self.tool_state:
+            raise ConfigError("env.near_field extends the tool features: pass --env.tool_state=true too")
+        size += tool_state_size(self.max_blocks, goal_size(task), self.near_field) if self.tool_state else 0
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(ACTION_NAMES),)),
@@ -89,7 +92,7 @@ class RX200EnvConfig(EnvConfig):
         return {"level": self.level, "control_hz": self.fps, "obs_width": self.obs_width,
                 "obs_height": self.obs_height, "shadows": self.shadows, "multisample": self.multisample,
                 "max_episode_seconds": self.max_episode_seconds, "max_blocks": self.max_blocks, "reward": self.reward,
-                "tool_state": self.tool_state,
+                "tool_state": self.tool_state, "near_field": self.near_field,
                 "render_mode": self.render_mode, "randomization": self.randomization}
 
     def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
@@ -97,7 +100,7 @@ class RX200EnvConfig(EnvConfig):
         size = self.features["environment_state"].shape[0]
         blocks = [f"block{i}.{f}" for i in range(self.max_blocks) for f in BLOCK_FIELDS]
         goal_len = goal_size(resolve_task(self.task, self.level))
-        tool = tool_state_names(self.max_blocks, goal_len) if self.tool_state else []
+        tool = tool_state_names(self.max_blocks, goal_len, self.near_field) if self.tool_state else []
         goal = [f"goal.{i}" for i in range(size - len(blocks) - len(tool))]
         vec = {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)}
         return {

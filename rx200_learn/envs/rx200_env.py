@@ -6,7 +6,8 @@ Observation (LeRobot's env convention):
   environment_state  float32 (5 * max_blocks + G,): per layout block [x, y, z (mm, centre), yaw (rad),
                      present (1/0)], zero-padded to max_blocks (default 16), then the task's goal_vector (G);
                      with tool_state=True then the tool point, each block and each goal point relative to it
-                     (3 + 3 * max_blocks + G, mm; see rx200_learn.envs.tool_state)
+                     (3 + 3 * max_blocks + G, mm; see rx200_learn.envs.tool_state), and with near_field=True
+                     their near-field group (tanh(offset / 30 mm), 3 * max_blocks + G + max_blocks * G)
   depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
@@ -102,7 +103,7 @@ class RX200Env(gym.Env):
                  include_depth: bool = False, render_mode: str | None = "rgb_array", reward: str = "delta",
                  max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
                  randomization: Randomization | None = None, render_pixels: bool = True, obs_crop: bool = False,
-                 tool_state: bool = False):
+                 tool_state: bool = False, near_field: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                              f"{render_mode!r}")
@@ -120,6 +121,9 @@ class RX200Env(gym.Env):
             raise ValueError(f"max_blocks must be a positive int, got {max_blocks!r}")
         self.max_blocks = max_blocks
         self.tool_state = bool(tool_state)
+        if near_field and not self.tool_state:
+            raise ValueError("near_field extends the tool features: pass tool_state=True with near_field=True")
+        self.near_field = bool(near_field)
         self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
         self.include_depth = bool(include_depth)
         self.render_pixels = bool(render_pixels)
@@ -162,7 +166,7 @@ class RX200Env(gym.Env):
     @property
     def state_size(self) -> int:
         """Length of environment_state: 5 per block slot + the goal vector (+ the tool features)."""
-        tool = tool_state_size(self.max_blocks, self.goal_size) if self.tool_state else 0
+        tool = tool_state_size(self.max_blocks, self.goal_size, self.near_field) if self.tool_state else 0
         return len(BLOCK_FIELDS) * self.max_blocks + self.goal_size + tool
 
     @property
@@ -238,7 +242,7 @@ class RX200Env(gym.Env):
         agent_pos = np.append(w.joint_positions(), w.gripper_position()).astype(np.float32)
         if self.tool_state:
             plain = n_blocks + self.goal_size
-            state[plain:] = tool_state(agent_pos, state[:plain], self.max_blocks)
+            state[plain:] = tool_state(agent_pos, state[:plain], self.max_blocks, self.near_field)
         obs = {"pixels": {CAMERA: pixels}, "agent_pos": agent_pos, "environment_state": state}
         if self.include_depth:
             obs["depth"] = {CAMERA: w.render_observation_depth()[..., None]}

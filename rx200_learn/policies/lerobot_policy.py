@@ -4,8 +4,9 @@ Loaded offline with LeRobot 0.6.1's inference recipe: config + policy class + th
 Observations are the env's (``pixels/overhead`` HWC uint8, ``agent_pos``, optional ``environment_state``),
 converted with ``lerobot.envs.utils.preprocess_observation``; only the features the checkpoint was trained on
 are passed. Actions come back as (6,) float32 in the env's units (rad, gripper 0..1). A checkpoint trained with
-``rx200-train --inputs=...,tool`` expects environment_state with the tool features appended; when the env does not
-append them (``tool_state=False``, the default) the adapter does, with the same function.
+``rx200-train --inputs=...,tool`` expects environment_state with the tool features appended (``...,tool,near``: and
+their near-field group); when the env does not append them (``tool_state=False``, the default) the adapter does,
+with the same function, the layout told apart by the checkpoint's environment_state size.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ class LeRobotPolicy:
         env_feature = self.policy.config.input_features.get("observation.environment_state")
         self.env_state_size = int(env_feature.shape[0]) if env_feature is not None else None
         self._checked_size: int | None = None  # an env-state length the tool-feature layout was checked for
+        self._near_field = False  # whether the checked layout has the near-field group
         self._torch = torch
         self.done = False
 
@@ -81,13 +83,15 @@ class LeRobotPolicy:
         n = np.shape(state)[-1]
         if n != self._checked_size:  # the layout check once per env-state length, not every step
             goal = n - BLOCK_STRIDE * self.max_blocks
-            if goal < 0 or goal % 2 or n + tool_state_size(self.max_blocks, goal) != self.env_state_size:
+            layouts = {} if goal < 0 or goal % 2 else {
+                n + tool_state_size(self.max_blocks, goal, near): near for near in (False, True)}
+            if self.env_state_size not in layouts:
                 raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} "
                                   f"values; the env gives {n}, and with the tool features (max_blocks="
-                                  f"{self.max_blocks}) that is not {self.env_state_size} either: trained on a "
-                                  f"different task or max_blocks?")
-            self._checked_size = n
-        extra = tool_state(obs["agent_pos"], state, self.max_blocks)
+                                  f"{self.max_blocks}; with or without their near-field group) that is not "
+                                  f"{self.env_state_size} either: trained on a different task or max_blocks?")
+            self._checked_size, self._near_field = n, layouts[self.env_state_size]
+        extra = tool_state(obs["agent_pos"], state, self.max_blocks, self._near_field)
         return {**obs, "environment_state": np.concatenate([state, extra], axis=-1).astype(np.float32)}
 
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:

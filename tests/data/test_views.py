@@ -1,6 +1,7 @@
 """lowdim_view: the dataset without its videos loads in LeRobot with the same frames; reused while the source is
 unchanged; never overwrites a folder it did not write."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,28 @@ def test_tool_view_appends_the_tool_features_with_their_stats(recorded, tmp_path
     assert note["tool_state"] is True
     assert lowdim_view(src, view, tool_state=False) == view  # the option changed: rebuilt as a plain view
     assert LeRobotDataset("local/again", root=view).meta.features["observation.environment_state"]["shape"][0] == n
+
+
+def test_near_field_view_appends_both_groups(recorded, tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.envs.tool_state import tool_state, tool_state_names
+
+    src, _summary = recorded
+    with pytest.raises(ConfigError, match="tool_state=True"):
+        lowdim_view(src, tmp_path / "bad", near_field=True)
+    tool = LeRobotDataset("local/tool", root=lowdim_view(src, tmp_path / "tool", tool_state=True))
+    view = lowdim_view(src, tmp_path / "near", tool_state=True, near_field=True)
+    near = LeRobotDataset("local/near", root=view)
+    plain_n = tool.meta.features["observation.environment_state"]["shape"][0] - len(tool_state_names(16, 4))
+    names = near.meta.features["observation.environment_state"]["names"]
+    assert names[plain_n:] == tool_state_names(16, 4, near_field=True)
+    for i in (0, len(near) - 1):
+        x, y = tool[i]["observation.environment_state"].numpy(), near[i]["observation.environment_state"].numpy()
+        assert np.array_equal(y[:len(x)], x)
+        state = near[i]["observation.state"].numpy()
+        assert np.array_equal(y[plain_n:], tool_state(state, y[:plain_n], 16, near_field=True))
+    assert json.loads((view / "meta" / "rx200_view.json").read_text())["near_field"] is True
 
 
 def test_tool_view_needs_block_poses(tmp_path):

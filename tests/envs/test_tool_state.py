@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 import rx200_learn  # noqa: F401  (registers the gym ids)
 from rx200_learn.envs.registration import env_id
-from rx200_learn.envs.tool_state import tool_state, tool_state_names, tool_state_size
+from rx200_learn.envs.tool_state import NEAR_FIELD_MM, tool_state, tool_state_names, tool_state_size
+from rx200_learn.errors import ConfigError
 from rx200_learn.robot import default_model, forward
 
 JOINTS = st.lists(st.floats(-1.5, 1.5), min_size=5, max_size=5)
@@ -39,6 +40,23 @@ def test_tool_point_is_forward_kinematics_and_offsets_are_differences(q, x, y, z
     np.testing.assert_allclose(f[12:], np.array([100.0, 110.0, 120.0, 130.0]) - np.tile(tip[:2], 2), atol=1e-3)
 
 
+@settings(max_examples=30, deadline=None)
+@given(JOINTS, st.floats(-300, 300), st.floats(50, 400), st.floats(0, 100))
+def test_near_field_group_is_tanh_of_the_offsets_and_of_each_goal_relative_to_each_block(q, x, y, z):
+    s = _state([(x, y, z), None, (0.0, 200.0, 12.5)])
+    plain = tool_state(np.array(q), s, max_blocks=3)
+    f = tool_state(np.array(q), s, max_blocks=3, near_field=True)
+    assert f.shape == (tool_state_size(3, 4, True),) == (41,) and f.dtype == np.float32
+    np.testing.assert_array_equal(f[:16], plain)
+    np.testing.assert_allclose(f[16:29], np.tanh(plain[3:] / NEAR_FIELD_MM), atol=1e-6)
+    to_goal = f[29:].reshape(3, 2, 2)  # (block, goal point, xy)
+    points = np.array([[100.0, 110.0], [120.0, 130.0]])
+    np.testing.assert_allclose(to_goal[0], np.tanh((points - [x, y]) / NEAR_FIELD_MM), atol=1e-6)
+    assert np.all(to_goal[1] == 0)  # no block in slot 1
+    np.testing.assert_allclose(to_goal[2], np.tanh((points - [0.0, 200.0]) / NEAR_FIELD_MM), atol=1e-6)
+    assert np.all(np.abs(f[16:]) <= 1)
+
+
 def test_batches_match_rows_and_shapes_are_checked():
     rng = np.random.default_rng(0)
     q = rng.uniform(-1, 1, (7, 6))
@@ -60,6 +78,9 @@ def test_batches_match_rows_and_shapes_are_checked():
 @given(st.integers(1, 64), st.integers(0, 12).map(lambda n: 2 * n))
 def test_names_and_size_agree(max_blocks, goal):
     assert len(tool_state_names(max_blocks, goal)) == tool_state_size(max_blocks, goal) == 3 + 3 * max_blocks + goal
+    near = tool_state_names(max_blocks, goal, near_field=True)
+    assert len(near) == tool_state_size(max_blocks, goal, True) == 3 + 2 * (3 * max_blocks + goal) + max_blocks * goal
+    assert near[:3 + 3 * max_blocks + goal] == tool_state_names(max_blocks, goal) and len(set(near)) == len(near)
     with pytest.raises(ValueError, match="even"):
         tool_state_size(max_blocks, goal + 1)
 
@@ -92,6 +113,22 @@ def test_env_appends_the_tool_features_after_the_goal():
         tool.close()
 
 
+def test_env_appends_the_near_field_group_only_with_the_tool_features():
+    with pytest.raises(ValueError, match="tool_state=True"):
+        gym.make(env_id("click_to_grab"), level=1, render_pixels=False, near_field=True)
+    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True, near_field=True)
+    try:
+        n, m, g = env.unwrapped.state_size, env.unwrapped.max_blocks, env.unwrapped.goal_size
+        plain = n - tool_state_size(m, g, True)
+        assert env.observation_space["environment_state"].shape == (n,)
+        ob, _ = env.reset(seed=4)
+        np.testing.assert_array_equal(ob["environment_state"][plain:],
+                                      tool_state(ob["agent_pos"], ob["environment_state"][:plain], m, True))
+        assert env.observation_space.contains(ob)
+    finally:
+        env.close()
+
+
 def test_lerobot_env_config_carries_the_option():
     from rx200_learn.envs.lerobot_config import RX200EnvConfig
 
@@ -102,3 +139,9 @@ def test_lerobot_env_config_carries_the_option():
     assert cfg.gym_kwargs["tool_state"] is True and plain.gym_kwargs["tool_state"] is False
     names = cfg.dataset_features()["observation.environment_state"]["names"]
     assert len(names) == cfg.features["environment_state"].shape[0] and names[-extra:] == tool_state_names(16, 4)
+    near = RX200EnvConfig(task="click_to_grab", tool_state=True, near_field=True)
+    assert near.gym_kwargs["near_field"] is True and cfg.gym_kwargs["near_field"] is False
+    assert near.features["environment_state"].shape[0] == plain.features["environment_state"].shape[0] + \
+        tool_state_size(16, 4, near_field=True)
+    with pytest.raises(ConfigError, match="tool_state=true"):
+        RX200EnvConfig(task="click_to_grab", near_field=True)

@@ -68,11 +68,13 @@ def test_fine_tuning_keeps_the_checkpoint_inputs_and_its_tool_features(tmp_path)
     data = tmp_path / "data"
     (data / "meta").mkdir(parents=True)
     (data / "meta" / "info.json").write_text(json.dumps({"features": {
-        "observation.environment_state": {"dtype": "float32", "shape": [84]}}}))
+        "observation.environment_state": {"dtype": "float32", "shape": [84],
+                                          "names": [f"block{i}.present" for i in range(16)] + ["g"] * 4}}}))
     ckpt = tmp_path / "ckpt"
     ckpt.mkdir()
     for size, expected in ((84, "observation.state,observation.environment_state"),
-                           (139, "observation.state,observation.environment_state,tool")):
+                           (139, "observation.state,observation.environment_state,tool"),
+                           (255, "observation.state,observation.environment_state,tool,near")):
         (ckpt / "config.json").write_text(json.dumps({"input_features": {
             "observation.state": {"type": "STATE", "shape": [6]},
             "observation.environment_state": {"type": "ENV", "shape": [size]}}}))

@@ -144,9 +144,11 @@ def _shorter_chunks_are_executed(ckpt: Path) -> None:
 
 
 @pytest.mark.slow
-def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes):
-    """--inputs=...,tool: the checkpoint reads environment_state with the tool features; the adapter appends them
-    to a plain env's observation exactly as an env made with tool_state=True does."""
+@pytest.mark.parametrize("near", [False, True])
+def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes, near):
+    """--inputs=...,tool(,near): the checkpoint reads environment_state with the tool features (and their
+    near-field group); the adapter appends them to a plain env's observation exactly as an env made with
+    tool_state=True (near_field=True) does."""
     import gymnasium as gym
     import numpy as np
 
@@ -156,16 +158,17 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
 
     out = tmp_path / "train"
     subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={two_episodes}",
-                    "--preset=act_state_cpu", "--inputs=state,environment_state,tool", "--steps=2", "--batch_size=2",
+                    "--preset=act_state_cpu", f"--inputs=state,environment_state,tool{',near' if near else ''}",
+                    "--steps=2", "--batch_size=2",
                     "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
                    capture_output=True)
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     feats = json.loads((ckpt / "config.json").read_text())["input_features"]
     plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
-    tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True)
+    tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True, near_field=near)
     try:
         n = plain.unwrapped.state_size
-        extra = tool_state_size(plain.unwrapped.max_blocks, plain.unwrapped.goal_size)
+        extra = tool_state_size(plain.unwrapped.max_blocks, plain.unwrapped.goal_size, near)
         assert feats["observation.environment_state"]["shape"] == [n + extra]
         a, b = LeRobotPolicy(ckpt), LeRobotPolicy(ckpt)
         oa, _ = plain.reset(seed=7)
@@ -203,6 +206,12 @@ def test_tool_inputs_widen_environment_state_and_are_checked(tmp_path):
     feats = json.loads(flags["policy.input_features"])
     assert feats["observation.environment_state"]["shape"] == [82 + tool_state_size(16, 2)]
     assert feats["observation.state"]["shape"] == [6] and len(feats) == 2
+    _cmd, flags = build_command([f"--dataset.root={root}", "--policy.type=act", out, "--print_command=true",
+                                 "--inputs=state,environment_state,tool,near"])
+    feats = json.loads(flags["policy.input_features"])
+    assert feats["observation.environment_state"]["shape"] == [82 + tool_state_size(16, 2, near_field=True)]
+    with pytest.raises(ConfigError, match="add 'tool'"):
+        build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=state,environment_state,near"])
     with pytest.raises(ConfigError, match="add environment_state"):
         build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=state,tool"])
     with pytest.raises(ConfigError, match="without images"):
