@@ -7,7 +7,9 @@ Round r (1..rounds), from the checkpoint of round r-1 (round 0: --policy.path):
 1. ``rx200-record --source.type=dagger``: the learned policy drives each episode for k ~ U[prefix_steps] steps
    (not recorded), then the camera-based expert takes over from that state; its (state, action) pairs are appended
    to OUT/dataset (a copy of --dataset.root made once; the original is never written);
-2. ``rx200-train --policy.path=<previous checkpoint>``: fine-tunes on the aggregate for --train_steps;
+2. ``rx200-train --policy.path=<previous checkpoint>``: fine-tunes on the aggregate for --train_steps (with
+   --train_cosine_lr=PEAK: warm-up and cosine decay from PEAK, ``rx200-train --cosine_lr``; else the checkpoint's
+   optimiser, a constant lr for ACT);
 3. ``rx200-eval`` of the new checkpoint on --eval_episodes seeds from --eval_seed (round 0 evaluates the starting
    checkpoint), the same seeds every round.
 Each step is the platform's own command (printed as it runs), so any round can be re-run or resumed by hand.
@@ -58,6 +60,7 @@ class DaggerConfig:
     prefix_steps: list[int] = field(default_factory=lambda: [15, 150])  # learned-policy steps before the takeover
     train_steps: int = 1000  # fine-tuning steps per round
     batch_size: int = 0  # 0: the checkpoint's training batch size
+    train_cosine_lr: float = 0.0  # > 0: fine-tune with warm-up + cosine decay from this lr (rx200-train --cosine_lr)
     inputs: str = ""  # rx200-train --inputs for fine-tuning (default: the checkpoint's input features)
     eval_episodes: int = 50
     eval_seed: int = 100000  # the held-out seeds of configs/eval/learning.yaml
@@ -93,6 +96,8 @@ def check(cfg: DaggerConfig) -> None:
     for name in ("rounds", "episodes", "train_steps", "eval_episodes", "workers"):
         if getattr(cfg, name) < 1:
             raise ConfigError(f"--{name} must be >= 1, got {getattr(cfg, name)}")
+    if not cfg.train_cosine_lr >= 0:
+        raise ConfigError(f"--train_cosine_lr must be >= 0 (0: the checkpoint's optimiser), got {cfg.train_cosine_lr}")
     DaggerSourceConfig(cfg.policy.path, cfg.policy.device, list(cfg.prefix_steps),  # the recorder's own check
                        cfg.policy.n_action_steps).check("sim")
     lo, hi = cfg.seed, cfg.seed + cfg.rounds * cfg.episodes
@@ -188,7 +193,8 @@ def run(cfg: DaggerConfig) -> dict:
             _run([*_tool("rx200_learn.train_cli"), f"--policy.path={ckpt}", f"--dataset.root={data}",
                   f"--dataset.repo_id=local/{data.name}", f"--steps={cfg.train_steps}",
                   f"--batch_size={cfg.batch_size or _train_batch(ckpt)}", f"--save_freq={cfg.train_steps}",
-                  f"--inputs={cfg.inputs or checkpoint_inputs(ckpt, data)}", f"--output_dir={train_out}"])
+                  f"--inputs={cfg.inputs or checkpoint_inputs(ckpt, data)}", f"--output_dir={train_out}",
+                  *([f"--cosine_lr={cfg.train_cosine_lr}"] if cfg.train_cosine_lr > 0 else [])])
             ckpt = (train_out / "checkpoints" / "last" / "pretrained_model").resolve()
         result = evaluate(cfg, ckpt, rdir / "eval")
         row = {"round": r, "checkpoint": str(ckpt), "dataset_episodes": _episodes(data), **result}

@@ -8,6 +8,7 @@
     rx200-train ... --inputs=state,environment_state      # what the policy sees (default: every observation)
     rx200-train ... --inputs=state,environment_state,tool # + the tool point and each block relative to it
     rx200-train ... --inputs=state,environment_state,tool,near  # + their near-field copy (tanh(offset / 30 mm))
+    rx200-train --policy.path=CKPT ... --steps=N --cosine_lr=1e-4  # AdamW, warm-up, cosine decay to 1 % over N
 
 Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
 the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto).
@@ -43,7 +44,9 @@ DEFAULTS = {
     "wandb.enable": "false",
     "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
 }
-OWN = ("preset", "print_command", "num_processes", "inputs")
+OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr")
+COSINE_WARMUP_STEPS = 300  # --cosine_lr: linear warm-up (at most a tenth of the run), then cosine decay
+COSINE_FLOOR = 0.01  # --cosine_lr: the learning rate decays to this fraction of the peak by the last step
 INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.environment_state",
                 "images": "observation.images.", "depth": "observation.images.overhead_depth"}
 TOOL_GROUP = "tool"  # not a recorded feature: appended to environment_state by the training view
@@ -152,6 +155,21 @@ def _with_tool_feature(root: str | Path, info: dict, names: list[str], near_fiel
     return {**info, "features": {**info["features"], ENV_STATE_KEY: wide}}
 
 
+def cosine_flags(peak_lr: str, steps: str | None) -> dict[str, str]:
+    """lerobot-train flags for ``--cosine_lr=PEAK``: AdamW (ACT's weight decay 1e-4) instead of the policy's preset
+    optimiser (constant lr for ACT), a linear warm-up, then cosine decay to COSINE_FLOOR x PEAK at the last step."""
+    try:
+        peak, n = float(peak_lr), int(steps) if steps is not None else 0
+    except ValueError:
+        raise ConfigError(f"--cosine_lr={peak_lr!r} needs a number and --steps=N an integer") from None
+    if not peak > 0 or n < 1:
+        raise ConfigError(f"--cosine_lr={peak_lr} needs a learning rate > 0 and --steps=N (the decay ends at step N)")
+    return {"use_policy_training_preset": "false", "optimizer.type": "adamw", "optimizer.lr": str(peak),
+            "optimizer.weight_decay": "1e-4", "scheduler.type": "cosine_decay_with_warmup",
+            "scheduler.num_warmup_steps": str(min(COSINE_WARMUP_STEPS, n // 10)), "scheduler.num_decay_steps": str(n),
+            "scheduler.peak_lr": str(peak), "scheduler.decay_lr": f"{peak * COSINE_FLOOR:g}"}
+
+
 def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     """(the command to run, the merged flags); ConfigError for anything that would fail later."""
     cli = _parse(argv)
@@ -161,6 +179,8 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
         auto = f"{cli['policy.type']}_{'gpu' if _cuda() else 'cpu'}"
         preset = auto if (PRESETS / f"{auto}.yaml").is_file() else None
     flags = {**DEFAULTS, **(load_preset(preset) if preset else {}), **cli}
+    if "cosine_lr" in own:
+        flags.update(cosine_flags(own["cosine_lr"], flags.get("steps")))
     if "policy.type" not in flags and "policy.path" not in flags and "config_path" not in flags:
         raise ConfigError("say which policy to train: --policy.type=act|diffusion|... or --preset=NAME")
     if flags.get("policy.device", "auto") == "auto":

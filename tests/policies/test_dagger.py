@@ -30,6 +30,7 @@ def fake_checkpoint(tmp_path):
     ({"rounds": 0}, "rounds"),
     ({"prefix_steps": [9, 3]}, "prefix_steps"),
     ({"seed": 100010}, "overlap"),
+    ({"train_cosine_lr": -1e-4}, "train_cosine_lr"),
 ])
 def test_bad_arguments_fail_before_any_work(tmp_path, change, match):
     cfg = DaggerConfig(policy=DaggerPolicy(str(fake_checkpoint(tmp_path))), dataset=DaggerDataset(str(SAMPLE)),
@@ -98,8 +99,13 @@ def test_one_dagger_round_end_to_end(tmp_path):
     r = subprocess.run([sys.executable, "-m", "rx200_learn.dagger", f"--policy.path={ckpt}", f"--dataset.root={data}",
                         "--task=click_to_grab", "--level=1", "--rounds=1", "--episodes=1", "--seed=300",
                         "--prefix_steps=[20,20]", "--train_steps=2", "--eval_episodes=1", "--eval_seed=900",
-                        "--policy.n_action_steps=5", f"--output_dir={out}"], cwd=ROOT, capture_output=True, text=True)
+                        "--policy.n_action_steps=5", "--train_cosine_lr=1e-4", f"--output_dir={out}"], cwd=ROOT,
+                       capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.count("--cosine_lr=0.0001") == 1  # the fine-tune, with warm-up and cosine decay
+    tuned = json.loads((out / "round1" / "train" / "checkpoints" / "last" / "pretrained_model" /
+                        "train_config.json").read_text())
+    assert tuned["scheduler"]["type"] == "cosine_decay_with_warmup" and tuned["scheduler"]["peak_lr"] == 1e-4
     report = json.loads((out / "dagger.json").read_text())
     assert [x["round"] for x in report["rounds"]] == [0, 1]
     assert report["rounds"][0]["dataset_episodes"] == 2 and report["rounds"][1]["dataset_episodes"] == 3

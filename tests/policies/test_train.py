@@ -188,6 +188,33 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
         tool.close()
 
 
+def test_cosine_lr_replaces_the_constant_preset_and_decays_to_one_percent(tmp_path):
+    import torch
+    from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
+
+    root = ROOT / "datasets" / "rx200_sample"
+    out = f"--output_dir={tmp_path / 'out'}"
+    _cmd, flags = build_command([f"--dataset.root={root}", "--policy.type=act", out, "--print_command=true",
+                                 "--steps=5000", "--cosine_lr=2e-4"])
+    assert flags["use_policy_training_preset"] == "false" and flags["optimizer.type"] == "adamw"
+    assert "cosine_lr" not in flags and flags["scheduler.num_decay_steps"] == "5000"
+    sched = CosineDecayWithWarmupSchedulerConfig(
+        num_warmup_steps=int(flags["scheduler.num_warmup_steps"]), num_decay_steps=5000,
+        peak_lr=float(flags["scheduler.peak_lr"]), decay_lr=float(flags["scheduler.decay_lr"]))
+    opt = torch.optim.AdamW([torch.zeros(1, requires_grad=True)], lr=float(flags["optimizer.lr"]))
+    lr = sched.build(opt, 5000)
+    rates = []
+    for _ in range(5000):
+        rates.append(opt.param_groups[0]["lr"])
+        opt.step()
+        lr.step()
+    assert rates[0] < 2e-5 and max(rates) == pytest.approx(2e-4, rel=1e-2) and rates[-1] < 3e-6
+    assert all(a >= b for a, b in zip(rates[300:], rates[301:], strict=False))  # decays after the warm-up
+    for bad in ("--cosine_lr=0", "--cosine_lr=fast"):
+        with pytest.raises(ConfigError, match="cosine_lr"):
+            build_command([f"--dataset.root={root}", "--policy.type=act", out, "--steps=10", bad])
+
+
 def test_tool_inputs_widen_environment_state_and_are_checked(tmp_path):
     from rx200_learn.envs.tool_state import tool_state_size
 
