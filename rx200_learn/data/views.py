@@ -16,7 +16,7 @@ from pathlib import Path
 
 from rx200_learn.data.features import ENV_STATE_KEY, STATE_KEY
 from rx200_learn.data.store import is_dataset
-from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state_names
+from rx200_learn.envs.tool_state import BLOCK_STRIDE, check_near_field, tool_state_names
 from rx200_learn.envs.tool_state import tool_state as tool_features
 from rx200_learn.errors import ConfigError
 
@@ -106,8 +106,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     import pyarrow.parquet as pq
 
     src, dst = Path(src), Path(dst)
-    if near_field and not tool_state:
-        raise ConfigError("the near-field features extend the tool features: pass tool_state=True with near_field")
+    check_near_field(tool_state, near_field)
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
     note = dst / VIEW_NOTE

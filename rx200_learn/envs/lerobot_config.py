@@ -23,7 +23,7 @@ from rx200_learn.envs.rx200_env import (
     resolve_task,
     state_size,
 )
-from rx200_learn.envs.tool_state import tool_state_names, tool_state_size
+from rx200_learn.envs.tool_state import check_near_field, tool_state_names, tool_state_size
 from rx200_learn.errors import ConfigError
 from rx200_learn.sim.world import CAMERA, Randomization
 
@@ -68,8 +68,7 @@ class RX200EnvConfig(EnvConfig):
             raise ConfigError(f"env.task: {e.args[0]}") from e
         task = resolve_task(self.task, self.level)
         size = state_size(task, self.max_blocks)
-        if self.near_field and not self.tool_state:
-            raise ConfigError("env.near_field extends the tool features: pass --env.tool_state=true too")
+        check_near_field(self.tool_state, self.near_field)
         size += tool_state_size(self.max_blocks, goal_size(task), self.near_field) if self.tool_state else 0
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),

@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rx200_learn.envs.registration import extra_task_path, load_class
-from rx200_learn.envs.tool_state import tool_state, tool_state_size
+from rx200_learn.envs.tool_state import check_near_field, tool_state, tool_state_size
 from rx200_learn.sim.world import CAMERA, Randomization, SimConfig, SimWorld
 from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
 
@@ -121,8 +121,7 @@ class RX200Env(gym.Env):
             raise ValueError(f"max_blocks must be a positive int, got {max_blocks!r}")
         self.max_blocks = max_blocks
         self.tool_state = bool(tool_state)
-        if near_field and not self.tool_state:
-            raise ValueError("near_field extends the tool features: pass tool_state=True with near_field=True")
+        check_near_field(self.tool_state, near_field)
         self.near_field = bool(near_field)
         self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
         self.include_depth = bool(include_depth)

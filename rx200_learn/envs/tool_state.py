@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rx200_learn.errors import ConfigError
 from rx200_learn.robot import default_model, forward
 
 TOOL_FIELDS = ("x", "y", "z")
@@ -39,6 +40,13 @@ def _check_goal_size(goal_size: int) -> int:
     if not (isinstance(goal_size, int | np.integer) and goal_size >= 0 and goal_size % 2 == 0):
         raise ValueError(f"goal_size must be an even number >= 0 (the goal vector is xy points), got {goal_size!r}")
     return int(goal_size)
+
+
+def check_near_field(tool_state: bool, near_field: bool) -> None:
+    """ConfigError (a ValueError) when the near-field group is asked for without the tool features it extends."""
+    if near_field and not tool_state:
+        raise ConfigError("near_field extends the tool features: pass tool_state=True (--env.tool_state=true) with "
+                          "near_field")
 
 
 def tool_state_size(max_blocks: int, goal_size: int, near_field: bool = False) -> int:
