@@ -28,6 +28,7 @@ class BackendSpec:
     max_episode_seconds: float | None = None
     port: str | None = None  # real arm: the U2D2's serial port (None: the backend's default, $RX200_PORT)
     robot_id: str | None = None  # real arm: LeRobot calibration id (None: $RX200_ROBOT_ID or rx200)
+    env_state: str = "perceived"  # sim: perceived | truth (rx200_learn.envs.state_layout)
 
 
 def make_backend(spec: BackendSpec):
@@ -39,7 +40,8 @@ def make_backend(spec: BackendSpec):
         from rx200_learn.envs.registration import env_id
 
         kw = {"level": spec.level, "obs_width": spec.obs_width, "obs_height": spec.obs_height,
-              "control_hz": float(spec.fps), "include_depth": spec.include_depth, "obs_crop": spec.obs_crop}
+              "control_hz": float(spec.fps), "include_depth": spec.include_depth, "obs_crop": spec.obs_crop,
+              "env_state": spec.env_state}
         if spec.max_episode_seconds is not None:
             kw["max_episode_seconds"] = float(spec.max_episode_seconds)
         return gym.make(env_id(spec.task), **kw)

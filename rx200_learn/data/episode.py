@@ -37,6 +37,7 @@ class _Tap:
     def __init__(self, backend, fps: float):
         self.backend, self.fps = backend, fps
         self.obs = None
+        self.obs_info: dict = {}  # the info returned with self.obs (the sim's truth_state)
         self.last = None
         self.instruction = ""
         self.t_reset = self.t_step = 0.0
@@ -52,6 +53,7 @@ class _Tap:
     def reset(self, **kw):
         t = time.perf_counter()
         self.obs, info = self.backend.reset(**kw)
+        self.obs_info = info
         self.instruction = str(info.get("task") or getattr(self.unwrapped, "task_description", "") or "")
         self.t_reset += time.perf_counter() - t
         return self.obs, info
@@ -60,8 +62,8 @@ class _Tap:
         t = time.perf_counter()
         nobs, reward, terminated, truncated, info = self.backend.step(action)
         self.t_step += time.perf_counter() - t
-        self.last = (self.obs, reward, info)
-        self.obs = nobs
+        self.last = (self.obs, self.obs_info, reward, info)
+        self.obs, self.obs_info = nobs, info
         return nobs, reward, terminated, truncated, info
 
 
@@ -79,16 +81,16 @@ def run_episode(backend, make_policy: Callable, seed: int, fps: float, features:
     def emit(done: bool) -> None:
         nonlocal t_write
         t = time.perf_counter()
-        obs, action, reward, info = pending.pop()
+        obs, obs_info, action, reward, info = pending.pop()
         on_frame(make_frame(obs, action, float(reward), done, bool(info.get("is_success", False)),
-                            tap.instruction, features))
+                            tap.instruction, features, obs_info.get("truth_state")))
         t_write += time.perf_counter() - t
 
     def on_step(_next_obs, action, _info):
         if pending:
             emit(False)
-        obs, reward, info = tap.last
-        pending.append((obs, np.asarray(action, np.float32), reward, info))
+        obs, obs_info, reward, info = tap.last
+        pending.append((obs, obs_info, np.asarray(action, np.float32), reward, info))
         actions.append(np.asarray(action, np.float32))
 
     t0 = time.perf_counter()

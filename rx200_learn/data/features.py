@@ -2,8 +2,11 @@
 
 Names follow DESIGN.md: ``observation.state`` / ``action`` named ``waist.pos ... gripper.pos`` (rad, gripper
 0..1), ``observation.images.overhead`` (video, HWC uint8), optional ``observation.images.overhead_depth``
-(video depth map, uint16 mm, lossless), ``observation.environment_state`` (sim only: block poses + goal, mm/rad),
-``next.reward`` / ``next.done`` / ``next.success`` of the step that the action caused.
+(video depth map, uint16 mm, lossless), ``observation.environment_state`` (the perceived object state + goal, or
+the simulator's truth as an ablation),
+``truth.environment_state`` (sim, beside a perceived state: the simulator's truth, for analysis only),
+``next.reward`` / ``next.done`` / ``next.success`` of the step that the action caused. The environment_state's
+layout and names: rx200_learn.envs.state_layout.
 """
 
 from __future__ import annotations
@@ -12,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from rx200_learn.envs.rx200_env import ACTION_NAMES, BLOCK_FIELDS
+from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.envs.state_layout import TRUTH_KEY
 
 CAMERA = "overhead"
 IMAGE_KEY = f"observation.images.{CAMERA}"
@@ -23,16 +27,10 @@ ACTION_KEY = "action"
 IMAGE_NAMES = ["height", "width", "channels"]
 
 
-def environment_state_names(size: int, max_blocks: int) -> list[str]:
-    """``block{i}.{x,y,z,yaw,present}`` for each block slot, then ``goal{j}``."""
-    names = [f"block{i}.{f}" for i in range(max_blocks) for f in BLOCK_FIELDS]
-    return names + [f"goal{j}" for j in range(size - len(names))]
-
-
-def dataset_features(height: int, width: int, env_state_size: int | None, max_blocks: int = 0,
-                     depth: bool = False) -> dict[str, dict]:
-    """Feature spec for ``LeRobotDataset.create``. ``env_state_size=None`` leaves out environment_state (real
-    arm)."""
+def dataset_features(height: int, width: int, env_state_names: list[str] | None = None,
+                     truth_names: list[str] | None = None, depth: bool = False) -> dict[str, dict]:
+    """Feature spec for ``LeRobotDataset.create``: environment_state named ``env_state_names`` (None: left out),
+    the simulator's truth under TRUTH_KEY named ``truth_names`` (None: left out)."""
     names = list(ACTION_NAMES)
     feats: dict[str, dict] = {
         IMAGE_KEY: {"dtype": "video", "shape": (height, width, 3), "names": IMAGE_NAMES},
@@ -45,15 +43,16 @@ def dataset_features(height: int, width: int, env_state_size: int | None, max_bl
     if depth:
         feats[DEPTH_KEY] = {"dtype": "video", "shape": (height, width, 1), "names": IMAGE_NAMES,
                             "info": {"is_depth_map": True}}
-    if env_state_size is not None:
-        feats[ENV_STATE_KEY] = {"dtype": "float32", "shape": (env_state_size,),
-                                "names": environment_state_names(env_state_size, max_blocks)}
+    for key, names in ((ENV_STATE_KEY, env_state_names), (TRUTH_KEY, truth_names)):
+        if names is not None:
+            feats[key] = {"dtype": "float32", "shape": (len(names),), "names": list(names)}
     return feats
 
 
 def make_frame(obs: dict[str, Any], action, reward: float, done: bool, success: bool, task: str,
-               features: dict[str, dict]) -> dict[str, Any]:
-    """One ``add_frame`` dict: the observation before the step, the action sent, and the step's outcome."""
+               features: dict[str, dict], truth=None) -> dict[str, Any]:
+    """One ``add_frame`` dict: the observation before the step, the action sent, the step's outcome, and (when the
+    features have TRUTH_KEY) ``truth``, the simulator's truth at the observation."""
     frame: dict[str, Any] = {
         IMAGE_KEY: obs["pixels"][CAMERA],
         STATE_KEY: np.asarray(obs["agent_pos"], np.float32),
@@ -67,4 +66,8 @@ def make_frame(obs: dict[str, Any], action, reward: float, done: bool, success: 
         frame[DEPTH_KEY] = obs["depth"][CAMERA]
     if ENV_STATE_KEY in features:
         frame[ENV_STATE_KEY] = np.asarray(obs["environment_state"], np.float32)
+    if TRUTH_KEY in features:
+        if truth is None:
+            raise ValueError(f"the dataset has {TRUTH_KEY} but the backend gave no truth_state for the frame")
+        frame[TRUTH_KEY] = np.asarray(truth, np.float32)
     return frame

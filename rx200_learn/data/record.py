@@ -34,11 +34,12 @@ import draccus
 
 from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
-from rx200_learn.data.features import dataset_features
+from rx200_learn.data.features import ENV_STATE_KEY, dataset_features
 from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
+from rx200_learn.envs.state_layout import ENV_STATES
 from rx200_learn.errors import ConfigError
 from rx200_learn.policies.replay import ReplayPolicy
 
@@ -56,7 +57,7 @@ class DatasetConfig:
     vcodec: str = "libsvtav1"  # RGB video codec: libsvtav1 (LeRobot's default), h264, hevc
     preset: str | None = None  # encoder speed preset: 0..13 for libsvtav1, ultrafast..veryslow for h264/hevc
     include_depth: bool = False  # also observation.images.overhead_depth (uint16 mm, lossless video)
-    environment_state: bool = True  # sim: observation.environment_state (block poses + goal)
+    environment_state: bool = True  # sim: observation.environment_state (see --env_state)
     compact: bool = True  # at the end, pack the one-file-per-episode commits into LeRobot's default file sizes
 
 
@@ -69,6 +70,9 @@ class RecordConfig:
     episodes: int = 10
     seed: int = 0  # episode i is seeded seed + i
     backend: str = "sim"  # sim | real (rx200_learn.hardware.backend:RealArmBackend)
+    # observation.environment_state: perceived (the object state the camera pipeline sees; the truth is kept under
+    # truth.environment_state for analysis) | truth (the simulator's block poses: an ablation)
+    env_state: str = "perceived"
     obs_height: int = 180  # camera image (pixels); a 4:3 size such as 240x320 is centre-cropped from 16:9
     obs_width: int = 320
     episode_seconds: float | None = None  # time limit per episode (s); default the task's
@@ -165,6 +169,9 @@ def plan(cfg: RecordConfig) -> Plan:
     if not cfg.post_success_seconds >= 0:
         raise ConfigError(f"--post_success_seconds must be >= 0 (0 ends an episode at success), got "
                           f"{cfg.post_success_seconds}")
+    if cfg.env_state not in ENV_STATES:
+        raise ConfigError(f"--env_state must be one of {list(ENV_STATES)} (perceived: what the camera pipeline sees; "
+                          f"truth: the simulator's block poses, an ablation), got {cfg.env_state!r}")
     crop = _crop_for(cfg.obs_width, cfg.obs_height)
     _check_encoder(d.vcodec, d.preset)
     if not d.root:
@@ -190,9 +197,11 @@ def plan(cfg: RecordConfig) -> Plan:
         except ImportError:
             raise ConfigError("--ray_address needs Ray: pip install 'ray>=2.40'") from None
     spec = BackendSpec(cfg.backend, cfg.task, cfg.level, cfg.obs_width, cfg.obs_height, d.fps, d.include_depth,
-                       crop, cfg.episode_seconds, cfg.port, cfg.robot_id)
-    features = dataset_features(cfg.obs_height, cfg.obs_width, _env_state_size(cfg) if cfg.backend == "sim"
-                                and d.environment_state else None, _max_blocks(), d.include_depth)
+                       crop, cfg.episode_seconds, cfg.port, cfg.robot_id, cfg.env_state)
+    sim_state = cfg.backend == "sim" and d.environment_state
+    features = dataset_features(cfg.obs_height, cfg.obs_width, _env_state_names(cfg, cfg.env_state) if sim_state
+                                else None, _env_state_names(cfg, "truth") if sim_state and
+                                cfg.env_state == "perceived" else None, d.include_depth)
     if cfg.resume and is_dataset(root):
         _check_compatible(root, features, d.fps)
     return Plan(root, failures_root, work, features, spec, importlib.metadata.version("rx200-learn"))
@@ -218,22 +227,28 @@ def _check_encoder(vcodec: str, preset) -> None:
         raise ConfigError(f"--dataset.vcodec={vcodec} --dataset.preset={preset}: {exc}") from None
 
 
-def _max_blocks() -> int:
-    from rx200_learn.envs.rx200_env import MAX_BLOCKS
+def _env_state_names(cfg: RecordConfig, env_state: str) -> list[str]:
+    """environment_state names of the sim env rx200-record builds (its default max_blocks and tool features)."""
+    from rx200_learn.envs.rx200_env import MAX_BLOCKS, goal_size, resolve_task
+    from rx200_learn.envs.state_layout import default_tool_state, environment_state_names
 
-    return MAX_BLOCKS
-
-
-def _env_state_size(cfg: RecordConfig) -> int:
-    from rx200_learn.envs.rx200_env import resolve_task, state_size
-
-    return state_size(resolve_task(cfg.task, cfg.level))
+    return environment_state_names(MAX_BLOCKS, goal_size(resolve_task(cfg.task, cfg.level)), env_state,
+                                   default_tool_state(env_state, None))
 
 
 def _check_compatible(root: Path, features: dict, fps: int) -> None:
+    from rx200_learn.envs.state_layout import env_state_of_names
+
     info = json.loads((root / "meta" / "info.json").read_text())
     if info.get("fps") != fps:
         raise ConfigError(f"--resume=true: {root} was recorded at {info.get('fps')} fps, not {fps}")
+    if ENV_STATE_KEY in info["features"] and ENV_STATE_KEY in features:
+        theirs = env_state_of_names(info["features"][ENV_STATE_KEY].get("names"))
+        ours = env_state_of_names(features[ENV_STATE_KEY]["names"])
+        if theirs != ours:
+            raise ConfigError(f"--resume=true: {root} holds the {theirs} object state in {ENV_STATE_KEY}; this "
+                              f"recording would add the {ours} one. Resume with --env_state={theirs}, or record "
+                              f"into another folder")
     theirs = {k: tuple(v["shape"]) for k, v in info["features"].items() if k in features}
     ours = {k: tuple(v["shape"]) for k, v in features.items()}
     if theirs != ours:

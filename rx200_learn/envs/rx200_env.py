@@ -3,19 +3,22 @@
 Observation (LeRobot's env convention):
   pixels/overhead    uint8 (H, W, 3) overhead camera at obs_width x obs_height
   agent_pos          float32 (6,): measured joint angles (rad) + measured gripper opening (0 closed .. 1 open)
-  environment_state  float32 (5 * max_blocks + G,): per layout block [x, y, z (mm, centre), yaw (rad),
-                     present (1/0)], zero-padded to max_blocks (default 16), then the task's goal_vector (G);
-                     with tool_state=True then the tool point, each block and each goal point relative to it
-                     (3 + 3 * max_blocks + G, mm; see rx200_learn.envs.tool_state), and with near_field=True
-                     their near-field group (tanh(offset / 30 mm), 3 * max_blocks + G + max_blocks * G)
+  environment_state  float32, layout in rx200_learn.envs.state_layout. env_state="perceived" (default): the object
+                     state the camera pipeline sees (rx200_learn.vision.object_state: calibrated from the tags at the
+                     first reset, cubes detected on a 640x360 RGB-D render every 6th step and tracked in between),
+                     the goal as the camera locates it, the slots' [seen, held, large] flags and the tool features.
+                     env_state="truth" (an ablation): the simulator's block poses [x, y, z (mm, centre), yaw (rad),
+                     present] per layout block, zero-padded to max_blocks (default 16), then the task's goal_vector;
+                     with tool_state=True the tool features (rx200_learn.envs.tool_state), with near_field=True
+                     their near-field group.
   depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
+info["truth_state"]: the truth layout (slots + goal) at every step, whatever env_state is (for analysis).
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
 obs_crop=True renders at obs_height with the camera's 16:9 aspect and centre-crops to obs_width (e.g. 320x240).
 With render_pixels=False the overhead frame is all zeros (no render): for policies that do not look at it, e.g.
 the scripted expert, which renders its own calibrated camera; it saved 55 % of an expert episode's time here.
-Ground truth (environment_state, the score) is for policies' training signal and judging; scripted experts see
-only pixels and agent_pos.
+The score and success are judged from the simulator's truth; scripted experts see only pixels and agent_pos.
 """
 
 from __future__ import annotations
@@ -30,9 +33,11 @@ import numpy as np
 from gymnasium import spaces
 
 from rx200_learn.envs.registration import extra_task_path, load_class
-from rx200_learn.envs.tool_state import check_near_field, tool_state, tool_state_size
+from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_size
+from rx200_learn.envs.tool_state import check_near_field, tool_state
 from rx200_learn.sim.world import CAMERA, Randomization, SimConfig, SimWorld
 from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
+from rx200_learn.vision.object_state import STREAM_SIZE, ObjectStatePerception
 
 MAX_BLOCKS = 16  # default block slots in environment_state (level 4 layouts have up to 15 blocks)
 BLOCK_FIELDS = ("x", "y", "z", "yaw", "present")
@@ -84,8 +89,17 @@ def goal_size(task: Task) -> int:
 
 
 def state_size(task: Task, max_blocks: int = MAX_BLOCKS) -> int:
-    """Length of environment_state for a task: 5 per block slot + the goal vector."""
+    """Length of the truth layout for a task: 5 per block slot + the goal vector."""
     return len(BLOCK_FIELDS) * max_blocks + goal_size(task)
+
+
+def observed_goal_vector(task: Task, episode: Episode, locate) -> np.ndarray:
+    """The goal vector as a real arm knows it: tasks with a goal given by clicks (``observed_goal_vector``) locate
+    the clicked pixels with ``locate(uv) -> (x, y, z)`` mm; for the others the goal is part of the task's rules."""
+    fn = getattr(task, "observed_goal_vector", None)
+    if fn is None:
+        return goal_vector(task, episode)
+    return np.asarray(fn(episode, locate), np.float32).ravel()
 
 
 class RX200Env(gym.Env):
@@ -103,7 +117,7 @@ class RX200Env(gym.Env):
                  include_depth: bool = False, render_mode: str | None = "rgb_array", reward: str = "delta",
                  max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
                  randomization: Randomization | None = None, render_pixels: bool = True, obs_crop: bool = False,
-                 tool_state: bool = False, near_field: bool = False):
+                 env_state: str = "perceived", tool_state: bool | None = None, near_field: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                              f"{render_mode!r}")
@@ -120,7 +134,8 @@ class RX200Env(gym.Env):
         if not (isinstance(max_blocks, int) and max_blocks > 0):
             raise ValueError(f"max_blocks must be a positive int, got {max_blocks!r}")
         self.max_blocks = max_blocks
-        self.tool_state = bool(tool_state)
+        self.env_state = check_env_state(env_state)
+        self.tool_state = default_tool_state(env_state, tool_state)
         check_near_field(self.tool_state, near_field)
         self.near_field = bool(near_field)
         self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
@@ -139,6 +154,10 @@ class RX200Env(gym.Env):
             self.world.close()
             raise ValueError(f"control_hz={control_hz} exceeds the physics rate ({physics_hz:g} Hz)")
         self.observation_space, self.action_space = self._spaces()
+        self.perception = ObjectStatePerception(self.world.board, self.world.camera.intrinsics, max_blocks) \
+            if self.env_state == "perceived" else None
+        self._goal = np.zeros(self.goal_size, np.float32)
+        self._truth: np.ndarray | None = None
         self.episode: Episode | None = None
         self.last_result: TaskResult | None = None
         self._steps = 0
@@ -164,9 +183,9 @@ class RX200Env(gym.Env):
 
     @property
     def state_size(self) -> int:
-        """Length of environment_state: 5 per block slot + the goal vector (+ the tool features)."""
-        tool = tool_state_size(self.max_blocks, self.goal_size, self.near_field) if self.tool_state else 0
-        return len(BLOCK_FIELDS) * self.max_blocks + self.goal_size + tool
+        """Length of environment_state (rx200_learn.envs.state_layout)."""
+        return environment_state_size(self.max_blocks, self.goal_size, self.env_state, self.tool_state,
+                                      self.near_field)
 
     @property
     def task_description(self) -> str:
@@ -192,6 +211,22 @@ class RX200Env(gym.Env):
         self.episode, self._steps = episode, 0
         self._instruction = self.task.instruction(episode)
         self.last_result = self.task.evaluate(episode, observe_world(self.world))
+        if self.perception is not None:
+            # calibrate once (as a user does), again when the camera pose is randomised per episode
+            r = self.world.config.randomization
+            moved = r.camera_position_mm > 0 or r.camera_rotation_deg > 0
+            first = self.perception.calibration is None
+            self.perception.start_episode(self.world.render_rgb() if first or moved else None, recalibrate=moved)
+            self._perceive()
+            self._goal = observed_goal_vector(self.task, episode, self.perception.locate)
+            if self._goal.shape != (self.goal_size,) or not np.all(np.isfinite(self._goal)):
+                raise TaskError(f"{self.task.name}: the camera could not locate the goal ({self._goal.tolist()}); "
+                                f"is the clicked point in view and on the board?")
+        else:
+            self._goal = goal_vector(self.task, episode)
+            if self._goal.shape != (self.goal_size,):
+                raise TaskError(f"{self.task.name}.goal_vector returned {self._goal.shape[0]} values, expected "
+                                f"{self.goal_size} (it must have a fixed length per task)")
         return self._observation(), self._info(self.last_result)
 
     def step(self, action):
@@ -206,6 +241,8 @@ class RX200Env(gym.Env):
         w.set_gripper(float(np.clip(a[5], 0.0, 1.0)))
         self._steps += 1
         w.step(self._steps / self.control_hz - w.time)
+        if self.perception is not None:
+            self._perceive()
         previous = self.last_result.score
         self.last_result = result = self.task.evaluate(self.episode, observe_world(w))
         reward = result.score - previous if self.reward_type == "delta" else result.score
@@ -223,25 +260,42 @@ class RX200Env(gym.Env):
         self.world.close()
 
     # ------------------------------------------------------------------------------------------ helpers
+    def _perceive(self) -> None:
+        """One control step of the perceived object state (renders the 640x360 RGB-D stream on the steps it looks)."""
+        w = self.world
+        size = STREAM_SIZE
+
+        def frames():
+            return w.render_rgb(*size), w.render_depth(*size)
+        self.perception.observe(self._steps, w.joint_positions(), w.gripper_position(), frames)
+
+    def truth_state(self) -> np.ndarray:
+        """The truth layout: the simulator's block poses per layout block, then the goal vector (float32)."""
+        state = np.zeros(len(BLOCK_FIELDS) * self.max_blocks + self.goal_size, np.float32)
+        for b in self.world.block_states():
+            state[5 * b.index:5 * b.index + 5] = (*b.position, b.yaw, 1.0)
+        state[len(BLOCK_FIELDS) * self.max_blocks:] = goal_vector(self.task, self.episode)
+        return state
+
     def _observation(self) -> dict[str, Any]:
         w = self.world
         self._image = w.render_observation() if self.render_pixels else None
         # render_pixels=False: policies that never look at the env's camera (the scripted expert renders its own)
         pixels = self._image.copy() if self._image is not None else np.zeros(
             (w.config.obs_height, w.config.obs_width, 3), np.uint8)
-        state = np.zeros(self.state_size, np.float32)
-        for b in w.block_states():
-            state[5 * b.index:5 * b.index + 5] = (*b.position, b.yaw, 1.0)
-        goal = goal_vector(self.task, self.episode)
-        if goal.shape != (self.goal_size,):
-            raise TaskError(f"{self.task.name}.goal_vector returned {goal.shape[0]} values, expected {self.goal_size}"
-                            f" (it must have a fixed length per task)")
-        n_blocks = len(BLOCK_FIELDS) * self.max_blocks
-        state[n_blocks:n_blocks + self.goal_size] = goal
         agent_pos = np.append(w.joint_positions(), w.gripper_position()).astype(np.float32)
+        n_blocks = len(BLOCK_FIELDS) * self.max_blocks
+        plain = n_blocks + self.goal_size
+        self._truth = truth = self.truth_state()
+        if self.perception is None:
+            parts = [truth]
+        else:
+            t = self.perception.tracker
+            parts = [t.slots_array(), self._goal, t.status_array()]
+        base = np.concatenate(parts)
         if self.tool_state:
-            plain = n_blocks + self.goal_size
-            state[plain:] = tool_state(agent_pos, state[:plain], self.max_blocks, self.near_field)
+            parts.append(tool_state(agent_pos, base[:plain], self.max_blocks, self.near_field))
+        state = np.concatenate(parts).astype(np.float32)
         obs = {"pixels": {CAMERA: pixels}, "agent_pos": agent_pos, "environment_state": state}
         if self.include_depth:
             obs["depth"] = {CAMERA: w.render_observation_depth()[..., None]}
@@ -249,7 +303,7 @@ class RX200Env(gym.Env):
 
     def _info(self, result: TaskResult) -> dict[str, Any]:
         return {"is_success": bool(result.success), "score": float(result.score), "reason": str(result.reason),
-                "task": self.task_description}
+                "task": self.task_description, "truth_state": self._truth}
 
 
 _ENV_KWARGS = frozenset(inspect.signature(RX200Env.__init__).parameters) - {"self"}

@@ -94,6 +94,12 @@ class ClickToGrab(BlockTask):
         b = episode.layout.blocks[episode.goal["pick_index"]]
         return np.array([b.x, b.y, *episode.goal["place_xy"]], np.float32)
 
+    def observed_goal_vector(self, episode: Episode, locate) -> np.ndarray:
+        """[pick_x, pick_y, place_x, place_y] mm as the camera locates the clicked pixels p1 and p2 (``locate(uv) ->
+        (x, y, z)`` mm, e.g. ``ObjectStatePerception.locate``): what the real arm knows of the goal."""
+        pick, place = locate(episode.goal["p1"]), locate(episode.goal["p2"])
+        return np.array([pick[0], pick[1], place[0], place[1]], np.float32)
+
     def judge(self, episode: Episode, state: WorldState) -> TaskResult:
         g, blocks = episode.goal, episode.layout.blocks
         b = state.blocks[g["pick_index"]]
