@@ -232,8 +232,8 @@ def _env_state_names(cfg: RecordConfig, env_state: str) -> list[str]:
     from rx200_learn.envs.rx200_env import MAX_BLOCKS, goal_size, resolve_task
     from rx200_learn.envs.state_layout import default_tool_state, environment_state_names
 
-    return environment_state_names(MAX_BLOCKS, goal_size(resolve_task(cfg.task, cfg.level)), env_state,
-                                   default_tool_state(env_state, None))
+    goal = goal_size(resolve_task(cfg.task, cfg.level))
+    return environment_state_names(MAX_BLOCKS, goal, env_state, default_tool_state(env_state, None, goal))
 
 
 def _check_compatible(root: Path, features: dict, fps: int) -> None:

@@ -15,15 +15,9 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from rx200_learn.envs import registration
-from rx200_learn.envs.rx200_env import (
-    ACTION_NAMES,
-    BLOCK_FIELDS,
-    MAX_BLOCKS,
-    goal_size,
-    resolve_task,
-    state_size,
-)
-from rx200_learn.envs.tool_state import check_near_field, tool_state_names, tool_state_size
+from rx200_learn.envs.rx200_env import ACTION_NAMES, MAX_BLOCKS, goal_size, resolve_task
+from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_names
+from rx200_learn.envs.tool_state import check_near_field
 from rx200_learn.errors import ConfigError
 from rx200_learn.sim.world import CAMERA, Randomization
 
@@ -51,7 +45,12 @@ class RX200EnvConfig(EnvConfig):
     multisample: int = 0
     max_episode_seconds: float | None = None
     max_blocks: int = MAX_BLOCKS  # block slots in environment_state
-    tool_state: bool = False  # append the tool point, blocks and goal relative to it (trained with --inputs=...,tool)
+    # environment_state: perceived (the object state the camera pipeline sees, the default) | truth (the
+    # simulator's block poses: an ablation); layout in rx200_learn.envs.state_layout
+    env_state: str = "perceived"
+    # the tool point, blocks and goal relative to it: part of the perceived layout; with env_state=truth off unless
+    # set (a truth checkpoint trained with --inputs=...,tool)
+    tool_state: bool | None = None
     near_field: bool = False  # with tool_state: also their near-field group (trained with --inputs=...,tool,near)
     reward: str = "delta"  # "delta": score increase per step; "score": the score itself
     render_mode: str = "rgb_array"
@@ -67,15 +66,23 @@ class RX200EnvConfig(EnvConfig):
         except KeyError as e:
             raise ConfigError(f"env.task: {e.args[0]}") from e
         task = resolve_task(self.task, self.level)
-        size = state_size(task, self.max_blocks)
-        check_near_field(self.tool_state, self.near_field)
-        size += tool_state_size(self.max_blocks, goal_size(task), self.near_field) if self.tool_state else 0
+        check_env_state(self.env_state)
+        self._goal_size = goal_size(task)
+        check_near_field(self._tool_state, self.near_field)
+        size = len(self.environment_state_names(self._goal_size))
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(ACTION_NAMES),)),
             "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(size,)),
             PIXELS_KEY: PolicyFeature(type=FeatureType.VISUAL, shape=(self.obs_height, self.obs_width, 3)),
         }
+
+    @property
+    def _tool_state(self) -> bool:
+        return default_tool_state(self.env_state, self.tool_state, self._goal_size)
+
+    def environment_state_names(self, goal_len: int) -> list[str]:
+        return environment_state_names(self.max_blocks, goal_len, self.env_state, self._tool_state, self.near_field)
 
     @property
     def package_name(self) -> str:
@@ -91,21 +98,17 @@ class RX200EnvConfig(EnvConfig):
         return {"level": self.level, "control_hz": self.fps, "obs_width": self.obs_width,
                 "obs_height": self.obs_height, "shadows": self.shadows, "multisample": self.multisample,
                 "max_episode_seconds": self.max_episode_seconds, "max_blocks": self.max_blocks, "reward": self.reward,
-                "tool_state": self.tool_state, "near_field": self.near_field,
+                "env_state": self.env_state, "tool_state": self._tool_state, "near_field": self.near_field,
                 "render_mode": self.render_mode, "randomization": self.randomization}
 
     def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
         """LeRobotDataset features with names (for recorders): image, state, environment_state and action."""
-        size = self.features["environment_state"].shape[0]
-        blocks = [f"block{i}.{f}" for i in range(self.max_blocks) for f in BLOCK_FIELDS]
-        goal_len = goal_size(resolve_task(self.task, self.level))
-        tool = tool_state_names(self.max_blocks, goal_len, self.near_field) if self.tool_state else []
-        goal = [f"goal.{i}" for i in range(size - len(blocks) - len(tool))]
+        names = self.environment_state_names(self._goal_size)
         vec = {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)}
         return {
             IMAGE_KEY: {"dtype": "video" if use_video else "image", "shape": (self.obs_height, self.obs_width, 3),
                         "names": ["height", "width", "channels"]},
             OBS_STATE: dict(vec),
-            OBS_ENV_STATE: {"dtype": "float32", "shape": (size,), "names": blocks + goal + tool},
+            OBS_ENV_STATE: {"dtype": "float32", "shape": (len(names),), "names": names},
             ACTION: dict(vec),
         }

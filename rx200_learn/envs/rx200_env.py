@@ -135,7 +135,8 @@ class RX200Env(gym.Env):
             raise ValueError(f"max_blocks must be a positive int, got {max_blocks!r}")
         self.max_blocks = max_blocks
         self.env_state = check_env_state(env_state)
-        self.tool_state = default_tool_state(env_state, tool_state)
+        self.goal_size = goal_size(self.task)
+        self.tool_state = default_tool_state(env_state, tool_state, self.goal_size)
         check_near_field(self.tool_state, near_field)
         self.near_field = bool(near_field)
         self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
@@ -144,7 +145,6 @@ class RX200Env(gym.Env):
         self.render_mode = render_mode
         self.reward_type = reward
         self.metadata = {**type(self).metadata, "render_fps": control_hz}
-        self.goal_size = goal_size(self.task)
         cfg = SimConfig(obs_width=int(obs_width), obs_height=int(obs_height), obs_crop=bool(obs_crop),
                         shadows=bool(shadows), multisample=int(multisample),
                         randomization=randomization or Randomization())

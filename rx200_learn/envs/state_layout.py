@@ -29,9 +29,12 @@ def check_env_state(env_state: str) -> str:
     return env_state
 
 
-def default_tool_state(env_state: str, tool_state: bool | None) -> bool:
-    """The tool features are part of the perceived layout; with the truth they are an option (default off)."""
-    return (env_state == "perceived") if tool_state is None else bool(tool_state)
+def default_tool_state(env_state: str, tool_state: bool | None, goal_size: int) -> bool:
+    """The tool features are part of the perceived layout (for tasks whose goal vector is xy points, as every
+    registered task's is); with the truth they are an option (default off)."""
+    if tool_state is None:
+        return env_state == "perceived" and goal_size % 2 == 0
+    return bool(tool_state)
 
 
 def environment_state_names(max_blocks: int, goal_size: int, env_state: str = "truth", tool_state: bool = False,

@@ -44,6 +44,9 @@ class EvalConfig:
     workers: int = 1  # parallel processes (one render context each)
     videos: int = 0  # save the first N episodes of every cell as DIR/videos/<task>_level<L>/seed_<S>.mp4
     merge: str = ""  # DIR,DIR,...: combine finished runs of one policy on disjoint cells into output_dir (no runs)
+    # what a learned policy sees as observation.environment_state: perceived (the camera pipeline's object state)
+    # | truth (the simulator's block poses: an ablation, for checkpoints trained on it)
+    env_state: str = "perceived"
 
 
 def _levels(value, where: str) -> list[int]:
@@ -100,6 +103,12 @@ def _cells(cfg: EvalConfig) -> list[tuple[str, int]]:
                 raise ConfigError(f"unknown task {t!r}; expected one of {sorted(names)} or 'all'")
             cells += [(t, lv) for lv in _levels(levels, where) if (t, lv) not in cells]
     cfg.policy.check()
+    from rx200_learn.envs.state_layout import check_env_state
+
+    try:
+        check_env_state(cfg.env_state)
+    except ConfigError as exc:
+        raise ConfigError(f"--{exc}") from None
     if cfg.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.workers < 1:
@@ -108,7 +117,7 @@ def _cells(cfg: EvalConfig) -> list[tuple[str, int]]:
 
 
 def _run_chunk(task: str, level: int, seeds: list[int], spec: PolicySpec, video_dir: str | None,
-               video_seeds: tuple[int, ...]) -> list[dict]:
+               video_seeds: tuple[int, ...], env_state: str = "perceived") -> list[dict]:
     """Worker: one env and one policy, several seeds of one cell."""
     import gymnasium as gym
 
@@ -117,7 +126,7 @@ def _run_chunk(task: str, level: int, seeds: list[int], spec: PolicySpec, video_
     from rx200_learn.envs.rollout import run_policy
     from rx200_learn.eval.video import VideoWriter
 
-    env = gym.make(env_id(task), level=level, **spec.env_kwargs())
+    env = gym.make(env_id(task), level=level, **spec.env_kwargs(env_state))
     out = []
     try:
         make_policy = spec.factory(env)
@@ -177,10 +186,10 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
         if cfg.workers <= 1:
             for t, lv, ss in jobs:
                 for s in ss:
-                    done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds))
+                    done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds, cfg.env_state))
         else:
             with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
-                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds) for t, lv, ss in jobs]
+                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state) for t, lv, ss in jobs]
                 for f in as_completed(futs):
                     done(f.result())
     finally:

@@ -73,18 +73,21 @@ class PolicySpec:
                 raise ConfigError(f"--policy.path={self.path!r} is not a recorded dataset (no meta/info.json); "
                                   f"replay needs the dataset the actions come from")
 
-    def env_kwargs(self) -> dict:
-        """Env settings the policy needs: pixels only for policies that look at them, at the checkpoint's size."""
+    def env_kwargs(self, env_state: str = "perceived") -> dict:
+        """Env settings the policy needs: pixels only for policies that look at them, at the checkpoint's size; the
+        ``env_state`` kind for a checkpoint (the others do not read environment_state: they get the truth layout,
+        which costs no render)."""
         if self.type != "lerobot":
-            return {"render_pixels": False}
+            return {"render_pixels": False, "env_state": "truth"}
         feats = _checkpoint_config(self.path).get("input_features", {})
         extra = sorted(k for k in feats if k.startswith("observation.images.") and k != IMAGE_KEY)
         if extra:
             raise ConfigError(f"{self.path}: the checkpoint reads {extra}; rx200 envs provide only {IMAGE_KEY}")
         if IMAGE_KEY not in feats:
-            return {"render_pixels": False}
+            return {"render_pixels": False, "env_state": env_state}
         _c, h, w = feats[IMAGE_KEY]["shape"]
-        return {"obs_width": int(w), "obs_height": int(h), "obs_crop": Fraction(w, h) != Fraction(16, 9)}
+        return {"obs_width": int(w), "obs_height": int(h), "obs_crop": Fraction(w, h) != Fraction(16, 9),
+                "env_state": env_state}
 
     def factory(self, env) -> Callable[[], object]:
         """``make_policy()`` for one env, called after each reset (adapters that are costly to load are loaded
@@ -99,7 +102,7 @@ class PolicySpec:
 
             adapter = LeRobotPolicy(self.path, self.device, n_action_steps=self.n_action_steps,
                                     temporal_ensemble_coeff=self.temporal_ensemble_coeff,
-                                    max_blocks=getattr(u, "max_blocks", None))
+                                    max_blocks=getattr(u, "max_blocks", None), env_state=getattr(u, "env_state", None))
 
             def lerobot():
                 adapter.task = u.task_description

@@ -30,7 +30,8 @@ class LeRobotPolicy:
     default: the envs' default)."""
 
     def __init__(self, path: str | Path, device: str = "cpu", task: str = "", n_action_steps: int | None = None,
-                 temporal_ensemble_coeff: float | None = None, max_blocks: int | None = None):
+                 temporal_ensemble_coeff: float | None = None, max_blocks: int | None = None,
+                 env_state: str | None = None):
         path = Path(path)
         if not (path / "config.json").is_file():
             raise ConfigError(f"{path}: not a LeRobot pretrained policy directory (no config.json); pass e.g. "
@@ -42,6 +43,7 @@ class LeRobotPolicy:
         if max_blocks is None:
             from rx200_learn.envs.rx200_env import MAX_BLOCKS as max_blocks
         self.path, self.device, self.task, self.max_blocks = path, device, task, int(max_blocks)
+        self.env_state = env_state  # the env's kind of environment_state (for the error message), None: unknown
         cfg = PreTrainedConfig.from_pretrained(str(path))
         cfg.device = device
         if n_action_steps is not None:
@@ -81,6 +83,12 @@ class LeRobotPolicy:
         if self.env_state_size is None or state is None or np.shape(state)[-1] == self.env_state_size:
             return obs
         n = np.shape(state)[-1]
+        if n != self._checked_size and self.env_state == "perceived":
+            raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} values; "
+                              f"the env gives the perceived object state of {n}. The checkpoint was trained on "
+                              f"another layout: on the simulator's truth (evaluate it as that ablation with "
+                              f"--env_state=truth; lerobot-eval: --env.env_state=truth), or on another task or "
+                              f"max_blocks")
         if n != self._checked_size:  # the layout check once per env-state length, not every step
             goal = n - BLOCK_STRIDE * self.max_blocks
             layouts = {} if goal < 0 or goal % 2 else {

@@ -14,6 +14,7 @@ from rx200_learn.data.record import plan, record
 from rx200_learn.data.sources import ReplaySourceConfig
 from rx200_learn.data.store import read_records
 from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.envs.state_layout import TRUTH_KEY
 from rx200_learn.errors import ConfigError
 
 
@@ -85,8 +86,10 @@ def test_replay_source_reproduces_an_episode(recorded, tmp_path):
     a, b = table(root), table(out)
     a = a[a.episode_index == 1].reset_index(drop=True)
     assert len(a) == len(b)
-    for k in (ACTION_KEY, STATE_KEY, ENV_STATE_KEY):
+    for k in (ACTION_KEY, STATE_KEY, TRUTH_KEY):
         np.testing.assert_array_equal(np.stack(a[k]), np.stack(b[k]))
+    # the replay draws the camera's depth noise anew: the perceived state agrees to the detector's noise
+    np.testing.assert_allclose(np.stack(a[ENV_STATE_KEY]), np.stack(b[ENV_STATE_KEY]), atol=3.0)
     assert b.iloc[-1]["next.success"]
 
 

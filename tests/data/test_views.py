@@ -40,7 +40,7 @@ def test_lowdim_view_refuses_a_folder_it_did_not_write(tmp_path):
         lowdim_view(tmp_path / "nothing", tmp_path / "v")
 
 
-def test_tool_view_appends_the_tool_features_with_their_stats(recorded, tmp_path):
+def test_tool_view_appends_the_tool_features_with_their_stats(recorded_truth, tmp_path):
     import json
 
     from lerobot.datasets.compute_stats import get_feature_stats
@@ -48,7 +48,7 @@ def test_tool_view_appends_the_tool_features_with_their_stats(recorded, tmp_path
 
     from rx200_learn.envs.tool_state import tool_state, tool_state_names, tool_state_size
 
-    src, _summary = recorded
+    src, _summary = recorded_truth
     plain = LeRobotDataset("local/src", root=lowdim_view(src, tmp_path / "plain"))
     view = lowdim_view(src, tmp_path / "tool", tool_state=True)
     wide = LeRobotDataset("local/tool", root=view)
@@ -82,12 +82,12 @@ def test_tool_view_appends_the_tool_features_with_their_stats(recorded, tmp_path
     assert LeRobotDataset("local/again", root=view).meta.features["observation.environment_state"]["shape"][0] == n
 
 
-def test_near_field_view_appends_both_groups(recorded, tmp_path):
+def test_near_field_view_appends_both_groups(recorded_truth, tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from rx200_learn.envs.tool_state import tool_state, tool_state_names
 
-    src, _summary = recorded
+    src, _summary = recorded_truth
     with pytest.raises(ConfigError, match="tool_state=True"):
         lowdim_view(src, tmp_path / "bad", near_field=True)
     tool = LeRobotDataset("local/tool", root=lowdim_view(src, tmp_path / "tool", tool_state=True))

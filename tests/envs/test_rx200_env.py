@@ -100,12 +100,19 @@ def test_spaces_and_dtypes(env):
     img = obs["pixels"]["overhead"]
     assert img.shape == (180, 320, 3) and img.dtype == np.uint8
     assert obs["agent_pos"].shape == (6,) and obs["agent_pos"].dtype == np.float32
-    state = obs["environment_state"]
-    assert state.dtype == np.float32 and state.shape == (5 * MAX_BLOCKS + 1,)
+    state = obs["environment_state"]  # perceived: slots, goal (1 value: no tool features), [seen, held, large]
+    assert u.env_state == "perceived" and not u.tool_state
+    assert state.dtype == np.float32 and state.shape == (5 * MAX_BLOCKS + 1 + 3 * MAX_BLOCKS,)
     block = u.world.block_states()[0]
-    np.testing.assert_allclose(state[:5], [*block.position, block.yaw, 1.0], atol=1e-3)
+    np.testing.assert_allclose(state[:3], block.position, atol=3.0)  # the camera's view of the cube
+    assert abs((state[3] - block.yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4) < np.radians(3) and state[4] == 1.0
     assert not state[5:5 * MAX_BLOCKS].any()  # empty slots
-    assert state[-1] == 50.0  # the goal vector
+    assert state[5 * MAX_BLOCKS] == 50.0  # the goal vector
+    assert state[5 * MAX_BLOCKS + 1] == 1.0 and state[5 * MAX_BLOCKS + 2] == 0.0  # seen, not held
+    truth = info["truth_state"]  # the simulator's truth, outside the observation
+    assert truth.shape == (5 * MAX_BLOCKS + 1,)
+    np.testing.assert_allclose(truth[:5], [*block.position, block.yaw, 1.0], atol=1e-3)
+    assert not truth[5:5 * MAX_BLOCKS].any() and truth[-1] == 50.0
     a = env.action_space
     assert a.shape == (6,) and a.dtype == np.float32
     np.testing.assert_allclose(a.low, [*u.world.robot.joint_lower, 0.0], atol=1e-6)
@@ -163,20 +170,21 @@ def test_time_limit(hz, steps):
 def test_render_and_info(env):
     obs, info = env.reset(seed=3)
     assert np.array_equal(env.render(), obs["pixels"]["overhead"])
-    assert set(info) == {"is_success", "score", "reason", "task"}
+    assert set(info) == {"is_success", "score", "reason", "task", "truth_state"}
     assert info["task"] == env.unwrapped.task_description == f"lift the {env.unwrapped.episode.goal['colour']} block"
     assert info["is_success"] is False and info["reason"] == "block not lifted"
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert np.array_equal(env.render(), obs["pixels"]["overhead"])
     assert isinstance(reward, float) and reward == pytest.approx(info["score"] - 0.0)
-    assert set(info) == {"is_success", "score", "reason", "task"}
+    assert set(info) == {"is_success", "score", "reason", "task", "truth_state"}
 
 
 def test_terminated_on_success():
     e = gym.make(INSTANT, reward="score", render_mode=None)
     try:
         obs, info = e.reset(seed=0)
-        assert info["is_success"] and obs["environment_state"].shape == (5 * MAX_BLOCKS,)  # no goal vector
+        assert info["is_success"] and info["truth_state"].shape == (5 * MAX_BLOCKS,)  # no goal vector
+        assert obs["environment_state"].shape == (e.unwrapped.state_size,)
         assert e.render() is None
         _, reward, terminated, truncated, info = e.step(e.unwrapped.world.robot.sleep_pose.tolist() + [1.0])
         assert terminated and not truncated and info["is_success"] and info["reason"] == "" and reward == 1.0
@@ -228,12 +236,14 @@ def test_out_of_range_actions_are_clipped(env):
 
 
 def test_episode_option_replays_an_episode(env):
-    first, _ = env.reset(seed=5)
+    first, first_info = env.reset(seed=5)
     ep = env.unwrapped.episode
     env.reset(seed=6)
-    obs, _ = env.reset(options={"episode": ep})
+    obs, info = env.reset(options={"episode": ep})
     assert env.unwrapped.episode is ep
-    np.testing.assert_allclose(obs["environment_state"], first["environment_state"], atol=1e-4)
+    np.testing.assert_allclose(info["truth_state"], first_info["truth_state"], atol=1e-4)
+    # the camera's depth noise is drawn anew (no seed given): the perceived state agrees to the detector's noise
+    np.testing.assert_allclose(obs["environment_state"], first["environment_state"], atol=2.0)
 
 
 def test_block_overflow_is_a_clear_error():

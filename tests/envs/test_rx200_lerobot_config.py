@@ -38,9 +38,14 @@ def test_registered_choice_and_features():
     assert cfg.features == {
         "action": PolicyFeature(FeatureType.ACTION, (6,)),
         "agent_pos": PolicyFeature(FeatureType.STATE, (6,)),
-        "environment_state": PolicyFeature(FeatureType.ENV, (5 * MAX_BLOCKS + 1,)),
+        "environment_state": PolicyFeature(FeatureType.ENV, (5 * MAX_BLOCKS + 1 + 3 * MAX_BLOCKS,)),  # perceived
         "pixels/overhead": PolicyFeature(FeatureType.VISUAL, (180, 320, 3)),
     }
+    truth = RX200EnvConfig(task=REACH, level=1, env_state="truth")
+    assert truth.features["environment_state"].shape == (5 * MAX_BLOCKS + 1,)
+    assert truth.gym_kwargs["env_state"] == "truth" and cfg.gym_kwargs["env_state"] == "perceived"
+    with pytest.raises(ConfigError, match="env_state must be one of"):
+        RX200EnvConfig(task=REACH, env_state="oracle")
     policy = env_to_policy_features(cfg)
     assert policy["observation.images.overhead"].shape == (3, 180, 320)
     assert cfg.gym_kwargs["control_hz"] == 15 and cfg.gym_kwargs["render_mode"] == "rgb_array"
@@ -48,8 +53,10 @@ def test_registered_choice_and_features():
     assert ds["action"]["names"] == ds["observation.state"]["names"] == list(ACTION_NAMES)
     assert ACTION_NAMES == ("waist.pos", "shoulder.pos", "elbow.pos", "wrist_angle.pos", "wrist_rotate.pos",
                             "gripper.pos")
-    assert ds["observation.environment_state"]["names"][:5] == ["block0.x", "block0.y", "block0.z", "block0.yaw",
-                                                                "block0.present"]
+    names = ds["observation.environment_state"]["names"]
+    assert names[:5] == ["block0.x", "block0.y", "block0.z", "block0.yaw", "block0.present"]
+    assert names[5 * MAX_BLOCKS] == "goal0" and names[5 * MAX_BLOCKS + 1:5 * MAX_BLOCKS + 4] == [
+        "block0.seen", "block0.held", "block0.large"]
 
 
 @pytest.mark.skipif(not HAS_REGISTRY, reason="rx200_learn.tasks.registry not there yet")
@@ -79,7 +86,7 @@ def test_lerobot_factory_builds_a_working_vector_env():
         batch = preprocess_observation(obs)
         assert batch["observation.images.overhead"].shape == (1, 3, 180, 320)
         assert batch["observation.state"].shape == (1, 6)
-        assert batch["observation.environment_state"].shape == (1, 5 * MAX_BLOCKS + 1)
+        assert batch["observation.environment_state"].shape == (1, 5 * MAX_BLOCKS + 1 + 3 * MAX_BLOCKS)
         for step in range(1, 7):
             obs, reward, terminated, truncated, info = vec.step(np.zeros((1, 6), np.float32))
             assert truncated[0] == (step == 6) and not terminated[0]

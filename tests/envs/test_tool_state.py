@@ -86,8 +86,8 @@ def test_names_and_size_agree(max_blocks, goal):
 
 
 def test_env_appends_the_tool_features_after_the_goal():
-    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
-    tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True)
+    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth")
+    tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", tool_state=True)
     try:
         n, m = plain.unwrapped.state_size, plain.unwrapped.max_blocks
         g = plain.unwrapped.goal_size
@@ -115,8 +115,8 @@ def test_env_appends_the_tool_features_after_the_goal():
 
 def test_env_appends_the_near_field_group_only_with_the_tool_features():
     with pytest.raises(ValueError, match="tool_state=True"):
-        gym.make(env_id("click_to_grab"), level=1, render_pixels=False, near_field=True)
-    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True, near_field=True)
+        gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", near_field=True)
+    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", tool_state=True, near_field=True)
     try:
         n, m, g = env.unwrapped.state_size, env.unwrapped.max_blocks, env.unwrapped.goal_size
         plain = n - tool_state_size(m, g, True)
@@ -132,16 +132,16 @@ def test_env_appends_the_near_field_group_only_with_the_tool_features():
 def test_lerobot_env_config_carries_the_option():
     from rx200_learn.envs.lerobot_config import RX200EnvConfig
 
-    plain = RX200EnvConfig(task="click_to_grab")
-    cfg = RX200EnvConfig(task="click_to_grab", tool_state=True)
+    plain = RX200EnvConfig(task="click_to_grab", env_state="truth")
+    cfg = RX200EnvConfig(task="click_to_grab", env_state="truth", tool_state=True)
     extra = tool_state_size(cfg.max_blocks, 4)
     assert cfg.features["environment_state"].shape[0] == plain.features["environment_state"].shape[0] + extra
     assert cfg.gym_kwargs["tool_state"] is True and plain.gym_kwargs["tool_state"] is False
     names = cfg.dataset_features()["observation.environment_state"]["names"]
     assert len(names) == cfg.features["environment_state"].shape[0] and names[-extra:] == tool_state_names(16, 4)
-    near = RX200EnvConfig(task="click_to_grab", tool_state=True, near_field=True)
+    near = RX200EnvConfig(task="click_to_grab", env_state="truth", tool_state=True, near_field=True)
     assert near.gym_kwargs["near_field"] is True and cfg.gym_kwargs["near_field"] is False
     assert near.features["environment_state"].shape[0] == plain.features["environment_state"].shape[0] + \
         tool_state_size(16, 4, near_field=True)
     with pytest.raises(ConfigError, match="tool_state=true"):
-        RX200EnvConfig(task="click_to_grab", near_field=True)
+        RX200EnvConfig(task="click_to_grab", env_state="truth", near_field=True)
