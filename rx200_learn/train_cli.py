@@ -9,6 +9,7 @@
     rx200-train ... --inputs=state,environment_state,tool # + the tool point and each block relative to it
     rx200-train ... --inputs=state,environment_state,tool,near  # + their near-field copy (tanh(offset / 30 mm))
     rx200-train --policy.path=CKPT ... --steps=N --cosine_lr=1e-4  # AdamW, warm-up, cosine decay to 1 % over N
+    rx200-train ... --inputs=state,environment_state,tool --env_state=truth  # the simulator's truth (an ablation)
 
 Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
 the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto).
@@ -44,7 +45,7 @@ DEFAULTS = {
     "wandb.enable": "false",
     "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
 }
-OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr")
+OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr", "env_state")
 COSINE_WARMUP_STEPS = 300  # --cosine_lr: linear warm-up (at most a tenth of the run), then cosine decay
 COSINE_FLOOR = 0.01  # --cosine_lr: the learning rate decays to this fraction of the peak by the last step
 INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.environment_state",
@@ -97,15 +98,20 @@ def _groups(inputs: str) -> list[str]:
     return [n.strip() for n in inputs.split(",") if n.strip()]
 
 
-def input_features(root: str | Path, inputs: str) -> str:
+def input_features(root: str | Path, inputs: str, truth: bool = False) -> str:
     """--policy.input_features as JSON for the comma-separated groups (state, environment_state, images, depth)
-    or feature keys in ``inputs``, with the shapes LeRobot derives from the dataset at ``root``."""
+    or feature keys in ``inputs``, with the shapes LeRobot derives from the dataset at ``root`` (``truth``: its
+    truth.environment_state as environment_state)."""
     import json
 
     from lerobot.configs.types import FeatureType
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    if truth:
+        from rx200_learn.data.views import with_truth
+
+        info = with_truth(info, root)
     names = _groups(inputs)
     near = NEAR_GROUP in names
     if near:
@@ -199,8 +205,19 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     preset_inputs = flags.pop("inputs", None)  # a preset may choose the inputs too; the command line wins
     inputs = own.get("inputs", preset_inputs)
     trainer = "lerobot.scripts.lerobot_train"
+    env_state = own.get("env_state", "perceived")
+    if env_state not in ("perceived", "truth"):
+        raise ConfigError(f"--env_state must be perceived (the dataset's environment_state, as recorded) or truth "
+                          f"(the simulator's truth it keeps under truth.environment_state: an ablation), got "
+                          f"{env_state!r}")
+    truth = env_state == "truth"
+    if truth and not inputs:
+        raise ConfigError("--env_state=truth trains on a view of the dataset: name the inputs, e.g. "
+                          "--inputs=state,environment_state,tool")
     if inputs:
-        flags["policy.input_features"] = input_features(root, inputs)
+        flags["policy.input_features"] = input_features(root, inputs, truth)
+        if truth and "observation.images." in flags["policy.input_features"]:
+            raise ConfigError("--env_state=truth is for policies without images (its training view drops the videos)")
         if "observation.images." not in flags["policy.input_features"]:
             trainer = "rx200_learn.data.memory"  # lerobot-train, the frame table in memory (~10x faster reads)
             if own.get("print_command") != "true":
@@ -209,7 +226,7 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
                 groups = _groups(inputs)
                 flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in groups,
-                                                        near_field=NEAR_GROUP in groups))
+                                                        near_field=NEAR_GROUP in groups, truth=truth))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     args = [f"--{k}={v}" for k, v in flags.items()]

@@ -5,7 +5,10 @@ frame per sample (on this CPU decoding cost more than the update of a low-dimens
 ``lowdim_view(src, dst, tool_state=True)`` also appends the tool features (``rx200_learn.envs.tool_state``: the tool
 point, and each block and goal point relative to it) to ``observation.environment_state``, computed from each frame's
 ``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them;
-``near_field=True`` appends the near-field group as well (training input group ``near``)."""
+``near_field=True`` appends the near-field group as well (training input group ``near``).
+``lowdim_view(src, dst, truth=True)`` (rx200-train ``--env_state=truth``, an ablation) puts the simulator's truth that a
+perceived-state recording keeps under ``truth.environment_state`` in place of ``observation.environment_state`` (the
+tool features, if asked for, are then computed from the truth)."""
 
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ from pathlib import Path
 
 from rx200_learn.data.features import ENV_STATE_KEY, STATE_KEY
 from rx200_learn.data.store import is_dataset
+from rx200_learn.envs.state_layout import TRUTH_KEY
 from rx200_learn.envs.tool_state import BLOCK_STRIDE, check_near_field, tool_state_names
 from rx200_learn.envs.tool_state import tool_state as tool_features
 from rx200_learn.errors import ConfigError
@@ -31,9 +35,11 @@ def _link_or_copy(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def _fingerprint(src: Path, tool_state: bool, near_field: bool = False) -> dict:
+def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: bool = False) -> dict:
     info = src / "meta" / "info.json"
     note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size}
+    if truth:
+        note["truth"] = True
     if tool_state:
         note["tool_state"] = True
     if near_field:
@@ -74,6 +80,26 @@ def _check_tool_source(src: Path, info: dict) -> int:
     return max_blocks
 
 
+def with_truth(info: dict, src: Path | str = "") -> dict:
+    """``info`` with TRUTH_KEY's feature as environment_state (and TRUTH_KEY gone); ConfigError without one."""
+    feats = info["features"]
+    if TRUTH_KEY not in feats:
+        raise ConfigError(f"{src}: --env_state=truth needs {TRUTH_KEY} (the simulator's truth that a perceived-state "
+                          f"recording keeps), which this dataset lacks: a real-arm or truth-state recording")
+    out = {k: v for k, v in feats.items() if k != TRUTH_KEY}
+    out[ENV_STATE_KEY] = feats[TRUTH_KEY]
+    return {**info, "features": out}
+
+
+def _swap_truth_columns(table, prefix: str = ""):
+    """A parquet table with ``{prefix}TRUTH_KEY...`` columns renamed to ``{prefix}ENV_STATE_KEY...`` (the old
+    environment_state columns dropped)."""
+    old = [c for c in table.column_names if c.startswith(prefix + ENV_STATE_KEY)]
+    table = table.drop(old)
+    return table.rename_columns([prefix + ENV_STATE_KEY + c[len(prefix + TRUTH_KEY):]
+                                 if c.startswith(prefix + TRUTH_KEY) else c for c in table.column_names])
+
+
 def _with_tool_state(table, max_blocks: int, near_field: bool):
     """The data table with the tool features appended to each frame's environment_state."""
     import numpy as np
@@ -102,10 +128,12 @@ def _episode_stats_columns(table, wide_by_episode: dict):
     return table
 
 
-def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near_field: bool = False) -> Path:
+def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near_field: bool = False,
+                truth: bool = False) -> Path:
     """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``;
     with ``tool_state`` the tool features are appended to environment_state, with ``near_field`` (which needs
-    ``tool_state``) their near-field group too (module docstring)."""
+    ``tool_state``) their near-field group too, with ``truth`` the simulator's truth is environment_state (module
+    docstring)."""
     import numpy as np
     import pyarrow.parquet as pq
 
@@ -114,13 +142,15 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
     note = dst / VIEW_NOTE
-    if note.is_file() and json.loads(note.read_text()) == _fingerprint(src, tool_state, near_field):
+    if note.is_file() and json.loads(note.read_text()) == _fingerprint(src, tool_state, near_field, truth):
         return dst
     if dst.exists():
         if not note.is_file():
             raise ConfigError(f"{dst} exists and is not a dataset view written here; remove it or pick another path")
         shutil.rmtree(dst)
     info = json.loads((src / "meta" / "info.json").read_text())
+    if truth:
+        info = with_truth(info, src)
     max_blocks = _check_tool_source(src, info) if tool_state else 0
     videos = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
     tmp = dst.with_name(dst.name + ".partial")
@@ -129,8 +159,15 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     wide_by_episode: dict[int, np.ndarray] = {}
     for path in files:  # data first: the episodes' stats are recomputed from the widened frames
         rel = path.relative_to(src)
-        if tool_state and rel.parts[0] == "data" and path.suffix == ".parquet":
-            table, wide = _with_tool_state(pq.read_table(path), max_blocks, near_field)
+        if (tool_state or truth) and rel.parts[0] == "data" and path.suffix == ".parquet":
+            table = pq.read_table(path)
+            if truth:
+                table = _swap_truth_columns(table)
+            if not tool_state:
+                (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+                pq.write_table(table, tmp / rel)
+                continue
+            table, wide = _with_tool_state(table, max_blocks, near_field)
             episodes = np.asarray(table.column("episode_index").to_pylist())
             wide_by_episode.update({int(e): wide[episodes == e] for e in np.unique(episodes)})
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -138,13 +175,15 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     for path in files:
         rel = path.relative_to(src)
         if rel.parts[0] == "videos" or rel.as_posix() in ("meta/info.json", "meta/stats.json") or (
-                tool_state and rel.parts[0] == "data" and path.suffix == ".parquet"):
+                (tool_state or truth) and rel.parts[0] == "data" and path.suffix == ".parquet"):
             continue
         if rel.parts[:2] == ("meta", "episodes") and path.suffix == ".parquet":
             table = pq.read_table(path)
             keep = [c for c in table.column_names if not any(c.startswith((f"videos/{k}/", f"stats/{k}/"))
                                                              for k in videos)]
             table = table.select(keep)
+            if truth:
+                table = _swap_truth_columns(table, "stats/")
             if tool_state:
                 table = _episode_stats_columns(table, wide_by_episode)
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -160,6 +199,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     stats_path = src / "meta" / "stats.json"
     if stats_path.is_file():
         stats = {k: v for k, v in json.loads(stats_path.read_text()).items() if k not in videos}
+        if truth:
+            stats[ENV_STATE_KEY] = stats.pop(TRUTH_KEY)
         if tool_state:
             from lerobot.datasets.compute_stats import get_feature_stats
 
@@ -167,6 +208,6 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
             stats[ENV_STATE_KEY] = {k: np.asarray(v).tolist()
                                     for k, v in get_feature_stats(every, axis=0, keepdims=False).items()}
         (tmp / "meta" / "stats.json").write_text(json.dumps(stats, indent=4))
-    (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src, tool_state, near_field)))
+    (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src, tool_state, near_field, truth)))
     tmp.rename(dst)
     return dst

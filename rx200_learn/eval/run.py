@@ -189,7 +189,8 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
                     done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds, cfg.env_state))
         else:
             with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
-                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state) for t, lv, ss in jobs]
+                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state)
+                        for t, lv, ss in jobs]
                 for f in as_completed(futs):
                     done(f.result())
     finally:

@@ -116,7 +116,8 @@ def test_env_appends_the_tool_features_after_the_goal():
 def test_env_appends_the_near_field_group_only_with_the_tool_features():
     with pytest.raises(ValueError, match="tool_state=True"):
         gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", near_field=True)
-    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", tool_state=True, near_field=True)
+    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", tool_state=True,
+                   near_field=True)
     try:
         n, m, g = env.unwrapped.state_size, env.unwrapped.max_blocks, env.unwrapped.goal_size
         plain = n - tool_state_size(m, g, True)
