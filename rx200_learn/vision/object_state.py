@@ -30,6 +30,7 @@ Absent slots are all zeros.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -268,6 +269,9 @@ class ObjectStatePerception:
         self.calibration: Calibration | None = None
         self.camera: CameraModel | None = None  # the calibrated camera at stream_size
         self.depth: np.ndarray | None = None  # the last depth frame looked at
+        # CPU seconds of this thread: perception (detection + tracking) and getting the frames (the sim's render);
+        # steps and looks since construction (benchmarks/perceived_state.py reads them)
+        self.timing = {"steps": 0, "looks": 0, "perception_cpu_s": 0.0, "frames_cpu_s": 0.0}
 
     def start_episode(self, colour: np.ndarray | None = None, recalibrate: bool = False) -> None:
         """Forget the slots; calibrate from ``colour`` (at ``intrinsics``' size) if not yet or if asked to."""
@@ -292,9 +296,13 @@ class ObjectStatePerception:
         """One control step: look (detect) when ``step % every == 0``, then follow the gripper."""
         if self.camera is None:
             raise PerceptionError("call start_episode() before observe()")
+        t0, frames_s = time.thread_time(), 0.0
         tool, yaw = tool_point_and_yaw(joints)
         if step % self.every == 0:
+            tf = time.thread_time()
             colour, depth = frames()
+            frames_s = time.thread_time() - tf
+            self.timing["looks"] += 1
             if colour.shape[1::-1] != self.stream_size or depth.shape[::-1] != self.stream_size:
                 raise PerceptionError(f"frames are {colour.shape[1]}x{colour.shape[0]} / {depth.shape[1]}x"
                                       f"{depth.shape[0]}, expected {self.stream_size[0]}x{self.stream_size[1]}")
@@ -302,6 +310,10 @@ class ObjectStatePerception:
             det = detect_blocks(colour, depth, self.camera, self.board)
             self.tracker.look(det.blocks, self._surface_z, [np.asarray(r.position) for r in det.rejected], tool)
         self.tracker.follow(tool, yaw, float(gripper))
+        t = self.timing
+        t["steps"] += 1
+        t["frames_cpu_s"] += frames_s
+        t["perception_cpu_s"] += time.thread_time() - t0 - frames_s
 
     def locate(self, uv_full: Sequence[float]) -> np.ndarray:
         """World point (3,) mm under a pixel of the ``intrinsics`` colour stream (e.g. a click), from the last depth
