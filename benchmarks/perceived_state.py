@@ -77,7 +77,7 @@ def run_cell(task: str, level: int, seeds: list[int]) -> dict:
         identity: dict[int, int] = {}
         last: dict[int, int] = {}
 
-        def frame(obs, first: bool = False) -> None:
+        def frame(obs, first: bool = False, identity=identity, last=last) -> None:
             B = u.max_blocks
             s = obs["environment_state"]
             slots = s[:5 * B].reshape(B, 5)
