@@ -7,7 +7,9 @@ FK error, then replay the taught joint waypoints on the simulated arm (the paper
 and gripper toggles, no perception) and check from the world state that the blocks were swapped. Writes
 kinematics_demo.json, teach_and_repeat.mp4 and the first and last frames to the output dir. Then the platform's
 main job in small: the scripted expert solves a task through the camera (expert_<task>.mp4), records a few
-pick_and_sort episodes to a LeRobot dataset (OUTPUT_DIR/dataset) and is evaluated on other seeds (OUTPUT_DIR/eval).
+pick_and_sort episodes to a LeRobot dataset (OUTPUT_DIR/dataset) and is evaluated on other seeds (OUTPUT_DIR/eval);
+the learned policy shipped in models/click_to_grab_act (an ACT trained on the expert's click_to_grab data, seeing the
+perceived object state) is evaluated beside the expert on a few seeds and the two are compared (OUTPUT_DIR/compare).
 
     rx200-demo --output_dir=outputs/demo --seed=0 [--sim=false] [--video=false] [--dataset_episodes=3]
 """
@@ -55,6 +57,8 @@ class DemoConfig:
     level: int = 2
     dataset_episodes: int = 3  # expert pick_and_sort level-1 episodes recorded to OUTPUT_DIR/dataset (0: skip)
     eval_episodes: int = 3  # expert pick_and_sort level-1 episodes evaluated into OUTPUT_DIR/eval (0: skip)
+    learned_episodes: int = 4  # click_to_grab level-1 seeds for the shipped checkpoint vs the expert (0: skip)
+    learned_path: str = ""  # the checkpoint (default: the repository's models/click_to_grab_act)
 
 
 def _solve(p, yaw, q_ref):
@@ -205,7 +209,33 @@ def record_and_evaluate(cfg: DemoConfig, out_dir: Path) -> dict:
         videos = result["per_task"][0]["metrics"]["video_paths"]
         out["eval"] = {"dir": ev.output_dir, "pc_success": g["pc_success"], "n": g["n_episodes"],
                        "table": table(result), "video": videos[0] if videos else None}
+    if cfg.learned_episodes > 0:
+        out["learned"] = learned_vs_expert(cfg, out_dir)
     return out
+
+
+SHIPPED_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "click_to_grab_act"
+
+
+def learned_vs_expert(cfg: DemoConfig, out_dir: Path) -> dict:
+    """The shipped click_to_grab ACT and the expert on the same seeds (rx200-eval), then rx200-compare."""
+    from rx200_learn.eval.compare import compare, markdown
+    from rx200_learn.eval.run import EvalConfig, run, write_results
+    from rx200_learn.policies.factory import PolicySpec
+
+    path = Path(cfg.learned_path) if cfg.learned_path else SHIPPED_CHECKPOINT
+    seed = 2000 + cfg.seed
+    folders = []
+    for name, spec in (("expert", PolicySpec(type="expert")),
+                       ("learned", PolicySpec(type="lerobot", path=str(path), temporal_ensemble_coeff=0.01))):
+        ev = EvalConfig(policy=spec, task="click_to_grab", level="1", episodes=cfg.learned_episodes, seed=seed,
+                        output_dir=str(out_dir / f"eval_{name}"))
+        write_results(Path(ev.output_dir), run(ev))
+        folders.append(ev.output_dir)
+    result = compare(folders)
+    (out_dir / "compare").mkdir(parents=True, exist_ok=True)
+    (out_dir / "compare" / "compare.json").write_text(json.dumps(result, indent=2))
+    return {"checkpoint": str(path), "folders": folders, "table": markdown(result)}
 
 
 SWAP_A, SWAP_B = (-100.0, 225.0), (100.0, 225.0)
@@ -333,6 +363,11 @@ def main(argv: list[str] | None = None) -> int:
         print("    " + e["table"].replace("\n", "\n    "))
         if e["video"]:
             print(f"  video of one evaluated episode: {e['video']}")
+    if "learned" in main_job:
+        e = main_job["learned"]
+        print(f"  the learned policy {e['checkpoint']} (perceived object state) beside the expert on the same seeds "
+              f"(rx200-compare {' '.join(e['folders'])}):")
+        print("    " + e["table"].replace("\n", "\n    "))
     print(f"wrote {path}")
     ok = result.get("sim", {}).get("swapped", True) and result.get("expert", {}).get("success", True)
     return 0 if ok else 1

@@ -83,6 +83,26 @@ def compact(root: Path, repo_id: str, work: Path) -> None:
     swap_in(root, work, packed)
 
 
+def check_same_env_state(sources: list[Path]) -> None:
+    """ConfigError when the datasets hold different kinds of environment_state (perceived / truth): a policy trained
+    on the merge would see two meanings of one input."""
+    import json
+
+    from rx200_learn.envs.state_layout import env_state_of_names
+    from rx200_learn.errors import ConfigError
+
+    kinds = {}
+    for src in sources:
+        feature = json.loads((Path(src) / "meta" / "info.json").read_text())["features"].get(
+            "observation.environment_state")
+        if feature is not None:
+            kinds[str(src)] = env_state_of_names(feature.get("names"))
+    if len(set(kinds.values())) > 1:
+        listed = ", ".join(f"{k} ({v})" for k, v in kinds.items())
+        raise ConfigError(f"cannot merge datasets whose environment_state differs: {listed}. Record them with the "
+                          f"same --env_state (perceived or truth)")
+
+
 def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped: list[dict] | None = None) -> int:
     """Append the datasets ``parts`` (in the order given) to the dataset at ``root`` (created when absent) and
     delete them; episode records are renumbered in the merged order, dropped-episode records joined. Returns
@@ -96,9 +116,10 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
     added = sum(len(read_records(p)) for p in full)
     if not full and not is_dataset(root):
         return 0
+    sources = ([root] if is_dataset(root) else []) + full
+    check_same_env_state(sources)
     work.mkdir(parents=True, exist_ok=True)
     merged = work / f"merged-{uuid.uuid4().hex[:8]}"
-    sources = ([root] if is_dataset(root) else []) + full
     if len(sources) == 1 and sources[0] != root:
         shutil.move(str(sources[0]), str(merged))
     else:

@@ -203,3 +203,36 @@ def test_a_long_recording_packs_its_files_as_it_goes(recorded, tmp_path, monkeyp
     assert s["episodes_in_dataset"] == 2 and packs[0] == 2  # packed after the 2nd commit, before the end
     assert file_count(root) == 1 and load(root).num_episodes == 2
     np.testing.assert_array_equal(np.stack(table(recorded[0])[ACTION_KEY]), np.stack(table(root)[ACTION_KEY]))
+
+
+def test_resuming_with_the_other_kind_of_environment_state_is_refused(recorded):
+    root, _ = recorded  # perceived (the default)
+    with pytest.raises(ConfigError, match="holds the perceived object state.*--env_state=perceived"):
+        plan(small_config(root, resume=True, env_state="truth"))
+    with pytest.raises(ConfigError, match="--env_state must be one of"):
+        plan(small_config(root.parent / "new", env_state="oracle"))
+
+
+def test_merging_datasets_of_both_kinds_is_refused(recorded, recorded_truth):
+    from rx200_learn.data.merge import check_same_env_state
+
+    check_same_env_state([recorded[0], recorded[0]])
+    with pytest.raises(ConfigError, match=r"environment_state differs: .*\(perceived\), .*\(truth\)"):
+        check_same_env_state([recorded[0], recorded_truth[0]])
+
+
+def test_a_recording_keeps_the_truth_beside_the_perceived_state(recorded, recorded_truth):
+    perceived, truth = table(recorded[0]), table(recorded_truth[0])
+    info = json.loads((recorded[0] / "meta" / "info.json").read_text())["features"]
+    assert info[ENV_STATE_KEY]["names"][80:85] == ["goal0", "goal1", "goal2", "goal3", "block0.seen"]
+    assert info[TRUTH_KEY]["names"] == json.loads((recorded_truth[0] / "meta" / "info.json").read_text())[
+        "features"][ENV_STATE_KEY]["names"]
+    assert TRUTH_KEY not in truth.columns
+    # the same seeds: the same layouts (the expert's own camera shares the world's noise stream with the env's, so
+    # its motions, and the truth along them, differ a little between the two recordings)
+    np.testing.assert_allclose(np.stack(perceived[TRUTH_KEY])[0], np.stack(truth[ENV_STATE_KEY])[0], atol=1e-4)
+    env, tru = np.stack(perceived[ENV_STATE_KEY]), np.stack(perceived[TRUTH_KEY])
+    seen = env[:, 85] > 0.5  # slot 0 seen at the last look
+    assert seen.mean() > 0.3
+    assert np.abs(env[seen, :3] - tru[seen, :3]).max() < 3.0  # the one cube, seen by the camera (mm)
+    np.testing.assert_allclose(env[:, 80:84], tru[:, 80:84], atol=3.0)  # the goal, located through the camera

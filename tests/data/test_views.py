@@ -107,3 +107,26 @@ def test_near_field_view_appends_both_groups(recorded_truth, tmp_path):
 def test_tool_view_needs_block_poses(tmp_path):
     with pytest.raises(ConfigError, match="lacks"):
         lowdim_view(SAMPLE, tmp_path / "v", tool_state=True)
+
+
+def test_truth_view_trains_on_the_truth_a_perceived_recording_keeps(recorded, recorded_truth, tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.envs.state_layout import TRUTH_KEY
+
+    src, _ = recorded
+    view = LeRobotDataset("local/t", root=lowdim_view(src, tmp_path / "truth", tool_state=True, truth=True))
+    ref = LeRobotDataset("local/r", root=lowdim_view(recorded_truth[0], tmp_path / "ref", tool_state=True))
+    assert TRUTH_KEY not in view.meta.features
+    assert view.meta.features["observation.environment_state"] == ref.meta.features["observation.environment_state"]
+    from rx200_learn.envs.tool_state import tool_state
+
+    source = LeRobotDataset("local/s", root=lowdim_view(src, tmp_path / "plain"))
+    for i in (0, len(view) // 2, len(view) - 1):
+        truth = source[i][TRUTH_KEY].numpy()
+        expected = np.concatenate([truth, tool_state(source[i]["observation.state"].numpy(), truth, 16)])
+        np.testing.assert_allclose(view[i]["observation.environment_state"].numpy(), expected, atol=1e-4)
+    every = np.stack([view[i]["observation.environment_state"].numpy() for i in range(len(view))])
+    np.testing.assert_allclose(view.meta.stats["observation.environment_state"]["mean"], every.mean(0), atol=1e-2)
+    with pytest.raises(ConfigError, match="needs truth.environment_state"):
+        lowdim_view(recorded_truth[0], tmp_path / "none", truth=True)
