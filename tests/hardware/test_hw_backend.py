@@ -30,10 +30,14 @@ def backend_of(follower, l515, vclock):
         b.camera.disconnect() if b.camera.is_connected else None
 
 
-def test_observations_match_the_sim_env_minus_the_state(backend_of, fake_arm, vclock):
+def test_observations_have_the_sim_envs_keys(backend_of, fake_arm, vclock, board_scene):
     b = backend_of(include_depth=True, max_episode_seconds=1.0)
     obs, info = b.reset(seed=7)
-    assert set(obs) == {"pixels", "agent_pos", "depth"} and info["seed"] == 7
+    assert set(obs) == {"pixels", "agent_pos", "environment_state", "depth"} and info["seed"] == 7
+    assert obs["environment_state"].dtype == np.float32 and obs["environment_state"].shape == (b.state_size,)
+    assert b.observation_space.contains(obs)
+    present = obs["environment_state"][:5 * b.max_blocks].reshape(-1, 5)[:, 4]
+    assert present.sum() == board_scene[4]  # every cube of the board in a slot
     assert obs["pixels"]["overhead"].shape == (180, 320, 3) and obs["pixels"]["overhead"].dtype == np.uint8
     assert obs["depth"]["overhead"].shape == (180, 320, 1) and obs["depth"]["overhead"].dtype == np.uint16
     assert obs["agent_pos"].dtype == np.float32 and obs["agent_pos"].shape == (6,)
@@ -45,6 +49,12 @@ def test_observations_match_the_sim_env_minus_the_state(backend_of, fake_arm, vc
     assert vclock.now() - t0 == pytest.approx(1.0, abs=0.05) and truncated and not terminated
     with pytest.raises(UnsafeMotionError):
         b.step(np.full(6, np.nan))
+
+
+def test_env_state_none_keeps_the_observations_without_the_state(backend_of):
+    b = backend_of(env_state=None, task="click_to_grab")  # no clicks needed without environment_state
+    obs, _ = b.reset()
+    assert set(obs) == {"pixels", "agent_pos"} and "environment_state" not in b.observation_space.spaces
 
 
 def test_a_4_3_observation_is_centre_cropped(backend_of):
@@ -89,10 +99,11 @@ def test_torque_off_for_teaching_then_on_holds_where_the_hand_left_it(backend_of
 
 
 def test_the_recorder_points_the_backend_at_the_arm_through_the_environment(make_follower, fake_arm, l515, tmp_path,
-                                                                           monkeypatch):
+                                                                           monkeypatch, vclock):
     from hw_helpers import PORT
 
     from rx200_learn.hardware.backend import RealArmBackend
+    from rx200_learn.hardware.motion import Clock
 
     robot = make_follower()  # the operator calibrated this arm (id "test") before
     robot.arm.connect()
@@ -101,10 +112,12 @@ def test_the_recorder_points_the_backend_at_the_arm_through_the_environment(make
     for k, v in {"RX200_PORT": PORT, "RX200_ROBOT_ID": "test", "RX200_CALIBRATION_DIR": str(tmp_path / "cal"),
                  "RX200_CAMERA": l515.serial}.items():
         monkeypatch.setenv(k, v)
-    b = RealArmBackend(obs_width=320, obs_height=180, fps=30, include_depth=False)  # what rx200_learn.data passes
+    b = RealArmBackend(obs_width=320, obs_height=180, fps=30, include_depth=False, task="pick_and_sort",
+                       env_state="perceived", clock=Clock(vclock.now, vclock.sleep))  # what rx200_learn.data passes
     try:
         assert b.robot.config.port == PORT and b.robot.is_connected and b.camera.is_connected
-        assert b._observation()["pixels"]["overhead"].shape == (180, 320, 3)
+        obs, _ = b.reset()
+        assert obs["pixels"]["overhead"].shape == (180, 320, 3) and obs["environment_state"].shape == (b.state_size,)
     finally:
         b.robot.config.sleep_on_disconnect = False
         b.close()
