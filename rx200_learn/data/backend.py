@@ -1,7 +1,7 @@
 """Backends: what a Source drives. ``sim``: the gym env ``rx200_learn/<Task>-v0``; ``real``: the arm through
 ``rx200_learn.hardware.backend:RealArmBackend`` (imported only when asked for). Both have reset(seed=None) ->
 (obs, info), step(action) -> (obs, reward, terminated, truncated, info) and close(); the real arm's obs have the
-sim's keys minus ``environment_state``."""
+sim's keys (``environment_state`` perceived from its camera, or left out with env_state None)."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ class BackendSpec:
     max_episode_seconds: float | None = None
     port: str | None = None  # real arm: the U2D2's serial port (None: the backend's default, $RX200_PORT)
     robot_id: str | None = None  # real arm: LeRobot calibration id (None: $RX200_ROBOT_ID or rx200)
-    env_state: str = "perceived"  # sim: perceived | truth (rx200_learn.envs.state_layout)
+    env_state: str | None = "perceived"  # perceived | truth (sim only; rx200_learn.envs.state_layout) | None (real)
 
 
 def make_backend(spec: BackendSpec):
@@ -53,7 +53,8 @@ def make_backend(spec: BackendSpec):
                               f"here: {exc}. Use --backend=sim, or install the hardware extras.") from exc
         return RealArmBackend(obs_width=spec.obs_width, obs_height=spec.obs_height, fps=spec.fps,
                               include_depth=spec.include_depth, max_episode_seconds=spec.max_episode_seconds,
-                              task=spec.task, level=spec.level, port=spec.port, robot_id=spec.robot_id)
+                              task=spec.task, level=spec.level, port=spec.port, robot_id=spec.robot_id,
+                              env_state=spec.env_state)
     raise ConfigError(f"--backend must be one of {list(BACKENDS)}, got {spec.type!r}")
 
 

@@ -57,7 +57,7 @@ class DatasetConfig:
     vcodec: str = "libsvtav1"  # RGB video codec: libsvtav1 (LeRobot's default), h264, hevc
     preset: str | None = None  # encoder speed preset: 0..13 for libsvtav1, ultrafast..veryslow for h264/hevc
     include_depth: bool = False  # also observation.images.overhead_depth (uint16 mm, lossless video)
-    environment_state: bool = True  # sim: observation.environment_state (see --env_state)
+    environment_state: bool = True  # observation.environment_state (see --env_state; the real arm: perceived only)
     compact: bool = True  # at the end, pack the one-file-per-episode commits into LeRobot's default file sizes
 
 
@@ -190,17 +190,20 @@ def plan(cfg: RecordConfig) -> Plan:
     _writable(root)
     if cfg.backend == "real":
         _check_real_backend()
+        if d.environment_state:
+            _check_real_env_state(cfg)
     cfg.source.check(cfg.backend)
     if cfg.ray_address:
         try:
             import ray  # noqa: F401
         except ImportError:
             raise ConfigError("--ray_address needs Ray: pip install 'ray>=2.40'") from None
+    env_state = cfg.env_state if cfg.backend == "sim" or d.environment_state else None  # real: perceive if recorded
     spec = BackendSpec(cfg.backend, cfg.task, cfg.level, cfg.obs_width, cfg.obs_height, d.fps, d.include_depth,
-                       crop, cfg.episode_seconds, cfg.port, cfg.robot_id, cfg.env_state)
+                       crop, cfg.episode_seconds, cfg.port, cfg.robot_id, env_state)
     sim_state = cfg.backend == "sim" and d.environment_state
-    features = dataset_features(cfg.obs_height, cfg.obs_width, _env_state_names(cfg, cfg.env_state) if sim_state
-                                else None, _env_state_names(cfg, "truth") if sim_state and
+    features = dataset_features(cfg.obs_height, cfg.obs_width, _env_state_names(cfg, cfg.env_state) if
+                                d.environment_state else None, _env_state_names(cfg, "truth") if sim_state and
                                 cfg.env_state == "perceived" else None, d.include_depth)
     if cfg.resume and is_dataset(root):
         _check_compatible(root, features, d.fps)
@@ -215,6 +218,19 @@ def _check_real_backend() -> None:
     except ImportError as exc:
         raise ConfigError(f"--backend=real needs {REAL_BACKEND} (the real-arm work), which cannot be imported "
                           f"here: {exc}. Use --backend=sim, or install the hardware extras.") from exc
+
+
+def _check_real_env_state(cfg: RecordConfig) -> None:
+    """The real arm records the perceived state only, and only of tasks whose goal needs no clicks."""
+    from rx200_learn.envs.rx200_env import resolve_task
+
+    if cfg.env_state != "perceived":
+        raise ConfigError(f"--backend=real --env_state={cfg.env_state}: the real arm has no simulator truth; record "
+                          f"--env_state=perceived (the camera's object state) or --dataset.environment_state=false")
+    if hasattr(resolve_task(cfg.task, cfg.level), "observed_goal_vector"):
+        raise ConfigError(f"--backend=real --task={cfg.task}: environment_state's goal comes from clicks on the "
+                          f"camera image, which rx200-record does not take; record with "
+                          f"--dataset.environment_state=false (or give RealArmBackend goal={{'p1': .., 'p2': ..}})")
 
 
 def _check_encoder(vcodec: str, preset) -> None:

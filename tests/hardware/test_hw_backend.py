@@ -129,3 +129,26 @@ def test_the_frames_task_is_the_tasks_instruction():
     assert instruction_for("pick_and_sort") == "sort the blocks: small ones to the left, large ones to the right"
     assert instruction_for("teach_and_repeat") == "teach_and_repeat"  # names the sampled blocks: not on the arm
     assert instruction_for("put the red cube on the tag") == "put the red cube on the tag"
+
+
+def test_rx200_record_backend_real_records_the_perceived_state(backend_of, tmp_path):
+    from rx200_learn.data.features import ENV_STATE_KEY
+    from rx200_learn.data.record import DatasetConfig, RecordConfig, plan
+    from rx200_learn.envs.state_layout import TRUTH_KEY
+    from rx200_learn.errors import ConfigError
+
+    def config(**kw):
+        dataset = DatasetConfig(root=str(tmp_path / "ds"), environment_state=kw.pop("environment_state", True))
+        return RecordConfig(**{"task": "pick_and_sort", "backend": "real", "dataset": dataset, **kw})
+
+    p = plan(config())
+    assert p.backend.env_state == "perceived" and TRUTH_KEY not in p.features
+    assert p.features[ENV_STATE_KEY]["names"] == backend_of(task="pick_and_sort").environment_state_names
+    p = plan(config(environment_state=False))
+    assert p.backend.env_state is None and ENV_STATE_KEY not in p.features
+    with pytest.raises(ConfigError, match="no simulator truth"):
+        plan(config(env_state="truth"))
+    with pytest.raises(ConfigError, match="clicks"):
+        plan(config(task="click_to_grab"))
+    assert plan(config(task="click_to_grab", environment_state=False)).backend.env_state is None
+    assert not list(tmp_path.glob("ds*"))  # nothing written
