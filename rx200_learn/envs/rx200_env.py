@@ -158,6 +158,7 @@ class RX200Env(gym.Env):
             if self.env_state == "perceived" else None
         self._goal = np.zeros(self.goal_size, np.float32)
         self._truth: np.ndarray | None = None
+        self._perception_rng = np.random.default_rng(0)
         self.episode: Episode | None = None
         self.last_result: TaskResult | None = None
         self._steps = 0
@@ -208,6 +209,9 @@ class RX200Env(gym.Env):
                             f"larger max_blocks (LeRobot: --env.max_blocks)")
         world_seed = int(rng.integers(2**63))  # depth noise and domain randomisation
         self.world.reset(episode.layout, seed=world_seed, gripper=1.0)
+        # the perceived state's frames draw their depth noise from a stream of their own: an expert that renders
+        # its own camera acts the same whatever env_state is
+        self._perception_rng = np.random.default_rng([world_seed, 1])
         self.episode, self._steps = episode, 0
         self._instruction = self.task.instruction(episode)
         self.last_result = self.task.evaluate(episode, observe_world(self.world))
@@ -266,7 +270,7 @@ class RX200Env(gym.Env):
         size = STREAM_SIZE
 
         def frames():
-            return w.render_rgb(*size), w.render_depth(*size)
+            return w.render_rgb(*size), w.render_depth(*size, rng=self._perception_rng)
         self.perception.observe(self._steps, w.joint_positions(), w.gripper_position(), frames)
 
     def truth_state(self) -> np.ndarray:

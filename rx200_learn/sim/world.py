@@ -411,16 +411,17 @@ class SimWorld:
         w, h, _, _ = self._observation_window()
         return self._crop(self.render_depth(w, h))
 
-    def render_depth(self, width: int | None = None, height: int | None = None, noise: bool | None = None
-                     ) -> np.ndarray:
-        """Depth along the optical axis (H, W) uint16 mm, aligned with the colour image; 0 = no return."""
+    def render_depth(self, width: int | None = None, height: int | None = None, noise: bool | None = None,
+                     rng: np.random.Generator | None = None) -> np.ndarray:
+        """Depth along the optical axis (H, W) uint16 mm, aligned with the colour image; 0 = no return. The noise
+        is drawn from ``rng`` (default: the world's own stream, seeded at reset)."""
         k = self.camera.intrinsics
         w, h = (k.width, k.height) if width is None else (width, height)
         r = self._renderer(w, h, depth=True)
         r.update_scene(self.data, camera=self._cam_id)
         z = r.render().astype(np.float64) * 1000.0
         noisy = self.config.depth_noise if noise is None else noise
-        return depth_to_uint16(z, self.depth_model, self._rng if noisy else None)
+        return depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
 
     def block_states(self) -> list[BlockState]:
         """Ground-truth poses of the layout's blocks (success checks and tests only)."""

@@ -18,7 +18,9 @@ runs (forward kinematics of the measured joints and the gripper opening).
   on an edge), the cube has left: the slot is absent (zeros) until a cube is detected there again;
 - a cube is held when the gripper closes on it (the measured opening falls, below ``grasp_below``, with the tool
   within ``grasp_xy_mm`` / ``grasp_z_mm`` of the cube's centre): it then follows the tool (the offset at the grasp,
-  and the change of the tool's yaw), and is put down where it is released (opening above ``release_above``); a
+  and the change of the tool's yaw), and is put down where it is released (opening above ``release_above``), on
+  the board or the tracked cube under it; with the arm close, a detection that jumps or changes size is a face
+  partly hidden by a link or a finger and leaves the slot as it was; a
   gripper that closes past ``empty_below`` has missed, and the cube stays where it was.
 
 Layout of the arrays (``slots()``, ``status()``), per slot i in 0..max_blocks-1:
@@ -68,8 +70,8 @@ class TrackerParams:
     refused_mm: float = 15.0  # a region refused as a cube this close (xy) to a slot: the cube fell over
     lost_after: int = 2  # looks with the cube gone before its slot is absent
     near_tool_mm: float = 60.0  # looks leave the slots within this distance (xy) of the tool point alone
-    jump_mm: float = 8.0  # a matched detection this far from the slot, with the tool within arm_near_mm (xy),
-    arm_near_mm: float = 150.0  # is a face partly hidden by the arm: the slot keeps its pose
+    jump_mm: float = 4.0  # a matched detection this far from the slot or of the other size, with the tool within
+    arm_near_mm: float = 150.0  # arm_near_mm (xy), is a face partly hidden by the arm: the slot keeps its pose
 
 
 def _wrap_quarter(yaw: float) -> float:
@@ -152,8 +154,9 @@ class ObjectTracker:
             used_d.add(j)
             used_s.add(i)
             s, b = self.slots[i], blocks[j]
-            if d > p.jump_mm and tool is not None and np.linalg.norm(s.pos[:2] - tool[:2]) < p.arm_near_mm:
-                s.seen = False  # a jump with the arm close: a face cut by a link, not a moved cube (kept, not seen)
+            arm_near = tool is not None and np.linalg.norm(s.pos[:2] - tool[:2]) < p.arm_near_mm
+            if arm_near and (d > p.jump_mm or (b.size == "large") != s.large):
+                s.seen = False  # with the arm close, a face cut by a link or a finger, not a moved cube: kept
                 continue
             s.pos, s.yaw, s.large = centres[j], _wrap_quarter(b.yaw), b.size == "large"
             s.present, s.seen, s.gone = True, True, 0
@@ -186,6 +189,13 @@ class ObjectTracker:
     def _edge(self, s: _Slot) -> float:
         return self.cube_edges["large" if s.large else "small"]
 
+    def _support(self, cube: _Slot) -> float:
+        """Height (mm) of what a released cube lands on: the highest tracked top face under its centre (within
+        half its edge, below the cube) or the board."""
+        tops = [s.pos[2] + self._edge(s) / 2 for s in self.slots if s is not cube and s.present
+                and np.linalg.norm(s.pos[:2] - cube.pos[:2]) < self._edge(cube) / 2 and s.pos[2] < cube.pos[2]]
+        return max(tops, default=0.0)
+
     # ------------------------------------------------------------------------------------------ the gripper
     def follow(self, tool: np.ndarray, tool_yaw: float, opening: float) -> None:
         """Every control step: the tool point (3,) mm and yaw (rad) by forward kinematics of the measured joints,
@@ -206,8 +216,10 @@ class ObjectTracker:
             else:
                 held.pos = tool + held.offset
                 held.yaw = _wrap_quarter(tool_yaw + held.yaw_offset)
-            if held.held and opening > p.release_above:  # let go: the cube stays where it was released
+            if held.held and opening > p.release_above:  # let go: the cube drops onto what is under it
                 held.held, held.offset = False, None
+                held.pos = held.pos.copy()
+                held.pos[2] = self._support(held) + self._edge(held) / 2
             return
         if not (closing and p.empty_below <= opening < p.grasp_below):
             return

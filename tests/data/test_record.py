@@ -228,9 +228,9 @@ def test_a_recording_keeps_the_truth_beside_the_perceived_state(recorded, record
     assert info[TRUTH_KEY]["names"] == json.loads((recorded_truth[0] / "meta" / "info.json").read_text())[
         "features"][ENV_STATE_KEY]["names"]
     assert TRUTH_KEY not in truth.columns
-    # the same seeds: the same layouts (the expert's own camera shares the world's noise stream with the env's, so
-    # its motions, and the truth along them, differ a little between the two recordings)
-    np.testing.assert_allclose(np.stack(perceived[TRUTH_KEY])[0], np.stack(truth[ENV_STATE_KEY])[0], atol=1e-4)
+    # the same seeds: the expert acts the same whatever env_state is (the env's camera has its own noise stream),
+    # so the truth column of the one is the environment_state of the other, to the bit
+    np.testing.assert_array_equal(np.stack(perceived[TRUTH_KEY]), np.stack(truth[ENV_STATE_KEY]))
     env, tru = np.stack(perceived[ENV_STATE_KEY]), np.stack(perceived[TRUTH_KEY])
     seen = env[:, 85] > 0.5  # slot 0 seen at the last look
     assert seen.mean() > 0.3

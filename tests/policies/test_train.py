@@ -70,6 +70,17 @@ def two_episodes(tmp_path_factory):
     return root
 
 
+@pytest.fixture(scope="module")
+def two_episodes_truth(tmp_path_factory):
+    """The same two episodes with the simulator's truth as environment_state (the ablation's layout)."""
+    from rx200_learn.data.record import DatasetConfig, RecordConfig, record
+
+    root = tmp_path_factory.mktemp("rt_truth") / "ds"
+    record(RecordConfig(task="click_to_grab", level=1, episodes=2, seed=0, obs_width=64, obs_height=36,
+                        progress=False, env_state="truth", dataset=DatasetConfig(repo_id="local/rt", root=str(root))))
+    return root
+
+
 @pytest.mark.slow
 def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path, two_episodes):
     root = two_episodes
@@ -145,7 +156,7 @@ def _shorter_chunks_are_executed(ckpt: Path) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("near", [False, True])
-def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes, near):
+def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes_truth, near):
     """--inputs=...,tool(,near): the checkpoint reads environment_state with the tool features (and their
     near-field group); the adapter appends them to a plain env's observation exactly as an env made with
     tool_state=True (near_field=True) does."""
@@ -157,15 +168,16 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
     from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
     out = tmp_path / "train"
-    subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={two_episodes}",
+    subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={two_episodes_truth}",
                     "--preset=act_state_cpu", f"--inputs=state,environment_state,tool{',near' if near else ''}",
                     "--steps=2", "--batch_size=2",
                     "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
                    capture_output=True)
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     feats = json.loads((ckpt / "config.json").read_text())["input_features"]
-    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
-    tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, tool_state=True, near_field=near)
+    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth")
+    tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", tool_state=True,
+                    near_field=near)
     try:
         n = plain.unwrapped.state_size
         extra = tool_state_size(plain.unwrapped.max_blocks, plain.unwrapped.goal_size, near)
@@ -183,6 +195,11 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
         wrong = {**oa, "environment_state": oa["environment_state"][:-1]}
         with pytest.raises(ConfigError, match="expects environment_state of"):
             a.select_action(wrong)
+        perceived = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)  # the default env
+        op, _ = perceived.reset(seed=7)
+        perceived.close()
+        with pytest.raises(ConfigError, match="trained on another layout: on the simulator's truth.*--env_state=truth"):
+            LeRobotPolicy(ckpt, env_state="perceived").select_action(op)
     finally:
         plain.close()
         tool.close()

@@ -131,9 +131,18 @@ def test_a_held_cube_follows_the_tool_and_is_put_down_where_released():
         t.follow(tool + [-200.0, 0.0, 60.0 - 5.0 * k], 0.2, 0.59)
     t.follow(tool + [-200.0, 0.0, 10.0], 0.2, 0.9)  # open: let go
     assert status(t)[1, 1] == 0
-    t.follow(tool + [-200.0, 0.0, 90.0], 0.2, 0.9)  # the tool leaves; the cube stays
-    np.testing.assert_allclose(slots(t)[1, :3], [-100, 200, 29], atol=1e-9)
+    t.follow(tool + [-200.0, 0.0, 90.0], 0.2, 0.9)  # the tool leaves; the cube stays, dropped onto the board
+    np.testing.assert_allclose(slots(t)[1, :3], [-100, 200, 19], atol=1e-9)
     assert len(t.slots) == 2
+
+
+def test_a_cube_released_over_another_lands_on_it():
+    t = tracker()
+    t.look([cube(100, 200), cube(-100, 100, "small")])
+    _grasp(t, np.array([100.0, 200.0, 11.0]))
+    t.follow(np.array([-97.0, 101.0, 43.0]), 0.0, 0.59)  # over the small cube, 4 mm above its top
+    t.follow(np.array([-97.0, 101.0, 43.0]), 0.0, 0.9)
+    np.testing.assert_allclose(slots(t)[1, :3], [-97, 101, 25 + 19], atol=1e-9)
 
 
 def test_a_grasp_that_closes_on_nothing_leaves_the_cube_where_it_was():
