@@ -223,7 +223,11 @@ class RealArmBackend:
         frames = None
         if self.perception is not None:
             colour, depth = self.camera.full_frames()
-            self.perception.start_episode(colour if self.perception.calibration is None else None)
+            try:
+                self.perception.start_episode(colour if self.perception.calibration is None else None)
+            except PerceptionError as exc:
+                raise PerceptionError(f"{exc}. On the real arm, env_state=None (rx200-record: "
+                                      f"--dataset.environment_state=false) leaves environment_state out") from exc
             self._goal = None  # located on the first look
             frames = lambda: stream_frames(colour, depth, self.perception.stream_size)  # noqa: E731
         return self._observation(frames), {"is_success": False, "score": 0.0, "task": self.task_description,

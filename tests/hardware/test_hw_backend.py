@@ -5,6 +5,7 @@ import pytest
 from hw_helpers import joints_of
 
 from rx200_learn.hardware.errors import UnsafeMotionError
+from rx200_learn.vision.object_state import PerceptionError
 
 
 @pytest.fixture
@@ -86,6 +87,35 @@ def test_click_to_grab_needs_its_clicks_on_the_real_arm(backend_of):
 
     with pytest.raises(RX200Error, match="p1"):
         make_real_expert("click_to_grab", backend_of())
+
+
+def test_click_to_grab_without_its_clicks_is_refused_before_anything_is_connected():
+    from rx200_learn.errors import ConfigError
+    from rx200_learn.hardware.backend import RealArmBackend
+
+    no_arm = "/dev/no_such_port"  # refused before the port is opened
+    with pytest.raises(ConfigError, match=r"needs goal=\{'p1': \[u, v\], 'p2': \[u, v\]\}.*env_state=None"):
+        RealArmBackend(task="click_to_grab", port=no_arm)
+    with pytest.raises(ConfigError, match="needs goal="):
+        RealArmBackend(task="click_to_grab", goal={"p1": [640.0, 360.0]}, port=no_arm)
+    with pytest.raises(ConfigError, match=r"goal\['p2'\] must be a pixel"):
+        RealArmBackend(task="click_to_grab", goal={"p1": [640.0, 360.0], "p2": [float("nan"), 1.0]}, port=no_arm)
+    with pytest.raises(ConfigError, match="the real arm has none"):
+        RealArmBackend(task="pick_and_sort", env_state="truth", port=no_arm)
+
+
+def test_the_goal_comes_from_the_clicks_located_on_the_depth(backend_of, board_scene):
+    clicked = np.array([[600.0, 300.0], [700.0, 400.0]])  # pixels of the 1280x720 colour stream
+    b = backend_of(task="click_to_grab", goal={"p1": clicked[0].tolist(), "p2": clicked[1].tolist()})
+    obs, _ = b.reset()
+    goal = obs["environment_state"][5 * b.max_blocks:5 * b.max_blocks + 4].reshape(2, 2)
+    points = np.array([b.perception.locate(uv) for uv in clicked])
+    np.testing.assert_allclose(goal, points[:, :2], atol=1e-3)
+    uv, _ = board_scene[3].project(points)  # the true camera sees the located points under the clicks
+    assert np.max(np.linalg.norm(uv - clicked, axis=1)) < 3.0
+    b = backend_of(task="click_to_grab", goal={"p1": [5000.0, 300.0], "p2": [700.0, 400.0]})
+    with pytest.raises(PerceptionError, match="could not locate the goal"):
+        b.reset()
 
 
 def test_torque_off_for_teaching_then_on_holds_where_the_hand_left_it(backend_of, fake_arm, vclock):
