@@ -116,6 +116,7 @@ class RealArmBackend:
 
             k = getattr(self.camera, "intrinsics_full", None)
             if k is None:
+                self.close()
                 raise PerceptionError("the camera gives no colour intrinsics (intrinsics_full): is it connected?")
             self.perception = ObjectStatePerception(board or load_board(), k, self.max_blocks)
         self._steps = 0
@@ -128,7 +129,6 @@ class RealArmBackend:
         from rx200_learn.envs.tool_state import check_near_field
 
         max_blocks = MAX_BLOCKS if max_blocks is None else max_blocks
-
         if env_state is not None and check_env_state(env_state) == "truth":
             raise ConfigError("env_state='truth' is the simulator's block poses: the real arm has none; use "
                               "env_state='perceived' (the camera's object state) or None (no environment_state)")
