@@ -160,6 +160,9 @@ class RealBackend:
             raise BackendUnavailable(
                 f"the real-arm backend {REAL_BACKEND} is not available ({exc}); it comes with the hardware work "
                 f"(issue 8). Use the sim backend meanwhile.") from exc
+        # the panel perceives the board itself (its own detections); the perceived object state, which calibrates
+        # from the tags at every connect, only when asked for (a learned policy run on the arm needs it)
+        kwargs.setdefault("env_state", None)
         try:
             self.arm = cls(obs_width=int(width), obs_height=int(height), fps=int(round(fps)), include_depth=True,
                            **kwargs)
