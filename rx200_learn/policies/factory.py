@@ -31,12 +31,15 @@ class PolicySpec:
 
     @property
     def label(self) -> str:
-        """A short name for tables: expert, expert_oracle, lerobot:<type>:<folder>[:k<n_action_steps>][:te<coeff>],
-        replay, random, hold."""
+        """A short name for tables: expert, expert_oracle, lerobot:<type>:<folder>[:k<n_action_steps>][:te<coeff>]
+        (the checkpoint's folder, or its step folder for OUT/checkpoints/STEP/pretrained_model), replay, random,
+        hold."""
         if self.type == "expert":
             return "expert_oracle" if self.oracle else "expert"
         if self.type == "lerobot":
-            label = f"lerobot:{_checkpoint_config(self.path).get('type', '?')}:{Path(self.path).resolve().parent.name}"
+            folder = Path(self.path).resolve()  # OUT/checkpoints/024000/pretrained_model -> 024000; models/NAME -> NAME
+            folder = folder.parent if folder.name == "pretrained_model" else folder
+            label = f"lerobot:{_checkpoint_config(self.path).get('type', '?')}:{folder.name}"
             label = label if self.n_action_steps is None else f"{label}:k{self.n_action_steps}"
             return label if self.temporal_ensemble_coeff is None else f"{label}:te{self.temporal_ensemble_coeff:g}"
         return self.type

@@ -84,8 +84,13 @@ def test_policy_spec_errors_before_any_work(tmp_path):
         "observation.state": {"type": "STATE", "shape": [6]}}}))
     spec = PolicySpec(type="lerobot", path=str(ckpt))
     spec.check()
-    assert spec.env_kwargs() == {"obs_width": 320, "obs_height": 240, "obs_crop": True}
-    assert spec.label.startswith("lerobot:act:")
+    assert spec.env_kwargs() == {"obs_width": 320, "obs_height": 240, "obs_crop": True, "env_state": "perceived"}
+    assert spec.env_kwargs("truth")["env_state"] == "truth"
+    assert spec.label == "lerobot:act:ckpt"  # the checkpoint's folder
+    nested = tmp_path / "run" / "checkpoints" / "012000" / "pretrained_model"
+    nested.mkdir(parents=True)
+    (nested / "config.json").write_text((ckpt / "config.json").read_text())
+    assert PolicySpec(type="lerobot", path=str(nested)).label == "lerobot:act:012000"  # its step
     assert PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=5).label == f"{spec.label}:k5"
     dp = tmp_path / "dp"
     dp.mkdir()
@@ -97,7 +102,7 @@ def test_policy_spec_errors_before_any_work(tmp_path):
     with pytest.raises(ConfigError, match="no temporal ensembling"):
         PolicySpec(type="lerobot", path=str(dp), temporal_ensemble_coeff=0.01).check()
     assert PolicySpec(type="lerobot", path=str(ckpt), temporal_ensemble_coeff=0.01).label == f"{spec.label}:te0.01"
-    assert PolicySpec().env_kwargs() == {"render_pixels": False}
+    assert PolicySpec().env_kwargs() == {"render_pixels": False, "env_state": "truth"}  # it reads no env state
 
 
 def test_eval_cli_baselines_suite_and_videos(tmp_path):
