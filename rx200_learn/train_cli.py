@@ -161,6 +161,18 @@ def _with_tool_feature(root: str | Path, info: dict, names: list[str], near_fiel
     return {**info, "features": {**info["features"], ENV_STATE_KEY: wide}}
 
 
+def _holds_truth(root: str | Path) -> bool:
+    """Whether a dataset's environment_state is the simulator's truth already (recorded with --env_state=truth)."""
+    import json
+
+    from rx200_learn.data.features import ENV_STATE_KEY
+    from rx200_learn.envs.state_layout import TRUTH_KEY, env_state_of_names
+
+    feats = json.loads((Path(root) / "meta" / "info.json").read_text())["features"]
+    return ENV_STATE_KEY in feats and TRUTH_KEY not in feats and env_state_of_names(
+        feats[ENV_STATE_KEY].get("names")) == "truth"
+
+
 def cosine_flags(peak_lr: str, steps: str | None) -> dict[str, str]:
     """lerobot-train flags for ``--cosine_lr=PEAK``: AdamW (ACT's weight decay 1e-4) instead of the policy's preset
     optimiser (constant lr for ACT), a linear warm-up, then cosine decay to COSINE_FLOOR x PEAK at the last step."""
@@ -210,7 +222,7 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
         raise ConfigError(f"--env_state must be perceived (the dataset's environment_state, as recorded) or truth "
                           f"(the simulator's truth it keeps under truth.environment_state: an ablation), got "
                           f"{env_state!r}")
-    truth = env_state == "truth"
+    truth = env_state == "truth" and not _holds_truth(root)  # a truth-state recording needs no swap
     if truth and not inputs:
         raise ConfigError("--env_state=truth trains on a view of the dataset: name the inputs, e.g. "
                           "--inputs=state,environment_state,tool")

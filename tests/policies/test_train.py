@@ -295,3 +295,39 @@ def test_inputs_choose_what_the_policy_sees(tmp_path):
     with pytest.raises(ConfigError, match="matches no observation"):
         build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state,lidar",
                        f"--output_dir={out}"])
+
+
+def test_env_state_truth_trains_on_the_truth_a_perceived_recording_keeps(tmp_path):
+    """--env_state=truth: the input shapes of the truth layout; refused without the truth or with images; a
+    truth-state recording trains as it is."""
+    from rx200_learn.data.views import lowdim_view
+    from rx200_learn.envs.state_layout import TRUTH_KEY, environment_state_names
+
+    perceived = lowdim_view(ROOT / "datasets" / "rx200_sample", tmp_path / "p")  # a copy to add features to
+    info = json.loads((perceived / "meta" / "info.json").read_text())
+    p_names = environment_state_names(16, 4, "perceived", tool_state=True)
+    t_names = environment_state_names(16, 4, "truth")
+    info["features"]["observation.environment_state"] = {"dtype": "float32", "shape": [len(p_names)],
+                                                         "names": p_names}
+    info["features"][TRUTH_KEY] = {"dtype": "float32", "shape": [len(t_names)], "names": t_names}
+    (perceived / "meta" / "info.json").write_text(json.dumps(info))
+    out = str(tmp_path / "out")
+    common = [f"--dataset.root={perceived}", "--preset=act_state_cpu", f"--output_dir={out}", "--print_command=true"]
+    _, flags = build_command([*common, "--inputs=state,environment_state"])
+    assert json.loads(flags["policy.input_features"])["observation.environment_state"]["shape"] == [187]
+    _, flags = build_command([*common, "--inputs=state,environment_state,tool", "--env_state=truth"])
+    assert json.loads(flags["policy.input_features"])["observation.environment_state"]["shape"] == [84 + 55]
+    with pytest.raises(ConfigError, match="--env_state must be perceived"):
+        build_command([*common, "--inputs=state,environment_state", "--env_state=oracle"])
+    with pytest.raises(ConfigError, match="name the inputs"):
+        build_command([f"--dataset.root={perceived}", "--policy.type=act", f"--output_dir={out}", "--env_state=truth"])
+    truth_only = lowdim_view(ROOT / "datasets" / "rx200_sample", tmp_path / "t")
+    info = json.loads((truth_only / "meta" / "info.json").read_text())
+    info["features"]["observation.environment_state"] = {"dtype": "float32", "shape": [84], "names": t_names}
+    (truth_only / "meta" / "info.json").write_text(json.dumps(info))
+    _, flags = build_command([f"--dataset.root={truth_only}", "--preset=act_state_cpu", f"--output_dir={out}",
+                              "--print_command=true", "--inputs=state,environment_state", "--env_state=truth"])
+    assert json.loads(flags["policy.input_features"])["observation.environment_state"]["shape"] == [84]
+    with pytest.raises(ConfigError, match="needs truth.environment_state"):
+        build_command([f"--dataset.root={ROOT / 'datasets' / 'rx200_sample'}", "--preset=act_state_cpu",
+                       f"--output_dir={out}", "--print_command=true", "--inputs=state", "--env_state=truth"])
