@@ -252,8 +252,7 @@ def test_the_scripted_expert_grabs_the_clicked_cube_through_the_real_arm_code(se
     assert not arm.rejected
 
 
-@pytest.mark.skipif(not (CLICK_MODEL / "config.json").is_file(),
-                    reason="the click_to_grab ACT checkpoint ships later as models/click_to_grab_act/")
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [CLICK_SEED])
 def test_the_learned_policy_solves_click_to_grab_through_the_real_arm_code(seed, vclock, monkeypatch, tmp_path):
     """The shipped ACT (temporal ensembling 0.01) sees what the real arm gives it (pixels, agent_pos, the perceived
