@@ -9,8 +9,7 @@ runs (forward kinematics of the measured joints and the gripper opening).
 ``ObjectTracker`` keeps one slot per cube for the whole episode:
 - slots are assigned at the first look in a canonical order (left to right: by x, then bottom to top), so the
   policy's input does not depend on the detector's output order; a stack seen from above shows its top cube, and
-  the cubes under it (as many large and small cubes as make up the top face's height) get slots of their own,
-  flagged as not seen, and kept while a tracked cube is on them;
+  the cubes under it (the detector's stack ``level``) get slots of their own, flagged as not seen;
 - each later look matches detections to slots by distance (greedy, nearest first, within ``match_radius_mm``);
   a detection that matches no slot takes the next free slot;
 - a slot that is not detected keeps its last pose, flagged not seen (occluded), while the depth at its top face
@@ -51,7 +50,6 @@ SLOT_FIELDS = ("x", "y", "z", "yaw", "present")
 STATUS_FIELDS = ("seen", "held", "large")
 STREAM_SIZE = (640, 360)  # colour + depth stream the cubes are detected on (half the 1280x720 colour stream)
 DETECT_EVERY = 6  # control steps per look: 5 Hz at 30 Hz control
-STACK_TOL_MM = 3.5  # a stack's height matches a sum of cube edges this closely (the detector's HEIGHT_TOL)
 
 
 class PerceptionError(CalibrationError):
@@ -117,29 +115,14 @@ class ObjectTracker:
         x, y, top = b.position
         return np.array([x, y, top - self.cube_edges[b.size] / 2.0])
 
-    def _under(self, b: Block) -> list[bool]:
-        """Sizes (True = large), bottom first, of the cubes under a detected top face: the counts of large and
-        small cubes whose edges add up to the face's height minus its own edge (within STACK_TOL_MM; larger cubes
-        assumed at the bottom); the detector's stack level of same-size cubes when no count fits."""
-        below = float(b.position[2]) - self.cube_edges[b.size]
-        big, small = self.cube_edges["large"], self.cube_edges["small"]
-        for n in range(0, 4):
-            for k in range(n, -1, -1):
-                if abs(k * big + (n - k) * small - below) < STACK_TOL_MM:
-                    return [True] * k + [False] * (n - k)
-        return [b.size == "large"] * max(int(b.level) - 1, 0)
-
     def _start(self, blocks: Sequence[Block]) -> None:
         """First look: slots in canonical order, the cubes hidden under a stack's top included."""
         cubes = []
         for b in blocks:
-            c = self._centre(b)
+            c, edge = self._centre(b), self.cube_edges[b.size]
             cubes.append((c, b.yaw, b.size == "large", True))
-            z = 0.0
-            for large in self._under(b):  # cubes under a stack's top, bottom first, not seen
-                edge = self.cube_edges["large" if large else "small"]
-                cubes.append((np.array([c[0], c[1], z + edge / 2]), b.yaw, large, False))
-                z += edge
+            for k in range(1, max(int(b.level), 1)):  # cubes under a stack's top: assume the same size
+                cubes.append((c - [0.0, 0.0, k * edge], b.yaw, b.size == "large", False))
         cubes.sort(key=lambda t: (round(float(t[0][0]), 0), float(t[0][1]), float(t[0][2])))
         for c, yaw, large, seen in cubes[:self.max_blocks]:
             self.slots.append(_Slot(c, _wrap_quarter(yaw), large, seen=seen))
@@ -197,9 +180,6 @@ class ObjectTracker:
         for k, i in enumerate(unseen):
             s = self.slots[i]
             s.seen = False
-            if self._covered(s):  # under another tracked cube: hidden, whatever the depth shows beside the stack
-                s.gone = 0
-                continue
             refused = any(np.linalg.norm(np.asarray(r)[:2] - s.pos[:2]) < p.refused_mm for r in rejected)
             gone = refused or (np.isfinite(z[k]) and z[k] < tops[k, 2] - p.occluder_mm)
             s.gone = s.gone + 1 if gone else 0
@@ -208,11 +188,6 @@ class ObjectTracker:
 
     def _edge(self, s: _Slot) -> float:
         return self.cube_edges["large" if s.large else "small"]
-
-    def _covered(self, cube: _Slot) -> bool:
-        """Whether another present slot sits on top of ``cube`` (centres within half its edge in xy, higher)."""
-        return any(s is not cube and s.present and s.pos[2] > cube.pos[2]
-                   and np.linalg.norm(s.pos[:2] - cube.pos[:2]) < self._edge(cube) / 2 for s in self.slots)
 
     def _support(self, cube: _Slot) -> float:
         """Height (mm) of what a released cube lands on: the highest tracked top face under its centre (within
@@ -248,14 +223,13 @@ class ObjectTracker:
             return
         if not (closing and p.empty_below <= opening < p.grasp_below):
             return
-        best = None  # the top of what is between the fingers (a stack's lower cubes cannot be taken first)
+        best, best_d = None, math.inf
         for s in self.slots:
-            if not s.present or self._covered(s):
+            if not s.present:
                 continue
             dxy = float(np.linalg.norm(s.pos[:2] - tool[:2]))
-            if dxy < p.grasp_xy_mm and abs(float(s.pos[2] - tool[2])) < p.grasp_z_mm and (
-                    best is None or s.pos[2] > best.pos[2]):
-                best = s
+            if dxy < p.grasp_xy_mm and abs(float(s.pos[2] - tool[2])) < p.grasp_z_mm and dxy < best_d:
+                best, best_d = s, dxy
         if best is not None:
             best.held, best.seen, best.offset = True, False, None
             best.before_grasp = (best.pos.copy(), best.yaw)

@@ -170,23 +170,3 @@ def test_no_tags_in_view_is_a_clear_error():
         p.start_episode(np.zeros((k.height, k.width, 3), np.uint8))
     with pytest.raises(PerceptionError, match="start_episode"):
         p.observe(0, np.zeros(5), 1.0, lambda: None)
-
-
-def test_a_mixed_stack_is_split_by_its_height_and_its_lower_cubes_stay_while_covered():
-    t = tracker()
-    top = Block("blue", "small", (50.0, 200.0, 38.0 + 25.0), 0.1, 63.0, 3, 25.0, (0.0, 0.0), 1.0)  # small on large
-    t.look([top, cube(-100, 100)])
-    s, f = slots(t), status(t)
-    np.testing.assert_allclose(s[1:3, 2], [19.0, 50.5])  # the large cube under it, then the small top
-    np.testing.assert_array_equal(f[1:3, 0], [0, 1])  # the lower one not seen
-    np.testing.assert_array_equal(f[1:3, 2], [1, 0])  # large, small
-    for _ in range(3):  # the lower cube's top face projects beside the stack, where the depth shows the board
-        t.look([top, cube(-100, 100)], board_only)
-    assert slots(t)[1, 4] == 1  # still there: a tracked cube is on it
-
-
-def test_a_grasp_over_a_stack_takes_its_top():
-    t = tracker()
-    t.look([cube(50, 200, level=2)])
-    _grasp(t, np.array([50.0, 200.0, 49.0]))
-    np.testing.assert_array_equal(status(t)[:2, 1], [0, 1])
