@@ -1,8 +1,9 @@
 """The env's perceived object state against the simulator's truth, over whole expert episodes (fixed seeds).
 
-Tolerances from benchmarks/results/perceived_state (level 1, 20 episodes per task): seen and held cubes within
-about 2 mm (p95), occluded ones keep the pose they were last seen or released at; the bounds below are about
-twice that, so a regression of the detector or the tracker shows, the detector's noise does not."""
+Tolerances from benchmarks/results/perceived_state (level 1, 20 episodes per task): p95 of the error 1.0-1.2 mm
+(seen), 1.1-4.8 mm (occluded), 1.2-2.2 mm (held); the worst frame 3-16 mm (a face partly hidden by the arm, for one
+look). The bounds: p95 at about twice the benchmark's, every frame under 20 mm; a regression of the detector or the
+tracker shows, the detector's noise does not."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ from rx200_learn.envs.rollout import run_policy
 from scripted_experts.runner import make_expert
 
 B = 16
-BOUND_MM = {"seen": 4.0, "held": 5.0, "occluded": 6.0}
+P95_MM = {"seen": 2.5, "held": 4.5, "occluded": 8.0}
+WORST_MM = 20.0
 
 
 def _split(env, obs):
@@ -57,8 +59,7 @@ def test_the_perceived_state_follows_the_truth_through_an_expert_episode(task, s
     # each slot's cube: the nearest at the first look; it must stay that cube (no swaps)
     owner = [int(np.argmin(np.linalg.norm(cubes0 - slots0[i, :3], axis=1))) for i in range(n)]
     assert sorted(owner) == list(range(n))
-    worst = {k: 0.0 for k in BOUND_MM}
-    flags = set()
+    errors: dict[str, list[float]] = {k: [] for k in P95_MM}
     for slots, goal, status, cubes, truth_goal in frames:
         np.testing.assert_allclose(goal, truth_goal, atol=3.0)  # the clicked points, located by the camera
         assert (slots[n:] == 0).all()  # no false cubes
@@ -66,12 +67,11 @@ def test_the_perceived_state_follows_the_truth_through_an_expert_episode(task, s
             if slots[i, 4] == 0:
                 continue
             flag = "held" if status[i, 1] else "seen" if status[i, 0] else "occluded"
-            flags.add(flag)
-            err = float(np.linalg.norm(slots[i, :3] - cubes[owner[i]]))
-            worst[flag] = max(worst[flag], err)
-    assert flags == {"seen", "held", "occluded"}  # the episode exercised all three
-    for flag, bound in BOUND_MM.items():
-        assert worst[flag] < bound, (flag, worst)
+            errors[flag].append(float(np.linalg.norm(slots[i, :3] - cubes[owner[i]])))
+    assert all(errors.values())  # the episode exercised all three
+    for flag, bound in P95_MM.items():
+        p95, worst = np.percentile(errors[flag], 95), max(errors[flag])
+        assert p95 < bound and worst < WORST_MM, (flag, p95, worst)
 
 
 def test_the_perceived_state_is_the_same_for_the_same_seed():
