@@ -44,7 +44,7 @@ def test_the_click_to_grab_checkpoint_solves_most_episodes_in_rx200_eval_and_sto
                    capture_output=True)
     info = json.loads((ours / "eval_info.json").read_text())
     successes = sum(info["per_task"][0]["metrics"]["successes"])
-    assert successes >= 5, info["per_task"][0]["metrics"]  # measured 80-90 % on fresh seeds (MODEL_CARD.md)
+    assert successes >= 5, info["per_task"][0]["metrics"]  # 6/10 on these seeds; 56 % on fresh ones (MODEL_CARD.md)
     stock = tmp_path / "stock"
     subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={C2G}", "--env.type=rx200",
                     "--env.task=click_to_grab", "--eval.n_episodes=2", "--eval.batch_size=1", "--seed=130000",
