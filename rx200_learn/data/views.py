@@ -55,10 +55,11 @@ def dataset_max_blocks(info: dict) -> int:
 
 def dataset_goal_size(info: dict) -> int:
     """Length of the goal vector in a recorded dataset's environment_state (its ``goal{j}`` names; a dataset without
-    names: what follows the block slots)."""
-    names = info["features"][ENV_STATE_KEY].get("names") or []
-    if names:
-        return sum(1 for n in names if str(n).startswith("goal") and not str(n).startswith("goal_point"))
+    them, which has the truth layout: what follows the block slots)."""
+    names = [str(n) for n in info["features"][ENV_STATE_KEY].get("names") or []]
+    goal = sum(1 for n in names if n.startswith("goal") and not n.startswith("goal_point"))
+    if goal:
+        return goal
     return info["features"][ENV_STATE_KEY]["shape"][0] - BLOCK_STRIDE * dataset_max_blocks(info)
 
 
