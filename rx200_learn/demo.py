@@ -57,7 +57,7 @@ class DemoConfig:
     level: int = 2
     dataset_episodes: int = 3  # expert pick_and_sort level-1 episodes recorded to OUTPUT_DIR/dataset (0: skip)
     eval_episodes: int = 3  # expert pick_and_sort level-1 episodes evaluated into OUTPUT_DIR/eval (0: skip)
-    learned_episodes: int = 0  # click_to_grab level-1 seeds for the shipped checkpoint vs the expert (0: skip)
+    learned_episodes: int = 4  # click_to_grab level-1 seeds for the shipped checkpoint vs the expert (0: skip)
     learned_path: str = ""  # the checkpoint (default: the repository's models/click_to_grab_act)
 
 

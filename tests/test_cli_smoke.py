@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_demo_cli_writes_json(tmp_path):
     out = subprocess.run(
         [sys.executable, "-m", "rx200_learn.demo", f"--output_dir={tmp_path}", "--seed=3", "--dataset_episodes=1",
-         "--eval_episodes=1"],
+         "--eval_episodes=1", "--learned_episodes=1"],
         capture_output=True, text=True, check=True, cwd=ROOT,
     )
     assert "teach-and-repeat" in out.stdout
@@ -31,6 +31,11 @@ def test_demo_cli_writes_json(tmp_path):
     assert result["dataset"]["episodes"] == 1 and (tmp_path / "dataset" / "meta" / "info.json").is_file()
     assert result["eval"]["pc_success"] == 100.0 and Path(result["eval"]["video"]).is_file()
     assert "rx200-dataset-info" in out.stdout and "eval_info.json" in out.stdout
+    learned = result["learned"]  # the shipped checkpoint beside the expert on the same seed, compared
+    assert Path(learned["checkpoint"]).name == "click_to_grab_act" and len(learned["folders"]) == 2
+    compared = json.loads((tmp_path / "compare" / "compare.json").read_text())
+    assert compared["policies"][0] == "expert" and compared["policies"][1].startswith("lerobot:act:")
+    assert compared["cells"][0]["task"] == "click_to_grab" and "rx200-compare" in out.stdout
 
 
 def test_demo_rejects_unknown_flag(tmp_path):

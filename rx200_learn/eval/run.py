@@ -249,9 +249,10 @@ def table(result: dict) -> str:
 
 
 def write_results(out: Path, result: dict) -> None:
-    """DIR/eval_info.json (without the episodes), DIR/episodes.jsonl and DIR/eval_table.md."""
+    """DIR/eval_info.json (without the episodes), DIR/episodes.jsonl and DIR/eval_table.md (DIR made if missing)."""
     result = dict(result)
     episodes = result.pop("episodes")
+    out.mkdir(parents=True, exist_ok=True)
     (out / "eval_info.json").write_text(json.dumps(result, indent=2))
     with open(out / "episodes.jsonl", "w") as f:
         for r in episodes:
