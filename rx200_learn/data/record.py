@@ -39,7 +39,7 @@ from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
-from rx200_learn.envs.state_layout import ENV_STATES
+from rx200_learn.envs.state_layout import check_env_state
 from rx200_learn.errors import ConfigError
 from rx200_learn.policies.replay import ReplayPolicy
 
@@ -169,9 +169,10 @@ def plan(cfg: RecordConfig) -> Plan:
     if not cfg.post_success_seconds >= 0:
         raise ConfigError(f"--post_success_seconds must be >= 0 (0 ends an episode at success), got "
                           f"{cfg.post_success_seconds}")
-    if cfg.env_state not in ENV_STATES:
-        raise ConfigError(f"--env_state must be one of {list(ENV_STATES)} (perceived: what the camera pipeline sees; "
-                          f"truth: the simulator's block poses, an ablation), got {cfg.env_state!r}")
+    try:
+        check_env_state(cfg.env_state)
+    except ConfigError as exc:
+        raise ConfigError(f"--{exc}") from None
     crop = _crop_for(cfg.obs_width, cfg.obs_height)
     _check_encoder(d.vcodec, d.preset)
     if not d.root:

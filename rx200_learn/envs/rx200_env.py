@@ -37,10 +37,10 @@ from rx200_learn.envs.state_layout import check_env_state, default_tool_state, e
 from rx200_learn.envs.tool_state import check_near_field, tool_state
 from rx200_learn.sim.world import CAMERA, Randomization, SimConfig, SimWorld
 from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
-from rx200_learn.vision.object_state import STREAM_SIZE, ObjectStatePerception
+from rx200_learn.vision.object_state import SLOT_FIELDS, STREAM_SIZE, ObjectStatePerception
 
 MAX_BLOCKS = 16  # default block slots in environment_state (level 4 layouts have up to 15 blocks)
-BLOCK_FIELDS = ("x", "y", "z", "yaw", "present")
+BLOCK_FIELDS = SLOT_FIELDS  # [x, y, z, yaw, present] per block slot, the truth's and the perceived layout's
 JOINT_FEATURES = ("waist.pos", "shoulder.pos", "elbow.pos", "wrist_angle.pos", "wrist_rotate.pos")
 ACTION_NAMES = (*JOINT_FEATURES, "gripper.pos")  # names of action and agent_pos (observation.state)
 STATE_BOUND = 1e5  # mm: |environment_state| bound declared in the observation space
@@ -100,6 +100,20 @@ def observed_goal_vector(task: Task, episode: Episode, locate) -> np.ndarray:
     if fn is None:
         return goal_vector(task, episode)
     return np.asarray(fn(episode, locate), np.float32).ravel()
+
+
+def observation_space(height: int, width: int, state_size: int | None, include_depth: bool) -> spaces.Dict:
+    """The observation space of an rx200 env or the real arm: pixels (height, width, 3) uint8, agent_pos (6,),
+    environment_state (state_size,) unless None, depth (height, width, 1) uint16 mm with include_depth."""
+    two_pi = 2 * math.pi
+    obs = {"pixels": spaces.Dict({CAMERA: spaces.Box(0, 255, (height, width, 3), np.uint8)}),
+           "agent_pos": spaces.Box(np.array([-two_pi] * 5 + [0.0], np.float32),
+                                   np.array([two_pi] * 5 + [1.0], np.float32), dtype=np.float32)}
+    if state_size is not None:
+        obs["environment_state"] = spaces.Box(-STATE_BOUND, STATE_BOUND, (state_size,), np.float32)
+    if include_depth:
+        obs["depth"] = spaces.Dict({CAMERA: spaces.Box(0, 65535, (height, width, 1), np.uint16)})
+    return spaces.Dict(obs)
 
 
 class RX200Env(gym.Env):
@@ -168,19 +182,11 @@ class RX200Env(gym.Env):
     # ------------------------------------------------------------------------------------------- spaces
     def _spaces(self) -> tuple[spaces.Dict, spaces.Box]:
         r = self.world.robot
-        h, w = self.world.config.obs_height, self.world.config.obs_width
-        two_pi = 2 * math.pi
-        obs = {
-            "pixels": spaces.Dict({CAMERA: spaces.Box(0, 255, (h, w, 3), np.uint8)}),
-            "agent_pos": spaces.Box(np.array([-two_pi] * 5 + [0.0], np.float32),
-                                    np.array([two_pi] * 5 + [1.0], np.float32), dtype=np.float32),
-            "environment_state": spaces.Box(-STATE_BOUND, STATE_BOUND, (self.state_size,), np.float32),
-        }
-        if self.include_depth:
-            obs["depth"] = spaces.Dict({CAMERA: spaces.Box(0, 65535, (h, w, 1), np.uint16)})
+        obs = observation_space(self.world.config.obs_height, self.world.config.obs_width, self.state_size,
+                                self.include_depth)
         act = spaces.Box(np.append(r.joint_lower, 0.0).astype(np.float32),
                          np.append(r.joint_upper, 1.0).astype(np.float32), dtype=np.float32)
-        return spaces.Dict(obs), act
+        return obs, act
 
     @property
     def state_size(self) -> int:

@@ -195,19 +195,10 @@ class RealArmBackend:
     @property
     def observation_space(self):
         """The sim env's observation space (gymnasium spaces) at this backend's sizes."""
-        from gymnasium import spaces
+        from rx200_learn.envs.rx200_env import observation_space
 
-        from rx200_learn.envs.rx200_env import STATE_BOUND
-
-        (w, h), two_pi = self.obs_size, 2 * math.pi
-        obs = {"pixels": spaces.Dict({CAMERA: spaces.Box(0, 255, (h, w, 3), np.uint8)}),
-               "agent_pos": spaces.Box(np.array([-two_pi] * 5 + [0.0], np.float32),
-                                       np.array([two_pi] * 5 + [1.0], np.float32), dtype=np.float32)}
-        if self.perception is not None:
-            obs["environment_state"] = spaces.Box(-STATE_BOUND, STATE_BOUND, (self.state_size,), np.float32)
-        if self.include_depth:
-            obs["depth"] = spaces.Dict({CAMERA: spaces.Box(0, 65535, (h, w, 1), np.uint16)})
-        return spaces.Dict(obs)
+        w, h = self.obs_size
+        return observation_space(h, w, self.state_size if self.perception is not None else None, self.include_depth)
 
     # -------------------------------------------------------------------------------------------- api
     def reset(self, seed: int | None = None, options: dict | None = None):
