@@ -1,4 +1,5 @@
-"""The expert's task x level grid as a README table, from rx200-eval outputs (camera and oracle runs).
+"""The expert's task x level grid as a Markdown table (benchmarks/results/expert), from rx200-eval outputs (camera
+and oracle runs).
 
     rx200-eval --policy.type=expert --task=all --level=all --episodes=30 --seed=0 --workers=2 \\
         --output_dir=outputs/eval_grid_camera

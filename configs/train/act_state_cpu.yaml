@@ -1,6 +1,6 @@
-# ACT on the low-dimensional observations (joint state + the sim's environment_state: block poses and the goal),
+# ACT on the low-dimensional observations (joint state + environment_state: the perceived object state and goal),
 # sized for one CPU core: rx200-train --preset=act_state_cpu. No images: training reads a copy of the dataset
-# without its videos and evaluation renders nothing (see the README's learned-policy results for the timing).
+# without its videos and evaluation renders nothing (timings: benchmarks/results/learning_cpu/README.md).
 inputs: state,environment_state
 policy.type: act
 policy.device: cpu
