@@ -49,6 +49,7 @@ from rx200_learn.gui.overlays import (
 from rx200_learn.gui.recording import Recorder
 from rx200_learn.vision.calibration import Calibration, calibrate, save_calibration
 from rx200_learn.vision.detection import Block, detect_blocks
+from rx200_learn.vision.object_state import ObjectTracker, tool_point_and_yaw
 from rx200_learn.vision.reconstruction import pixel_to_world
 from scripted_experts.perception import CameraPerception
 
@@ -155,6 +156,10 @@ class Controller:
         self._grid: dict | None = None
         self._blocks: list[Block] = []
         self._detections: dict = {"seq": 0, "blocks": [], "rejected": []}
+        # the perceived object state a learned policy sees (rx200_learn.vision.object_state), fed with the panel's
+        # own detections and followed every control step; its lock is held briefly by both threads
+        self._tracker = ObjectTracker()
+        self._tracker_lock = threading.Lock()
         self._perception = CameraPerception(_LatestFrames(self), None)
         self._plan: Plan | None = None
         self._plan_info: dict | None = None
@@ -264,13 +269,18 @@ class Controller:
         b = self.backend
         with self._lock:
             self._cal, self._cal_info, self._grid, self._plan, self._plan_info = None, None, None, None, None
-            self._blocks, self._detections, self._frames, self._latest = [], {"seq": 0, "blocks": [],
-                                                                              "rejected": []}, {}, None
-            self._held = None
+            self._frames, self._latest, self._held = {}, None, None
+            self._forget_blocks()
             self._perception.board, self._perception.calibration = b.board, None
             self._scene = self._scene_info()
         self._publish_arm()
         self.log(f"{b.name} backend ready: camera {b.intrinsics.width}x{b.intrinsics.height}")
+
+    def _forget_blocks(self) -> None:
+        """(with self._lock) A new scene or calibration: no detections, the tracker's slots forgotten."""
+        self._blocks, self._detections = [], {"seq": 0, "blocks": [], "rejected": []}
+        with self._tracker_lock:
+            self._tracker.reset()
 
     def _scene_info(self) -> dict:
         b = self.backend
@@ -294,6 +304,9 @@ class Controller:
         b = self.backend
         if self._run is not None:
             self._run.add(b.time, b.joint_positions(), b.gripper_position())
+        tool, yaw = tool_point_and_yaw(b.joint_positions())
+        with self._tracker_lock:
+            self._tracker.follow(tool, yaw, b.gripper_position())
         self._publish_arm()
         while True:
             try:
@@ -328,10 +341,11 @@ class Controller:
         rgb, depth = self.backend.capture()
         self._seq += 1
         self._latest = (rgb, depth)
-        self._pending_frame = self._pool.submit(self._process_frame, rgb, depth, self._seq)
+        tool, _ = tool_point_and_yaw(self.backend.joint_positions())
+        self._pending_frame = self._pool.submit(self._process_frame, rgb, depth, self._seq, tool)
 
     # ------------------------------------------------------------------------------------------ perception
-    def _process_frame(self, rgb: np.ndarray, depth: np.ndarray, seq: int) -> None:
+    def _process_frame(self, rgb: np.ndarray, depth: np.ndarray, seq: int, tool: np.ndarray | None = None) -> None:
         try:
             cal = self._cal
             frames = {"colour": (seq, jpeg(rgb)), "depth": (seq, jpeg(depth_colour(depth)))}
@@ -348,8 +362,35 @@ class Controller:
                 self._frames.update(frames)
                 if det is not None and cal is self._cal:
                     self._blocks, self._detections = found.blocks, det
+                    self._track(found, depth, cal, tool)
         except Exception as exc:  # noqa: BLE001  (a bad frame must not stop the panel; say why)
             self.log(f"frame processing failed: {type(exc).__name__}: {exc}", "error")
+
+    def _track(self, found, depth: np.ndarray, cal: Calibration, tool: np.ndarray | None) -> None:
+        """(perception thread, with self._lock) One look of the object-state tracker at a detection."""
+        def surface_z(points: np.ndarray) -> np.ndarray:
+            uv, _ = cal.camera.project(points)
+            return pixel_to_world(uv, depth, cal.camera, window=3)[:, 2]
+
+        with self._tracker_lock:
+            self._tracker.look(found.blocks, surface_z, [np.asarray(r.position) for r in found.rejected], tool)
+
+    def _object_state_json(self) -> list[dict]:
+        """(with self._lock) The tracker's cube slots for the page: slot, position (mm), yaw (deg), seen / occluded /
+        held, size, and where the cube's centre is in the image and the rectified view (px)."""
+        cal = self._cal
+        with self._tracker_lock:
+            slots = [(i, s.pos.copy(), s.yaw, s.seen, s.held, s.large)
+                     for i, s in enumerate(self._tracker.slots) if s.present]
+        out = []
+        for i, pos, yaw, seen, held, large in slots:
+            d = {"slot": i, "position_mm": rounded(pos), "yaw_deg": round(math.degrees(yaw), 1),
+                 "status": "held" if held else "seen" if seen else "occluded", "size": "large" if large else "small"}
+            if cal is not None:
+                d["pixel"] = rounded(cal.camera.project(pos[None])[0][0])
+                d["rect_px"] = rounded(cal.world_to_rectified_px(pos[:2]))
+            out.append(d)
+        return out
 
     def _capture_and_calibrate(self, future: Future | None = None) -> None:
         """(arm loop) Take a fresh frame and calibrate on it in the perception thread."""
@@ -382,6 +423,8 @@ class Controller:
         with self._lock:
             self._cal, self._cal_info, self._grid = cal, info, grid
             self._perception.calibration = cal
+            with self._tracker_lock:
+                self._tracker.reset()  # slots in the new calibration's frame from its first look
         self.log(f"calibrated: {len(info['tags'])} tags {info['tag_ids']}, reprojection rms "
                  f"{info['reprojection_rms_px']:.3f} px")
         return info
@@ -523,6 +566,7 @@ class Controller:
                 "busy": self._job, "progress": self._progress,
                 "frames": {k: v[0] for k, v in self._frames.items()},
                 "calibration": self._cal_info, "grid": self._grid, "detections": self._detections,
+                "object_state": self._object_state_json(),
                 "plan": self._plan_info, "holding": self._held is not None,
                 "teach": self._teach_json(), "scene": self._scene, "tasks": self._tasks, "last_run": last,
                 "record": rec, "log": list(self._log),
@@ -743,7 +787,7 @@ class Controller:
             b.reset_scene(task, level, seed)
             with self._lock:
                 self._scene, self._held, self._plan, self._plan_info = self._scene_info(), None, None, None
-                self._blocks, self._detections = [], {"seq": 0, "blocks": [], "rejected": []}
+                self._forget_blocks()
             return {"message": self._scene["instruction"]}
 
         self._submit(f"new scene {task} L{level} seed {seed}", job)
@@ -774,6 +818,7 @@ class Controller:
                     state["first"] = False
                     with self._lock:
                         self._scene = self._scene_info()
+                        self._forget_blocks()  # a new episode: new cube slots
                 g = float(action[5]) < 0.5
                 if state["grip"] is not None and g != state["grip"]:
                     self._run.mark("close" if g else "open")

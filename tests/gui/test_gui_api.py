@@ -113,6 +113,8 @@ def test_click_to_grab_and_drop_moves_the_cube(client):
     status, err = client.post("/api/click", {"u": 2, "v": 2})
     assert status == 400 and "off the board" in err["error"]
     red = next(b for b in s["detections"]["blocks"] if b["colour"] == "red")
+    s = client.wait(lambda s: _slot_at(s, red["position_mm"]) is not None, 10, "the perceived state's slot of red")
+    slot = _slot_at(s, red["position_mm"])["slot"]
     status, plan = client.post("/api/click", {"view": "colour", "u": red["pixel"][0], "v": red["pixel"][1]})
     assert status == 200, plan
     assert plan["kind"] == "grab" and "red" in plan["note"]
@@ -126,6 +128,8 @@ def test_click_to_grab_and_drop_moves_the_cube(client):
     s = client.wait_idle()
     assert s["holding"], s["log"][-3:]
     assert s["arm"]["gripper_gap_mm"] > 30  # the large cube is between the jaws
+    held = next(o for o in s["object_state"] if o["slot"] == slot)  # the object state follows it with the tool
+    assert held["status"] == "held" and held["position_mm"][2] > red["position_mm"][2] + 20, held
     # drop it on the board 120 mm to the right (rectified view click)
     target = (red["position_mm"][0] + 120.0, red["position_mm"][1])
     cal_rect = _rect_px(s, target)
@@ -137,7 +141,16 @@ def test_click_to_grab_and_drop_moves_the_cube(client):
     blocks = s["detections"]["blocks"]
     moved = next(b for b in blocks if b["colour"] == "red")
     assert math.hypot(moved["position_mm"][0] - target[0], moved["position_mm"][1] - target[1]) < 15, moved
+    placed = next(o for o in s["object_state"] if o["slot"] == slot)  # put down where released, same slot
+    assert placed["status"] != "held" and math.dist(placed["position_mm"][:2], moved["position_mm"][:2]) < 10, placed
+    assert len(placed["pixel"]) == 2 and len(placed["rect_px"]) == 2
     assert s["last_run"]["name"] == "click to drop" and s["last_run"]["result"]["status"] == "done"
+
+
+def _slot_at(state, position_mm, within_mm: float = 10.0) -> dict | None:
+    """The perceived object state's slot whose cube is within ``within_mm`` (xy) of a detected position."""
+    return next((o for o in state["object_state"] if math.dist(o["position_mm"][:2], position_mm[:2]) < within_mm),
+                None)
 
 
 def _rect_px(state, xy):

@@ -118,6 +118,22 @@ function draw(view) {
       label(ctx, `${r.colour} ${r.shape}: not a cube`, [p[0] + 8 * k, p[1] + 16 * k], "#e0e0e0", k);
     }
   }
+  if ($("show-state").checked && S.object_state) {  // the perceived object state: slot, seen / occluded / held
+    const STATE_COLOURS = { seen: "#69f0ae", occluded: "#ffab40", held: "#40c4ff" };
+    for (const o of S.object_state) {
+      const p = rect ? o.rect_px : o.pixel;
+      if (!p) continue;
+      const col = STATE_COLOURS[o.status] || "#fff";
+      ctx.beginPath();
+      ctx.arc(p[0], p[1], 11 * k, 0, 2 * Math.PI);
+      ctx.setLineDash(o.status === "occluded" ? [4 * k, 3 * k] : []);
+      ctx.strokeStyle = col;
+      ctx.lineWidth = 2.5 * k;
+      ctx.stroke();
+      ctx.setLineDash([]);
+      label(ctx, `#${o.slot}${o.status === "seen" ? "" : " " + o.status}`, [p[0] - 12 * k, p[1] - 15 * k], col, k);
+    }
+  }
   if ($("show-teach").checked && S.teach && !rect) {
     S.teach.forEach((w) => {
       if (!w.pixel) return;
@@ -341,7 +357,7 @@ $("run-task").onclick = () => { $("task-result").textContent = "running..."; act
 $("record").onclick = () => act("/api/record", { ...taskArgs(), episodes: Number($("episodes").value) },
   (r) => `recording to ${r.dataset}`);
 $("backend-select").onchange = (ev) => act("/api/backend", { name: ev.target.value }, `switching to ${ev.target.value}...`);
-for (const id of ["show-detections", "show-grid", "show-tags", "show-plan", "show-teach"])
+for (const id of ["show-detections", "show-state", "show-grid", "show-tags", "show-plan", "show-teach"])
   $(id).onchange = () => VIEWS.forEach(draw);
 
 VIEWS.forEach(draw);
