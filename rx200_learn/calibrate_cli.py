@@ -18,10 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
-import draccus
 import numpy as np
 
-from rx200_learn.errors import CalibrationError, RX200Error
+from rx200_learn.errors import CalibrationError, RX200Error, check_writable, parse_config
 
 
 @dataclass
@@ -58,8 +57,10 @@ def run(cfg: CalibrateConfig) -> dict:
         raise RX200Error(f"--intrinsics must be factory or checkerboard, got {cfg.intrinsics!r}")
     from rx200_learn.vision.calibration import calibrate, save_calibration
 
+    if cfg.intrinsics == "checkerboard" and cfg.views < 3:
+        raise RX200Error(f"--views={cfg.views}: checkerboard intrinsics need at least 3 views")
     out = Path(cfg.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    check_writable("--output_dir", out)
     result: dict = {"backend": cfg.backend, "intrinsics": cfg.intrinsics}
     if cfg.backend == "real":
         from rx200_learn.hardware.realsense import capture_for_calibration
@@ -69,6 +70,7 @@ def run(cfg: CalibrateConfig) -> dict:
     else:
         cal = _calibrate_sim(cfg, result)
         rgb = result.pop("_rgb")
+    out.mkdir(parents=True, exist_ok=True)  # only once there is a calibration to save
     path = save_calibration(cal, out / "calibration.yaml")
     cv2.imwrite(str(out / "tags.png"), _draw_tags(rgb, cal))
     cv2.imwrite(str(out / "rectified.png"), cv2.cvtColor(cal.rectify(rgb), cv2.COLOR_RGB2BGR))
@@ -112,7 +114,7 @@ def _calibrate_sim(cfg: CalibrateConfig, result: dict):
 
 
 def main(argv=None) -> int:
-    cfg = draccus.parse(CalibrateConfig, args=argv)
+    cfg = parse_config("rx200-calibrate", CalibrateConfig, argv)
     try:
         r = run(cfg)
     except (CalibrationError, RX200Error) as exc:

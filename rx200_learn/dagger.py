@@ -27,11 +27,9 @@ import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import draccus
-
 from rx200_learn.data.features import ENV_STATE_KEY
 from rx200_learn.data.sources import DaggerSourceConfig
-from rx200_learn.errors import ConfigError
+from rx200_learn.errors import ConfigError, parse_config
 from rx200_learn.tasks.registry import task_names
 from rx200_learn.train_cli import NEAR_GROUP, TOOL_GROUP
 
@@ -81,9 +79,10 @@ def _tool(module: str) -> list[str]:
 
 def check(cfg: DaggerConfig) -> None:
     """ConfigError for anything that would fail later (before any work)."""
+    from rx200_learn.policies.lerobot_policy import checkpoint_config
+
     ckpt = Path(cfg.policy.path)
-    if not (ckpt / "config.json").is_file():
-        raise ConfigError(f"--policy.path={cfg.policy.path!r}: no config.json there; pass a pretrained_model folder")
+    checkpoint_config(ckpt)
     if not (ckpt / "train_config.json").is_file():
         raise ConfigError(f"--policy.path={cfg.policy.path}: no train_config.json (rx200-dagger fine-tunes; pass a "
                           f"checkpoint written by rx200-train / lerobot-train)")
@@ -217,7 +216,7 @@ def table(report: dict) -> str:
 
 
 def main(argv=None) -> int:
-    cfg = draccus.parse(DaggerConfig, args=argv)
+    cfg = parse_config("rx200-dagger", DaggerConfig, argv)
     try:
         run(cfg)
     except ConfigError as exc:

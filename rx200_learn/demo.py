@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-import draccus
 import numpy as np
 
-from rx200_learn.errors import UnreachableError
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.robot import (
     default_model,
     estimate_joint_offsets,
@@ -119,7 +117,28 @@ def calibration_example(rng: np.random.Generator) -> dict:
     }
 
 
+def check(cfg: DemoConfig) -> None:
+    """ConfigError for a value the demo cannot use (before any work)."""
+    from rx200_learn.policies.lerobot_policy import checkpoint_config
+
+    for name in ("rate_hz", "hover_mm"):
+        if not getattr(cfg, name) > 0:
+            raise ConfigError(f"--{name} must be > 0, got {getattr(cfg, name)}")
+    for name in ("dataset_episodes", "eval_episodes", "learned_episodes"):
+        if getattr(cfg, name) < 0:
+            raise ConfigError(f"--{name} must be >= 0 (0 skips that step), got {getattr(cfg, name)}")
+    if cfg.video_width < 32 or cfg.video_height < 16:
+        raise ConfigError(f"--video_height x --video_width must be at least 16x32 pixels, got "
+                          f"{cfg.video_height}x{cfg.video_width}")
+    if cfg.profile not in ("fast", "paper"):
+        raise ConfigError(f"--profile must be fast or paper, got {cfg.profile!r}")
+    if cfg.learned_episodes > 0:
+        checkpoint_config(cfg.learned_path or SHIPPED_CHECKPOINT, "--learned_path")
+    check_writable("--output_dir", cfg.output_dir)
+
+
 def run(cfg: DemoConfig) -> dict:
+    check(cfg)
     rng = np.random.default_rng(cfg.seed)
     wps = teach_and_repeat_waypoints(cfg, rng)
     qs = [np.array(w["q"]) for w in wps]
@@ -312,12 +331,11 @@ def run_in_sim(cfg: DemoConfig, waypoints: list[dict], out_dir: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    cfg = draccus.parse(DemoConfig, args=argv)
+    cfg = parse_config("rx200-demo", DemoConfig, argv)
     try:
         result = run(cfg)
-    except UnreachableError as exc:
-        print(f"rx200-demo: {exc}", file=sys.stderr)
-        return 2
+    except RX200Error as exc:
+        return fail("rx200-demo", exc)
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "kinematics_demo.json"

@@ -15,3 +15,47 @@ class UnreachableError(RX200Error, ValueError):
 
 class CalibrationError(RX200Error, ValueError):
     """Camera calibration failed: too few views or tags, or a solution that does not fit (message says which)."""
+
+
+#: Exit status of a command refused for a bad argument, file or place (argparse's own).
+USAGE_EXIT = 2
+
+
+def fail(prog: str, message: object) -> int:
+    """Print ``prog: message`` as one line on stderr; returns USAGE_EXIT for ``return fail(...)`` in a main()."""
+    import sys
+
+    print(f"{prog}: {message}", file=sys.stderr)
+    return USAGE_EXIT
+
+
+def parse_config(prog: str, config_class, args=None):
+    """``draccus.parse`` whose type errors (``--episodes=abc``) and unreadable ``--config_path`` end the process
+    with one line naming the flag and exit status 2, as argparse does for an unknown flag."""
+    import draccus
+    from draccus.utils import DecodingError, DraccusException
+
+    try:
+        return draccus.parse(config_class, args=args, prog=prog)
+    except DecodingError as exc:
+        flag = ".".join(str(k) for k in exc.key_path)
+        raise SystemExit(fail(prog, f"--{flag}: {exc.message}; see {prog} --help")) from None
+    except (DraccusException, OSError, ValueError) as exc:
+        raise SystemExit(fail(prog, f"{exc}; see {prog} --help")) from None
+
+
+def check_writable(flag: str, path) -> None:
+    """ConfigError unless ``path`` is a folder this process can write into or create (nothing is created)."""
+    import os
+    from pathlib import Path
+
+    path = Path(path).expanduser().absolute()
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if probe != path and not probe.is_dir():
+        raise ConfigError(f"{flag}={path}: cannot create it, {probe} is a file, not a folder; choose another folder")
+    if not probe.is_dir():
+        raise ConfigError(f"{flag}={path}: is a file, not a folder; choose another folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag}={path}: cannot write under {probe} (permission denied); choose another folder")

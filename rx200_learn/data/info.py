@@ -1,4 +1,8 @@
-"""rx200-dataset-info DIR [--json]: what a recorded dataset holds (LeRobot info + rx200 episode records)."""
+"""rx200-dataset-info DIR [--json] [--verify]: what a recorded dataset holds (LeRobot info + rx200 episode records).
+
+    rx200-dataset-info datasets/rx200_sample
+    rx200-dataset-info datasets/rx200_sample --verify   # also read every file: exit 2 naming what is damaged
+"""
 
 from __future__ import annotations
 
@@ -7,15 +11,15 @@ import json
 import sys
 from pathlib import Path
 
-from rx200_learn.data.store import DROPPED_FILE, is_dataset, read_records
+from rx200_learn.data.integrity import RECOVER, DatasetError, read_info, verify
+from rx200_learn.data.store import DROPPED_FILE, read_records
+from rx200_learn.errors import RX200Error, fail
 
 
 def dataset_info(root: str | Path) -> dict:
     """fps, robot type, features (shape), totals, tasks, per-episode records, dropped episodes and recording runs."""
     root = Path(root)
-    if not is_dataset(root):
-        raise FileNotFoundError(f"{root}: not a LeRobot dataset (no meta/info.json)")
-    info = json.loads((root / "meta" / "info.json").read_text())
+    info = read_info(root)
     runs_path = root / "meta" / "rx200_recording.json"
     records = read_records(root)
     return {
@@ -25,8 +29,17 @@ def dataset_info(root: str | Path) -> dict:
         "features": {k: {"dtype": v["dtype"], "shape": list(v["shape"])} for k, v in info["features"].items()},
         "tasks": sorted({r["instruction"] for r in records if r.get("instruction")}),
         "episodes": records, "dropped": read_records(root, DROPPED_FILE),
-        "runs": json.loads(runs_path.read_text())["runs"] if runs_path.is_file() else [],
+        "runs": _runs(runs_path),
     }
+
+
+def _runs(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    try:
+        return json.loads(path.read_text())["runs"]
+    except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise DatasetError(f"{path}: damaged ({type(exc).__name__}: {exc}); {RECOVER}") from None
 
 
 def format_info(d: dict) -> str:
@@ -37,6 +50,7 @@ def format_info(d: dict) -> str:
              "features: " + ", ".join(f"{k} {v['dtype']}{tuple(v['shape'])}" for k, v in d["features"].items()),
              f"episodes with rx200 records: {len(eps)} ({ok} successful); dropped failures: {len(d['dropped'])}; "
              f"recording runs: {len(d['runs'])}",
+             *([f"verified: {'every file whole' if d['verified']['ok'] else 'DAMAGED'}"] if "verified" in d else []),
              "| episode | seed | task | level | source | success | score | frames | sim s |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in eps:
@@ -49,13 +63,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="rx200-dataset-info", description=__doc__)
     ap.add_argument("root", help="the dataset folder")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    ap.add_argument("--verify", action="store_true", help="read every file and check each episode's rows and "
+                    "video frames (exit 2 naming the damaged file)")
     a = ap.parse_args(argv)
     try:
         d = dataset_info(a.root)
-    except FileNotFoundError as exc:
-        print(f"rx200-dataset-info: {exc}", file=sys.stderr)
-        return 2
+        problems = verify(a.root) if a.verify else []
+    except RX200Error as exc:
+        return fail("rx200-dataset-info", exc)
+    if a.verify:
+        d["verified"] = {"ok": not problems, "problems": problems}
     print(json.dumps(d, indent=2) if a.json else format_info(d))
+    if problems:
+        for p in problems:
+            print(f"rx200-dataset-info: damaged: {p}", file=sys.stderr)
+        return fail("rx200-dataset-info", f"{a.root} is damaged ({len(problems)} problems above); {RECOVER}")
     return 0
 
 

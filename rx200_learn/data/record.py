@@ -30,17 +30,16 @@ from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import draccus
-
 from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.features import ENV_STATE_KEY, dataset_features
+from rx200_learn.data.integrity import check_dataset, read_info
 from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
 from rx200_learn.envs.state_layout import check_env_state
-from rx200_learn.errors import ConfigError
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.policies.replay import ReplayPolicy
 
 ROBOT_TYPE = "rx200"
@@ -111,15 +110,6 @@ class Job:
 
 
 # ------------------------------------------------------------------------------------------------- checks
-def _writable(path: Path) -> None:
-    probe = path
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError(f"--dataset.root={path}: cannot write under {probe} (permission denied); choose "
-                          f"another folder")
-
-
 def _crop_for(width: int, height: int) -> bool:
     """Whether the size needs a centre crop (not the camera's aspect); ConfigError when it cannot be made."""
     from rx200_learn.vision.camera import load_camera
@@ -188,7 +178,7 @@ def plan(cfg: RecordConfig) -> Plan:
     if not cfg.resume and work.exists():
         raise ConfigError(f"{work} is left from an interrupted recording; pass --resume=true to continue it, or "
                           f"delete it")
-    _writable(root)
+    check_writable("--dataset.root", root)
     if cfg.backend == "real":
         _check_real_backend()
         if d.environment_state:
@@ -207,6 +197,7 @@ def plan(cfg: RecordConfig) -> Plan:
                                 d.environment_state else None, _env_state_names(cfg, "truth") if sim_state and
                                 cfg.env_state == "perceived" else None, d.include_depth)
     if cfg.resume and is_dataset(root):
+        check_dataset(root)  # a damaged dataset is refused before anything is recorded into it
         _check_compatible(root, features, d.fps)
     return Plan(root, failures_root, work, features, spec, importlib.metadata.version("rx200-learn"))
 
@@ -256,7 +247,7 @@ def _env_state_names(cfg: RecordConfig, env_state: str) -> list[str]:
 def _check_compatible(root: Path, features: dict, fps: int) -> None:
     from rx200_learn.envs.state_layout import env_state_of_names
 
-    info = json.loads((root / "meta" / "info.json").read_text())
+    info = read_info(root)
     if info.get("fps") != fps:
         raise ConfigError(f"--resume=true: {root} was recorded at {info.get('fps')} fps, not {fps}")
     if ENV_STATE_KEY in info["features"] and ENV_STATE_KEY in features:
@@ -598,12 +589,11 @@ def _default_source(argv: list[str]) -> list[str]:
 
 def main(argv=None) -> int:
     quiet()
-    cfg = draccus.parse(RecordConfig, args=_default_source(sys.argv[1:] if argv is None else list(argv)))
+    cfg = parse_config("rx200-record", RecordConfig, _default_source(sys.argv[1:] if argv is None else list(argv)))
     try:
         s = record(cfg)
-    except ConfigError as exc:
-        print(f"rx200-record: {exc}", file=sys.stderr)
-        return 2
+    except RX200Error as exc:
+        return fail("rx200-record", exc)
     print(summary_line(s))
     if s["interrupted"]:
         print("interrupted: every finished episode is in the dataset; --resume=true continues", file=sys.stderr)

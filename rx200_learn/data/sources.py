@@ -157,8 +157,9 @@ class PolicySourceConfig(SourceConfig):
     def check(self, backend_type: str) -> None:
         if not self.path:
             raise ConfigError("--source.type=policy needs --source.path=CHECKPOINT/pretrained_model")
-        if not (Path(self.path) / "config.json").is_file():
-            raise ConfigError(f"--source.path={self.path}: no config.json there; pass a pretrained_model folder")
+        from rx200_learn.policies.lerobot_policy import checkpoint_config
+
+        checkpoint_config(self.path, "--source.path")
 
     def build(self):
         return PolicySource(self.path, self.device)

@@ -30,7 +30,16 @@ def read_records(root: str | Path, name: str = RECORDS_FILE) -> list[dict]:
     path = Path(root) / name
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    out = []
+    for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+        if line.strip():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError as exc:
+                from rx200_learn.data.integrity import RECOVER, DatasetError
+
+                raise DatasetError(f"{path}: line {n} is not JSON ({exc}); {RECOVER}") from None
+    return out
 
 
 def is_dataset(root: str | Path) -> bool:
@@ -245,8 +254,15 @@ class EpisodeStore:
         staging = self.work / f"staging-{uuid.uuid4().hex[:8]}"
         if is_dataset(self.root):
             link_tree(self.root, staging)
-            ds = LeRobotDataset.resume(self.repo_id, root=staging, rgb_encoder=self._encoder(),
-                                       streaming_encoding=self.streaming, video_backend="pyav")
+            try:
+                ds = LeRobotDataset.resume(self.repo_id, root=staging, rgb_encoder=self._encoder(),
+                                           streaming_encoding=self.streaming, video_backend="pyav")
+            except Exception:  # LeRobot's error on a damaged dataset becomes one naming the file (DatasetError)
+                from rx200_learn.data.integrity import check_dataset
+
+                shutil.rmtree(staging, ignore_errors=True)
+                check_dataset(self.root)
+                raise
         else:
             ds = LeRobotDataset.create(self.repo_id, self.fps, self.features, root=staging,
                                        robot_type=self.robot_type, use_videos=True, rgb_encoder=self._encoder(),

@@ -24,10 +24,10 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import draccus
 import numpy as np
 from tqdm import tqdm
 
+from rx200_learn.errors import check_writable, parse_config
 from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, Randomization, SimConfig, SimWorld
 from rx200_learn.sim.params import COLOURS
 from rx200_learn.vision.camera import CameraModel
@@ -228,6 +228,7 @@ def run(cfg: PerceptionEvalConfig) -> dict:
         raise ValueError(f"--camera must be calibrated or oracle, got {cfg.camera!r}")
     if cfg.repeats < 1:
         raise ValueError(f"--repeats must be >= 1, got {cfg.repeats}")
+    check_writable("--output_dir", cfg.output_dir)
     t0 = time.perf_counter()
     result = run_grid(cfg) if cfg.protocol == "grid" else run_stacks(cfg)
     result["config"] = asdict(cfg)
@@ -240,7 +241,7 @@ def run(cfg: PerceptionEvalConfig) -> dict:
 
 
 def main(argv=None) -> int:
-    cfg = draccus.parse(PerceptionEvalConfig, args=argv)
+    cfg = parse_config("rx200-perception-eval", PerceptionEvalConfig, argv)
     try:
         result = run(cfg)
     except ValueError as exc:

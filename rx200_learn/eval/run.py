@@ -22,11 +22,10 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import draccus
 import yaml
 from tqdm import tqdm
 
-from rx200_learn.errors import ConfigError
+from rx200_learn.errors import ConfigError, parse_config
 from rx200_learn.eval.metrics import wilson_interval
 from rx200_learn.policies.factory import PolicySpec
 from rx200_learn.tasks.base import LEVELS
@@ -285,7 +284,7 @@ def merge(folders: list[str], cfg: EvalConfig) -> dict:
 
 
 def main(argv=None) -> int:
-    cfg = draccus.parse(EvalConfig, args=argv)
+    cfg = parse_config("rx200-eval", EvalConfig, argv)
     out = Path(cfg.output_dir)
     if cfg.merge:
         try:

@@ -19,9 +19,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from urllib.parse import parse_qs, urlparse
 
-import draccus
-
-from rx200_learn.errors import RX200Error
+from rx200_learn.errors import RX200Error, parse_config
 from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
 
 STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; charset=utf-8",
@@ -239,7 +237,7 @@ class Panel:
 
 
 def main(argv=None) -> int:
-    cfg = draccus.parse(GuiConfig, args=argv)
+    cfg = parse_config("rx200-gui", GuiConfig, argv)
     try:
         panel = Panel(cfg)
     except OSError as exc:

@@ -19,10 +19,9 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
 import numpy as np
 
-from rx200_learn.errors import RX200Error
+from rx200_learn.errors import RX200Error, parse_config
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.rx200_follower import ACTION_KEYS, make_follower
@@ -243,7 +242,7 @@ def run(cfg: ReplayConfig, robot_factory=None, clock: Clock | None = None, on_fr
 
 
 def main(argv=None, robot_factory=None, clock: Clock | None = None, on_frame=None) -> int:
-    cfg = draccus.parse(ReplayConfig, args=argv)
+    cfg = parse_config("rx200-replay", ReplayConfig, argv)
     try:
         report = run(cfg, robot_factory, clock, on_frame)
     except RX200Error as e:  # refused (unsafe episode, bad arguments, no calibration): nothing has moved

@@ -18,10 +18,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
 import numpy as np
 
-from rx200_learn.errors import RX200Error
+from rx200_learn.errors import RX200Error, parse_config
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.replay import StopRequest
@@ -161,7 +160,7 @@ def run(cfg: TeachConfig, robot_factory=None, clock: Clock | None = None, prompt
 
 
 def main(argv=None, robot_factory=None, clock: Clock | None = None, prompt=input) -> int:
-    cfg = draccus.parse(TeachConfig, args=argv)
+    cfg = parse_config("rx200-teach", TeachConfig, argv)
     try:
         report = run(cfg, robot_factory, clock, prompt)
     except RX200Error as e:

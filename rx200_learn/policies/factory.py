@@ -7,7 +7,6 @@ recorded for the same task, level and seed in the dataset at ``path``), ``random
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
@@ -123,11 +122,9 @@ class PolicySpec:
 
 
 def _checkpoint_config(path: str) -> dict:
-    cfg = Path(path) / "config.json"
-    if not path or not cfg.is_file():
-        raise ConfigError(f"--policy.path={path!r}: not a LeRobot pretrained policy folder (no config.json); pass "
-                          f"e.g. OUT/checkpoints/last/pretrained_model from rx200-train / lerobot-train")
-    return json.loads(cfg.read_text())
+    from rx200_learn.policies.lerobot_policy import checkpoint_config
+
+    return checkpoint_config(path)
 
 
 def _replay_factory(root: str, repo_id: str, env) -> Callable[[], object]:

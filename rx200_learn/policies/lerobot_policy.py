@@ -11,12 +11,37 @@ with the same function, the layout told apart by the checkpoint's environment_st
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from rx200_learn.errors import ConfigError
+
+WEIGHTS_FILE = "model.safetensors"
+
+
+def checkpoint_config(path: str | Path, flag: str = "--policy.path") -> dict:
+    """The ``config.json`` of a LeRobot pretrained_model folder, checked to name a policy type and to sit beside
+    its weights; ConfigError naming the file and the fix otherwise."""
+    path = Path(path) if str(path) else None
+    hint = "pass e.g. OUT/checkpoints/last/pretrained_model from rx200-train / lerobot-train"
+    if path is None or not (path / "config.json").is_file():
+        raise ConfigError(f"{flag}={str(path or '')!r}: not a LeRobot pretrained policy folder (no config.json); "
+                          f"{hint}")
+    try:
+        cfg = json.loads((path / "config.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"{flag}={path}: {path / 'config.json'} is not readable JSON ({exc}); the checkpoint is "
+                          f"damaged: copy it again or {hint}") from None
+    if not isinstance(cfg, dict) or not isinstance(cfg.get("type"), str):
+        raise ConfigError(f"{flag}={path}: {path / 'config.json'} names no policy type (a partial config); the "
+                          f"checkpoint is damaged: copy it again or {hint}")
+    if not (path / WEIGHTS_FILE).is_file():
+        raise ConfigError(f"{flag}={path}: no {WEIGHTS_FILE} (the policy's weights) beside config.json; the "
+                          f"checkpoint is incomplete: copy it again or {hint}")
+    return cfg
 
 
 class LeRobotPolicy:
@@ -33,9 +58,7 @@ class LeRobotPolicy:
                  temporal_ensemble_coeff: float | None = None, max_blocks: int | None = None,
                  env_state: str | None = None):
         path = Path(path)
-        if not (path / "config.json").is_file():
-            raise ConfigError(f"{path}: not a LeRobot pretrained policy directory (no config.json); pass e.g. "
-                              f"OUT/checkpoints/last/pretrained_model from lerobot-train")
+        checkpoint_config(path)
         import torch
         from lerobot.configs.policies import PreTrainedConfig
         from lerobot.policies.factory import get_policy_class, make_pre_post_processors

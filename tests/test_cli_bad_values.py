@@ -1,0 +1,171 @@
+"""Every CLI entry point, run as a user runs it, with a table of bad values: each must end with one clear line on
+stderr (no traceback), exit status 2, and no file written anywhere."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPTS = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+SAMPLE = ROOT / "datasets" / "rx200_sample"
+MODEL = ROOT / "models" / "click_to_grab_act"
+
+# {IN} is the folder of prepared inputs (read-only to the CLIs), {OUT} a fresh folder that must stay empty.
+# ``{IN}/blocker`` is a regular file, so ``{IN}/blocker/x`` cannot be created (root can write anywhere else).
+CASES: list[tuple[str, list[str]]] = [
+    ("rx200-demo", ["--seed=abc"]),
+    ("rx200-demo", ["--rate_hz=fast"]),
+    ("rx200-demo", ["--rate_hz=0", "--output_dir={OUT}/demo"]),
+    ("rx200-demo", ["--video_width=abc"]),
+    ("rx200-demo", ["--dataset_episodes=-1", "--output_dir={OUT}/demo"]),
+    ("rx200-demo", ["--learned_path={IN}/missing", "--output_dir={OUT}/demo"]),
+    ("rx200-demo", ["--output_dir={IN}/blocker/demo"]),
+    ("rx200-perception-eval", ["--seed=abc"]),
+    ("rx200-perception-eval", ["--repeats=abc"]),
+    ("rx200-perception-eval", ["--repeats=0", "--output_dir={OUT}/pe"]),
+    ("rx200-perception-eval", ["--output_dir={IN}/blocker/pe"]),
+    ("rx200-calibrate", ["--views=abc"]),
+    ("rx200-calibrate", ["--intrinsics=checkerboard", "--views=0", "--output_dir={OUT}/cal"]),
+    ("rx200-calibrate", ["--output_dir={IN}/blocker/cal"]),
+    ("rx200-calibrate", ["--backend=real", "--output_dir={OUT}/cal"]),
+    ("rx200-eval", ["--episodes=abc"]),
+    ("rx200-eval", ["--workers=abc"]),
+    ("rx200-eval", ["--seed=1.5"]),
+    ("rx200-eval", ["--episodes=0", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--task=click_to_grab", "--episodes=1", "--output_dir={IN}/blocker/ev"]),
+    ("rx200-eval", ["--suite={IN}/missing.yaml", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--suite={IN}/broken.yaml", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--policy.type=lerobot", "--policy.path={IN}/missing", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--policy.type=lerobot", "--policy.path={IN}/ckpt_broken_config", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--policy.type=lerobot", "--policy.path={IN}/ckpt_partial_config", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--policy.type=lerobot", "--policy.path={IN}/ckpt_no_weights", "--task=click_to_grab",
+                    "--episodes=1", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--policy.type=replay", "--policy.path={IN}/ds_broken_info", "--output_dir={OUT}/ev"]),
+    ("rx200-eval", ["--merge={IN}/missing,{IN}/missing2", "--output_dir={OUT}/ev"]),
+    ("rx200-train", ["--num_processes=abc", "--policy.type=act", "--dataset.root={IN}/ds",
+                     "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--steps=abc", "--policy.type=act", "--dataset.root={IN}/ds", "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--batch_size=-4", "--policy.type=act", "--dataset.root={IN}/ds", "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--cosine_lr=abc", "--steps=10", "--policy.type=act", "--dataset.root={IN}/ds",
+                     "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/missing", "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/ds_broken_info", "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/ds", "--inputs=state",
+                     "--output_dir={IN}/blocker/tr"]),
+    ("rx200-train", ["--policy.path={IN}/ckpt_no_weights", "--dataset.root={IN}/ds", "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--policy.path={IN}/ckpt_broken_config", "--dataset.root={IN}/ds", "--output_dir={OUT}/tr"]),
+    ("rx200-dagger", ["--rounds=abc"]),
+    ("rx200-dagger", ["--prefix_steps=abc"]),
+    ("rx200-dagger", ["--policy.path={IN}/missing", "--dataset.root={IN}/ds", "--output_dir={OUT}/dg"]),
+    ("rx200-dagger", ["--policy.path={IN}/ckpt_broken_config", "--dataset.root={IN}/ds", "--output_dir={OUT}/dg"]),
+    ("rx200-dagger", ["--policy.path={IN}/ckpt_no_weights", "--dataset.root={IN}/ds", "--output_dir={OUT}/dg"]),
+    ("rx200-dagger", ["--policy.path={IN}/ckpt", "--dataset.root={IN}/ds_broken_info", "--output_dir={OUT}/dg"]),
+    ("rx200-dagger", ["--policy.path={IN}/ckpt", "--dataset.root={IN}/ds", "--output_dir={IN}/blocker/dg"]),
+    ("rx200-compare", ["{IN}/missing", "{IN}/missing2", "--output_dir={OUT}/cmp"]),
+    ("rx200-compare", ["{IN}/eval_broken", "{IN}/eval_broken", "--output_dir={OUT}/cmp"]),
+    ("rx200-replay", ["--episode=abc"]),
+    ("rx200-replay", ["--velocity_scale=abc"]),
+    ("rx200-replay", ["--backend=sim", "--dataset.root={IN}/missing"]),
+    ("rx200-replay", ["--backend=sim", "--dataset.root={IN}/ds_broken_info"]),
+    ("rx200-replay", ["--backend=sim", "--dataset.root={IN}/ds", "--episode=99"]),
+    ("rx200-replay", ["--backend=sim", "--dataset.root={IN}/ds", "--output={IN}/blocker/r.json"]),
+    ("rx200-replay", ["--backend=real", "--dataset.root={IN}/ds", "--port={IN}/no_such_tty"]),
+    ("rx200-teach", ["--cycles=abc"]),
+    ("rx200-teach", ["--slow_factor=abc"]),
+    ("rx200-teach", ["--repeat={IN}/missing.json"]),
+    ("rx200-teach", ["--repeat={IN}/broken.json"]),
+    ("rx200-teach", ["--port={IN}/no_such_tty", "--output={OUT}/taught.json"]),
+    ("rx200-teach", ["--output={IN}/blocker/taught.json"]),
+    ("rx200-record", ["--episodes=abc", "--dataset.root={OUT}/ds"]),
+    ("rx200-record", ["--level=abc", "--dataset.root={OUT}/ds"]),
+    ("rx200-record", ["--dataset.fps=abc", "--dataset.root={OUT}/ds"]),
+    ("rx200-record", ["--episodes=0", "--dataset.root={OUT}/ds"]),
+    ("rx200-record", ["--episodes=1", "--dataset.root={IN}/blocker/ds"]),
+    ("rx200-record", ["--resume=true", "--episodes=1", "--dataset.root={IN}/ds_broken_info"]),
+    ("rx200-record", ["--backend=real", "--dataset.environment_state=false", "--port={IN}/no_such_tty",
+                      "--episodes=1", "--dataset.root={OUT}/ds"]),
+    ("rx200-dataset-info", ["{IN}/missing"]),
+    ("rx200-dataset-info", ["{IN}/ds_broken_info"]),
+    ("rx200-dataset-info", ["{IN}/ds_broken_records"]),
+    ("rx200-gui", ["--port=abc"]),
+    ("rx200-gui", ["--port=70000"]),
+    ("rx200-gui", ["--port=-1"]),
+    ("rx200-gui", ["--fps=abc"]),
+    ("rx200-gui", ["--fps=0", "--port=0"]),
+    ("rx200-gui", ["--camera_width=abc"]),
+    ("rx200-gui", ["--port=0", "--output_dir={IN}/blocker/gui"]),
+]
+
+
+def _inputs(path: Path) -> Path:
+    """The prepared bad inputs (and two good ones: ds, ckpt)."""
+    path.mkdir()
+    (path / "blocker").write_text("a file, not a folder\n")
+    (path / "broken.yaml").write_text("cells: [{task: click_to_grab\n")
+    (path / "broken.json").write_text('{"waypoints": [[0, 0')
+    shutil.copytree(SAMPLE, path / "ds")
+    shutil.copytree(SAMPLE, path / "ds_broken_info")
+    info = path / "ds_broken_info" / "meta" / "info.json"
+    info.write_text(info.read_text()[:200])
+    shutil.copytree(SAMPLE, path / "ds_broken_records")
+    recs = path / "ds_broken_records" / "meta" / "rx200_episodes.jsonl"
+    recs.write_text(recs.read_text()[:50])
+    shutil.copytree(MODEL, path / "ckpt")
+    shutil.copytree(MODEL, path / "ckpt_broken_config")
+    cfg = path / "ckpt_broken_config" / "config.json"
+    cfg.write_text(cfg.read_text()[:100])
+    shutil.copytree(MODEL, path / "ckpt_partial_config")
+    (path / "ckpt_partial_config" / "config.json").write_text(json.dumps({"n_obs_steps": 1}))
+    shutil.copytree(MODEL, path / "ckpt_no_weights")
+    (path / "ckpt_no_weights" / "model.safetensors").unlink()
+    (path / "eval_broken").mkdir()
+    (path / "eval_broken" / "eval_info.json").write_text('{"overall": ')
+    return path
+
+
+def _tree(path: Path) -> dict[str, int]:
+    return {str(p.relative_to(path)): (p.stat().st_size if p.is_file() else -1) for p in path.rglob("*")}
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    return _inputs(tmp_path_factory.mktemp("bad_values") / "in")
+
+
+def test_the_table_covers_every_entry_point():
+    assert {name for name, _ in CASES} == set(SCRIPTS)
+
+
+@pytest.mark.parametrize("name,args", CASES, ids=[f"{n} {' '.join(a)}" for n, a in CASES])
+def test_bad_value_is_one_clear_line_and_exit_2(name, args, inputs, tmp_path):
+    out, home = tmp_path / "out", tmp_path / "home"
+    out.mkdir()
+    home.mkdir()
+    before = _tree(inputs)
+    argv = [a.replace("{IN}", str(inputs)).replace("{OUT}", str(out)) for a in args]
+    module, func = SCRIPTS[name].split(":")
+    env = {**os.environ, "HOME": str(home), "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl",
+           "HF_LEROBOT_HOME": str(home / "lerobot"), "RX200_PORT": str(inputs / "no_such_tty")}
+    try:
+        r = subprocess.run([sys.executable, "-c", f"import sys; from {module} import {func}; sys.exit({func}())",
+                            *argv], capture_output=True, text=True, cwd=out, env=env, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{name} {' '.join(argv)} still ran after 120 s: the bad value was not refused up front")
+    err = r.stderr.strip()
+    assert "Traceback" not in r.stderr, f"{name} {' '.join(argv)}:\n{r.stderr[-3000:]}"
+    assert r.returncode == 2, f"{name} {' '.join(argv)}: exit {r.returncode}\n{r.stderr[-2000:]}"
+    assert err, f"{name} {' '.join(argv)}: exit 2 with nothing on stderr"
+    last = err.splitlines()[-1]
+    assert last.startswith(f"{name}:") or "error:" in last, f"{name}: the reason is not named: {last!r}"
+    left = _tree(out)
+    assert not left, f"{name} {' '.join(argv)} left {sorted(left)} behind"
+    assert _tree(inputs) == before, f"{name} {' '.join(argv)} changed its inputs"
+    assert not [p for p in home.rglob("*") if p.is_file()], f"{name} wrote under $HOME: {list(home.rglob('*'))}"
