@@ -26,6 +26,13 @@ def config_path(relative: str) -> Path:
     return path
 
 
+def yaml_problem(exc: Exception) -> str:
+    """A YAML parse error on one line: where (line, column) and what."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    return where + " ".join(str(getattr(exc, "problem", None) or exc).split())
+
+
 def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """Parse a YAML file whose top level is a mapping."""
     path = Path(path)
@@ -38,7 +45,7 @@ def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        raise ConfigError(f"{path}: not valid YAML: {yaml_problem(exc)}") from exc
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}.")
     return dict(data)

@@ -28,8 +28,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from rx200_learn.data.features import ENV_STATE_KEY
+from rx200_learn.data.integrity import check_dataset
 from rx200_learn.data.sources import DaggerSourceConfig
-from rx200_learn.errors import ConfigError, parse_config
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.tasks.registry import task_names
 from rx200_learn.train_cli import NEAR_GROUP, TOOL_GROUP
 
@@ -88,6 +89,8 @@ def check(cfg: DaggerConfig) -> None:
                           f"checkpoint written by rx200-train / lerobot-train)")
     if not (Path(cfg.dataset.root) / "meta" / "info.json").is_file():
         raise ConfigError(f"--dataset.root={cfg.dataset.root!r} is not a LeRobot dataset (no meta/info.json)")
+    check_dataset(cfg.dataset.root)  # copied and trained on: a damaged file would fail a round later
+    check_writable("--output_dir", cfg.output_dir)
     if cfg.task not in task_names():
         raise ConfigError(f"--task={cfg.task!r}: unknown; expected one of {task_names()}")
     if cfg.level not in (1, 2, 3, 4):
@@ -219,9 +222,8 @@ def main(argv=None) -> int:
     cfg = parse_config("rx200-dagger", DaggerConfig, argv)
     try:
         run(cfg)
-    except ConfigError as exc:
-        print(f"rx200-dagger: {exc}", file=sys.stderr)
-        return 2
+    except RX200Error as exc:
+        return fail("rx200-dagger", exc)
     except RuntimeError as exc:
         print(f"rx200-dagger: {exc}; finished rounds are kept in {cfg.output_dir}/dagger.json, run again to go on",
               file=sys.stderr)

@@ -25,7 +25,8 @@ def fail(prog: str, message: object) -> int:
     """Print ``prog: message`` as one line on stderr; returns USAGE_EXIT for ``return fail(...)`` in a main()."""
     import sys
 
-    print(f"{prog}: {message}", file=sys.stderr)
+    text = " ".join(line.strip() for line in str(message).splitlines() if line.strip())
+    print(f"{prog}: {text}", file=sys.stderr)
     return USAGE_EXIT
 
 

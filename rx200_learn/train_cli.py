@@ -36,7 +36,9 @@ from pathlib import Path
 
 import yaml
 
-from rx200_learn.errors import ConfigError
+from rx200_learn.data.integrity import read_info
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail
+from rx200_learn.policies.lerobot_policy import checkpoint_config
 
 PRESETS = Path(__file__).resolve().parents[1] / "configs" / "train"
 DEFAULTS = {
@@ -52,6 +54,9 @@ INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.
                 "images": "observation.images.", "depth": "observation.images.overhead_depth"}
 TOOL_GROUP = "tool"  # not a recorded feature: appended to environment_state by the training view
 NEAR_GROUP = "near"  # the tool features' near-field group (rx200_learn.envs.tool_state), after them
+# integer flags checked here (lerobot-train would fail on them after loading the dataset): the least value allowed
+INT_FLAGS = {"steps": 1, "batch_size": 1, "num_processes": 1, "save_freq": 1, "log_freq": 1, "eval_freq": 0,
+             "num_workers": 0, "seed": 0}
 
 
 def _parse(argv: list[str]) -> dict[str, str]:
@@ -107,7 +112,7 @@ def input_features(root: str | Path, inputs: str, truth: bool = False) -> str:
     from lerobot.configs.types import FeatureType
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
-    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    info = read_info(root)
     if truth:
         from rx200_learn.data.views import with_truth
 
@@ -203,14 +208,19 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
         raise ConfigError("say which policy to train: --policy.type=act|diffusion|... or --preset=NAME")
     if flags.get("policy.device", "auto") == "auto":
         flags["policy.device"] = "cuda" if _cuda() else "cpu"
+    _check_ints({**flags, **own})
     root = flags.get("dataset.root")
     if not root or not (Path(root) / "meta" / "info.json").is_file():
         raise ConfigError(f"--dataset.root={root!r} is not a LeRobot dataset (no meta/info.json); record one with "
                           f"rx200-record")
+    read_info(root)
+    if "policy.path" in flags:
+        checkpoint_config(flags["policy.path"])
     flags.setdefault("dataset.repo_id", f"local/{Path(root).name}")
     out = flags.get("output_dir")
     if not out:
         raise ConfigError("--output_dir=OUT is required (the checkpoint goes to OUT/checkpoints/last/pretrained_model)")
+    check_writable("--output_dir", out)
     if Path(out).exists() and flags.get("resume", "false") != "true":
         raise ConfigError(f"--output_dir={out} exists; pick a new folder or pass --resume=true "
                           f"--config_path={out}/checkpoints/last/pretrained_model/train_config.json")
@@ -253,6 +263,18 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     return cmd, flags
 
 
+def _check_ints(flags: dict[str, str]) -> None:
+    for name, least in INT_FLAGS.items():
+        if name not in flags:
+            continue
+        try:
+            value = int(flags[name])
+        except ValueError:
+            raise ConfigError(f"--{name}={flags[name]}: expected an integer") from None
+        if value < least:
+            raise ConfigError(f"--{name}={value}: must be >= {least}")
+
+
 def write_summary(out: Path, flags: dict[str, str], wall_s: float) -> None:
     """OUT/rx200_train.json: the flags lerobot-train ran with, the dataset's size and the wall time (s)."""
     import json
@@ -267,9 +289,8 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         cmd, flags = build_command(argv)
-    except ConfigError as exc:
-        print(f"rx200-train: {exc}", file=sys.stderr)
-        return 2
+    except RX200Error as exc:
+        return fail("rx200-train", exc)
     print("rx200-train:", shlex.join(cmd), flush=True)
     if flags.get("print_command") == "true":
         return 0

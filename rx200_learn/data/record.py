@@ -414,18 +414,22 @@ def record(cfg: RecordConfig) -> dict:
         items = [(i, cfg.seed + i) for i in range(cfg.episodes) if cfg.seed + i not in have]
         if not items:
             pass
-        elif cfg.workers == 1 and not cfg.ray_address:
-            records = run_job(Job(cfg, p, items, p.root, p.failures_root, p.work / "direct"), _Callback(bar))
+        elif cfg.workers == 1 and not cfg.ray_address:  # records fill as episodes end: Ctrl-C keeps the count
+            run_job(Job(cfg, p, items, p.root, p.failures_root, p.work / "direct"), _Callback(bar, records))
         else:
             jobs = [Job(cfg, p, chunk, shards / f"{chunk[0][1]:08d}", shards / f"{chunk[0][1]:08d}-failures",
                         shards / f"{chunk[0][1]:08d}.work") for chunk in _chunks(items, cfg.workers * 2)]
             runner = _run_ray if cfg.ray_address else _run_pool
             try:
-                records = runner(cfg, jobs, bar)
+                runner(cfg, jobs, bar, records)
             finally:
                 _merge_shards(cfg, p, shards)
     except KeyboardInterrupt:
         interrupted = True
+    except RX200Error:  # e.g. the arm did not answer: drop the work folder unless shards wait there for a resume
+        if not shards.exists():
+            shutil.rmtree(p.work, ignore_errors=True)
+        raise
     finally:
         signal.signal(signal.SIGTERM, old_term)
         bar.close()
@@ -450,13 +454,14 @@ def _raise_interrupt(signum, frame):
 
 
 class _Callback:
-    """A queue-like sink that updates the progress bar in-process."""
+    """A queue-like sink that updates the progress bar in-process and collects the records."""
 
-    def __init__(self, bar: Progress):
-        self.bar = bar
+    def __init__(self, bar: Progress, records: list[dict]):
+        self.bar, self.records = bar, records
 
     def put(self, rec: dict) -> None:
         self.bar.update(rec)
+        self.records.append(rec)
 
 
 def _merge_shards(cfg: RecordConfig, p: Plan, shards: Path) -> None:
@@ -470,9 +475,10 @@ def _merge_shards(cfg: RecordConfig, p: Plan, shards: Path) -> None:
     shutil.rmtree(shards, ignore_errors=True)
 
 
-def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
+def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[dict]) -> None:
+    """Run the jobs in worker processes; ``records`` fills as episodes end (in the order they end)."""
     ctx = mp.get_context("spawn")
-    records: list[dict] = []
+    sink = _Callback(bar, records)
     with ctx.Manager() as manager:
         queue = manager.Queue()
         pool = ProcessPoolExecutor(cfg.workers, mp_context=ctx)
@@ -482,11 +488,12 @@ def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
             while pending:
                 _, pending = wait(pending, timeout=0.5)
                 while not queue.empty():
-                    bar.update(queue.get())
+                    sink.put(queue.get())
             for f in futures:
-                records += f.result()
+                f.result()  # a worker's exception, raised here
             while not queue.empty():
-                bar.update(queue.get())
+                sink.put(queue.get())
+            records.sort(key=lambda r: r["index"])
         except BaseException:
             for proc in list(getattr(pool, "_processes", {}).values()):
                 with contextlib.suppress(Exception):
@@ -494,10 +501,10 @@ def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
-    return records
 
 
-def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
+def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[dict]) -> None:
+    """Run the jobs as Ray tasks; ``records`` fills as each task ends (a task cut short reports none)."""
     import ray
 
     env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "HF_HUB_OFFLINE": "1"}
@@ -506,7 +513,6 @@ def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
     try:
         task = ray.remote(num_cpus=1)(run_job)
         refs = [task.remote(job) for job in jobs]
-        records: list[dict] = []
         try:
             while refs:
                 ready, refs = ray.wait(refs, num_returns=1)
@@ -517,7 +523,7 @@ def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
             for r in refs:
                 ray.cancel(r, force=True)
             raise
-        return sorted(records, key=lambda r: r["index"])
+        records.sort(key=lambda r: r["index"])
     finally:
         ray.shutdown()
 

@@ -87,9 +87,32 @@ def _write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
+def _file_mode() -> int:
+    """The mode a new file gets here (0o666 less the umask), as LeRobot's own files get it."""
+    try:  # Linux: read the umask without setting it (os.umask would change it for every thread for a moment)
+        umask = int(next(ln for ln in Path("/proc/self/status").read_text().splitlines()
+                         if ln.startswith("Umask:")).split()[1], 8)
+    except (OSError, StopIteration):
+        umask = os.umask(0)
+        os.umask(umask)
+    return 0o666 & ~umask
+
+
+def share_files(root: Path) -> None:
+    """Give every file of ``root`` the mode a newly created file gets (LeRobot's video packing writes through
+    tempfile, whose files are 0600 whatever the umask)."""
+    mode = _file_mode()
+    for dirpath, _dirs, files in os.walk(root):
+        for f in files:
+            path = os.path.join(dirpath, f)
+            if os.stat(path).st_mode & 0o777 != mode:
+                os.chmod(path, mode)
+
+
 def swap_in(root: Path, work: Path, new: Path) -> None:
     """Replace the dataset at ``root`` by the finalized dataset at ``new`` (same file system): two renames, recorded
     in a marker so that ``recover`` can complete them after a kill."""
+    share_files(new)
     old = work / f"old-{uuid.uuid4().hex[:8]}"
     marker = work / SWAP_MARKER
     _write_json_atomic(marker, {"new": str(new), "old": str(old)})

@@ -14,6 +14,7 @@ DIR/episodes.partial.jsonl while it runs, so an interrupted run keeps them.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing as mp
 import sys
@@ -25,7 +26,8 @@ from pathlib import Path
 import yaml
 from tqdm import tqdm
 
-from rx200_learn.errors import ConfigError, parse_config
+from rx200_learn.configio import yaml_problem
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.eval.metrics import wilson_interval
 from rx200_learn.policies.factory import PolicySpec
 from rx200_learn.tasks.base import LEVELS
@@ -72,7 +74,7 @@ def load_suite(path: str | Path) -> dict:
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        raise ConfigError(f"{path}: not valid YAML: {yaml_problem(exc)}") from None
     if not isinstance(data, dict) or not isinstance(data.get("cells"), list) or not data["cells"]:
         raise ConfigError(f"{path}: a suite needs a non-empty 'cells' list of {{task: ..., levels: ...}}")
     for key in ("episodes", "seed"):
@@ -291,25 +293,28 @@ def main(argv=None) -> int:
             result = merge([f for f in cfg.merge.split(",") if f], cfg)
             out.mkdir(parents=True, exist_ok=True)
             write_results(out, result)
-        except ConfigError as exc:
-            print(f"rx200-eval: {exc}", file=sys.stderr)
-            return 2
+        except RX200Error as exc:
+            return fail("rx200-eval", exc)
         print(table(result))
         print(f"wrote {out / 'eval_info.json'} and episodes.jsonl (merged from {len(result['merged_from'])} runs)")
         return 0
     journal = out / "episodes.partial.jsonl"
+    created = not out.exists()
     try:
         _cells(cfg)
+        check_writable("--output_dir", out)
         out.mkdir(parents=True, exist_ok=True)
         journal.unlink(missing_ok=True)
         result = run(cfg, journal)
         write_results(out, result)
-    except ConfigError as exc:
-        print(f"rx200-eval: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"rx200-eval: cannot write to {out}: {exc}", file=sys.stderr)
-        return 2
+    except (RX200Error, OSError) as exc:  # a refused run leaves no partial results behind
+        with contextlib.suppress(OSError):
+            journal.unlink(missing_ok=True)
+            if created and not any(out.iterdir()):
+                out.rmdir()
+        if isinstance(exc, OSError):
+            return fail("rx200-eval", f"cannot write to {out}: {exc}")
+        return fail("rx200-eval", exc)
     journal.unlink(missing_ok=True)
     print(table(result))
     print(f"wrote {out / 'eval_info.json'} and episodes.jsonl")

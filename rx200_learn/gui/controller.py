@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.errors import RX200Error
+from rx200_learn.errors import ConfigError, RX200Error, check_writable
 from rx200_learn.gui.backend import BackendUnavailable, make_backend
 from rx200_learn.gui.motion import (
     GRIP_SECONDS,
@@ -129,6 +129,15 @@ class Controller:
                            f"{cfg.speed}")
         if cfg.backend not in ("sim", "real"):
             raise GuiError(f"--backend must be 'sim' or 'real', got {cfg.backend!r}")
+        if not 0 <= cfg.port <= 65535:
+            raise GuiError(f"--port must be in 0..65535 (0: any free port), got {cfg.port}")
+        if cfg.camera_width < 32 or cfg.camera_height < 16:
+            raise GuiError(f"--camera_height x --camera_width must be at least 16x32 pixels, got "
+                           f"{cfg.camera_height}x{cfg.camera_width}")
+        try:
+            check_writable("--output_dir", cfg.output_dir)
+        except ConfigError as exc:
+            raise GuiError(str(exc)) from None
         self.cfg = cfg
         self._factory = backend_factory
         self._lock = threading.RLock()

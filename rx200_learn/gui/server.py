@@ -19,7 +19,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from urllib.parse import parse_qs, urlparse
 
-from rx200_learn.errors import RX200Error, parse_config
+from rx200_learn.errors import RX200Error, fail, parse_config
 from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
 
 STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; charset=utf-8",
@@ -238,6 +238,8 @@ class Panel:
 
 def main(argv=None) -> int:
     cfg = parse_config("rx200-gui", GuiConfig, argv)
+    if not 0 <= cfg.port <= 65535:  # checked again by the Controller; the port is bound before it is made
+        return fail("rx200-gui", f"--port must be in 0..65535 (0: any free port), got {cfg.port}")
     try:
         panel = Panel(cfg)
     except OSError as exc:
@@ -245,8 +247,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     except RX200Error as exc:
-        print(f"rx200-gui: {exc}", file=sys.stderr)
-        return 2
+        return fail("rx200-gui", exc)
     c = panel.controller
     if c.backend_error:
         print(f"rx200-gui: {c.backend_error}", file=sys.stderr)

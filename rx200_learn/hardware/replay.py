@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.errors import RX200Error, parse_config
+from rx200_learn.errors import RX200Error, check_writable, fail, parse_config
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.rx200_follower import ACTION_KEYS, make_follower
@@ -77,14 +77,21 @@ def load_episode(root: str | Path, episode: int, repo_id: str = "local/replay") 
     """Read one episode of a LeRobotDataset v3 (no video decoding)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 
+    from rx200_learn.data.integrity import check_dataset, read_info
+
     root = Path(root)
     if not (root / "meta" / "info.json").is_file():
         raise RX200Error(f"--dataset.root={root} is not a LeRobotDataset (no meta/info.json)")
-    meta = LeRobotDatasetMetadata(repo_id, root=root)
-    if not 0 <= episode < meta.total_episodes:
-        raise RX200Error(f"--episode={episode}: the dataset has episodes 0..{meta.total_episodes - 1}")
+    total = read_info(root).get("total_episodes", 0)
+    if not 0 <= episode < total:
+        raise RX200Error(f"--episode={episode}: the dataset has episodes 0..{total - 1}")
+    try:
+        meta = LeRobotDatasetMetadata(repo_id, root=root)
+        ds = LeRobotDataset(repo_id, root=root, episodes=[episode], download_videos=False, video_backend="pyav")
+    except Exception:  # LeRobot's error on a damaged dataset becomes one naming the file (DatasetError)
+        check_dataset(root)
+        raise
     order = _column_order(meta.features["action"].get("names"), "action")
-    ds = LeRobotDataset(repo_id, root=root, episodes=[episode], download_videos=False, video_backend="pyav")
     hf = ds.hf_dataset.with_format("numpy")
     rows = np.asarray(hf["episode_index"]) == episode
     actions = np.asarray(hf["action"], float)[rows][:, order]
@@ -225,6 +232,8 @@ def run(cfg: ReplayConfig, robot_factory=None, clock: Clock | None = None, on_fr
         raise RX200Error(f"--velocity_scale must lie in (0, 1], got {cfg.velocity_scale}")
     if not cfg.dataset.root:
         raise RX200Error("--dataset.root=DIR is required (a LeRobotDataset v3 folder)")
+    if cfg.output:
+        check_writable("--output", Path(cfg.output).parent)
     ep = load_episode(cfg.dataset.root, cfg.episode, cfg.dataset.repo_id)
     check_trajectory(ep.actions, ep.fps, cfg.velocity_scale, default_model(), cfg.limits,
                      what=f"episode {cfg.episode} of {cfg.dataset.root}")
@@ -246,8 +255,7 @@ def main(argv=None, robot_factory=None, clock: Clock | None = None, on_frame=Non
     try:
         report = run(cfg, robot_factory, clock, on_frame)
     except RX200Error as e:  # refused (unsafe episode, bad arguments, no calibration): nothing has moved
-        print(f"rx200-replay: {e}", file=sys.stderr)
-        return 2
+        return fail("rx200-replay", e)
     text = json.dumps(report, indent=2)
     if cfg.output:
         Path(cfg.output).write_text(text)

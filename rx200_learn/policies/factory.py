@@ -69,11 +69,14 @@ class PolicySpec:
             raise ConfigError("--policy.n_action_steps and --policy.temporal_ensemble_coeff are for "
                               "--policy.type=lerobot")
         if self.type == "replay":
-            from rx200_learn.data.store import is_dataset
+            from rx200_learn.data.integrity import read_info
+            from rx200_learn.data.store import is_dataset, read_records
 
             if not self.path or not is_dataset(self.path):
                 raise ConfigError(f"--policy.path={self.path!r} is not a recorded dataset (no meta/info.json); "
                                   f"replay needs the dataset the actions come from")
+            read_info(self.path)
+            read_records(self.path)
 
     def env_kwargs(self, env_state: str = "perceived") -> dict:
         """Env settings the policy needs: pixels only for policies that look at them, at the checkpoint's size; the
