@@ -13,14 +13,13 @@ Ctrl-C or a servo error: stop, hold, go to the sleep pose, torque off once resti
 from __future__ import annotations
 
 import json
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.errors import RX200Error, parse_config
+from rx200_learn.errors import RX200Error, check_writable, fail, parse_config
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.replay import StopRequest
@@ -145,6 +144,8 @@ def run(cfg: TeachConfig, robot_factory=None, clock: Clock | None = None, prompt
     waypoints = load_waypoints(cfg.repeat) if cfg.repeat else None
     if cfg.cycles < 1 or cfg.slow_factor < 1.0:
         raise RX200Error("--cycles must be >= 1 and --slow_factor >= 1")
+    if waypoints is None:
+        check_writable("--output", Path(cfg.output).parent)  # before the arm's torque goes off for teaching
     robot = (robot_factory or make_robot)(cfg, clock or Clock())
     robot.connect_calibrated()
     try:
@@ -164,8 +165,7 @@ def main(argv=None, robot_factory=None, clock: Clock | None = None, prompt=input
     try:
         report = run(cfg, robot_factory, clock, prompt)
     except RX200Error as e:
-        print(f"rx200-teach: {e}", file=sys.stderr)
-        return 2
+        return fail("rx200-teach", e)
     print(json.dumps(report, indent=2))
     return {"taught": 0, "done": 0, "interrupted": 130}.get(report["status"], 1)
 
