@@ -31,6 +31,7 @@ from rx200_learn.data.features import ENV_STATE_KEY
 from rx200_learn.data.integrity import check_dataset
 from rx200_learn.data.sources import DaggerSourceConfig
 from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
+from rx200_learn.stops import stops_as_ctrl_c
 from rx200_learn.tasks.registry import task_names
 from rx200_learn.train_cli import NEAR_GROUP, TOOL_GROUP
 
@@ -221,7 +222,12 @@ def table(report: dict) -> str:
 def main(argv=None) -> int:
     cfg = parse_config("rx200-dagger", DaggerConfig, argv)
     try:
-        run(cfg)
+        with stops_as_ctrl_c():
+            run(cfg)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: the running step is stopped, finished rounds stay
+        print(f"rx200-dagger: interrupted; finished rounds are kept in {cfg.output_dir}/dagger.json, run again to go "
+              f"on", file=sys.stderr)
+        return 130
     except RX200Error as exc:
         return fail("rx200-dagger", exc)
     except RuntimeError as exc:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import os
 import shlex
+import signal
 import subprocess
 import sys
 import time
@@ -39,6 +40,7 @@ import yaml
 from rx200_learn.data.integrity import read_info
 from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail
 from rx200_learn.policies.lerobot_policy import checkpoint_config
+from rx200_learn.stops import shielded, stops_as_ctrl_c
 
 PRESETS = Path(__file__).resolve().parents[1] / "configs" / "train"
 DEFAULTS = {
@@ -275,6 +277,25 @@ def _check_ints(flags: dict[str, str]) -> None:
             raise ConfigError(f"--{name}={value}: must be >= {least}")
 
 
+def _train(cmd: list[str], env: dict) -> int | None:
+    """Run the trainer; its exit code, or None when Ctrl-C, SIGTERM or SIGHUP stopped it (passed on as SIGINT, so
+    it ends as after a Ctrl-C; killed if it has not ended 30 s later)."""
+    child = subprocess.Popen(cmd, env=env)
+    try:
+        with stops_as_ctrl_c():
+            return child.wait()
+    except KeyboardInterrupt:
+        with shielded("rx200-train"):
+            if child.poll() is None:
+                child.send_signal(signal.SIGINT)
+            try:
+                child.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+        return None
+
+
 def write_summary(out: Path, flags: dict[str, str], wall_s: float) -> None:
     """OUT/rx200_train.json: the flags lerobot-train ran with, the dataset's size and the wall time (s)."""
     import json
@@ -296,7 +317,11 @@ def main(argv=None) -> int:
         return 0
     env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1")}
     t0 = time.time()
-    rc = subprocess.run(cmd, env=env).returncode
+    rc = _train(cmd, env)
+    if rc is None:
+        print(f"rx200-train: interrupted; checkpoints saved so far are in {flags['output_dir']}/checkpoints "
+              f"(--resume=true goes on)", file=sys.stderr)
+        return 130
     wall = time.time() - t0
     if rc != 0:
         print(f"rx200-train: lerobot-train exited with {rc}", file=sys.stderr)

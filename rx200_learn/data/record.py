@@ -22,7 +22,6 @@ import math
 import multiprocessing as mp
 import os
 import shutil
-import signal
 import sys
 import time
 import warnings
@@ -41,6 +40,7 @@ from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
 from rx200_learn.envs.state_layout import check_env_state
 from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.policies.replay import ReplayPolicy
+from rx200_learn.stops import install, raise_interrupt, restore
 
 ROBOT_TYPE = "rx200"
 RECORDING_FILE = "meta/rx200_recording.json"
@@ -403,7 +403,7 @@ def record(cfg: RecordConfig) -> dict:
     main_lock = None
     records: list[dict] = []
     interrupted = False
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    previous = install(raise_interrupt)  # SIGTERM, SIGHUP: as Ctrl-C
     bar = Progress(cfg.episodes, cfg.progress)
     cache = _datasets_cache(p.work / "hf-datasets-cache")
     try:
@@ -431,7 +431,7 @@ def record(cfg: RecordConfig) -> dict:
             shutil.rmtree(p.work, ignore_errors=True)
         raise
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        restore(previous)
         bar.close()
         if main_lock is not None:
             main_lock.close()
@@ -447,10 +447,6 @@ def record(cfg: RecordConfig) -> dict:
     summary = summarise(cfg, p, records, time.perf_counter() - t0, interrupted)
     _note_run(cfg, p, summary)
     return summary
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 class _Callback:

@@ -30,6 +30,7 @@ from rx200_learn.configio import yaml_problem
 from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.eval.metrics import wilson_interval
 from rx200_learn.policies.factory import PolicySpec
+from rx200_learn.stops import stops_as_ctrl_c
 from rx200_learn.tasks.base import LEVELS
 
 
@@ -305,8 +306,13 @@ def main(argv=None) -> int:
         check_writable("--output_dir", out)
         out.mkdir(parents=True, exist_ok=True)
         journal.unlink(missing_ok=True)
-        result = run(cfg, journal)
+        with stops_as_ctrl_c():
+            result = run(cfg, journal)
         write_results(out, result)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: no eval_info.json; the finished episodes stay in the journal
+        print(f"rx200-eval: interrupted; the finished episodes are in {journal} (no results written)",
+              file=sys.stderr)
+        return 130
     except (RX200Error, OSError) as exc:  # a refused run leaves no partial results behind
         with contextlib.suppress(OSError):
             journal.unlink(missing_ok=True)

@@ -21,6 +21,7 @@ from urllib.parse import parse_qs, urlparse
 
 from rx200_learn.errors import RX200Error, fail, parse_config
 from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
+from rx200_learn.stops import shielded, stops_as_ctrl_c
 
 STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; charset=utf-8",
           "style.css": "text/css; charset=utf-8"}
@@ -253,11 +254,14 @@ def main(argv=None) -> int:
         print(f"rx200-gui: {c.backend_error}", file=sys.stderr)
     print(f"rx200-gui: {c.backend.name} backend; open {panel.url}/ (Ctrl-C to quit)", flush=True)
     try:
-        threading.Event().wait()
+        with stops_as_ctrl_c():  # SIGTERM and SIGHUP stop the panel as Ctrl-C does
+            threading.Event().wait()
     except KeyboardInterrupt:
-        print("rx200-gui: stopping", flush=True)
+        pass
     finally:
-        panel.close()
+        with shielded("rx200-gui"):  # the arm's safe stop runs to its end
+            print("rx200-gui: stopping", flush=True)
+            panel.close()
     return 0
 
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import logging
-import signal
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ from rx200_learn.hardware.rx200_follower import ACTION_KEYS, make_follower
 from rx200_learn.hardware.safety import SafetyLimits, check_trajectory
 from rx200_learn.robot.model import default_model
 from rx200_learn.robot.timing import Segment, plan_paper
+from rx200_learn.stops import STOP_SIGNALS, install, restore
 
 logger = logging.getLogger(__name__)
 
@@ -145,14 +145,15 @@ def replay_sim(ep: RecordedEpisode, velocity_scale: float = 1.0, start_slow_fact
 
 # -------------------------------------------------------------------------------------------------- real
 class StopRequest:
-    """Ctrl-C sets a flag (checked between bus transactions) instead of raising in the middle of one."""
+    """Ctrl-C, SIGTERM or SIGHUP sets a flag (checked between bus transactions) instead of raising in the middle of
+    one; a second one while stopping is noted and the stop goes on."""
 
     def __init__(self):
         self.requested = False
-        self._previous = None
+        self._previous: dict = {}
 
     def __enter__(self):
-        self._previous = signal.signal(signal.SIGINT, self._handle)
+        self._previous = install(self._handle, STOP_SIGNALS)
         return self
 
     def _handle(self, signum, frame):
@@ -161,7 +162,7 @@ class StopRequest:
         self.requested = True
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._previous)
+        restore(self._previous)
         return False
 
 

@@ -25,6 +25,7 @@ from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.replay import StopRequest
 from rx200_learn.hardware.safety import SafetyLimits, check_trajectory
 from rx200_learn.robot.timing import Segment
+from rx200_learn.stops import stops_as_ctrl_c
 
 TEACH_HELP = ("Teach: Enter records the pose, 'u' + Enter undoes the last waypoint, 'q' + Enter saves and quits. "
               "Support the arm: the torque goes off now. Press Enter to start...")
@@ -150,7 +151,8 @@ def run(cfg: TeachConfig, robot_factory=None, clock: Clock | None = None, prompt
     robot.connect_calibrated()
     try:
         if waypoints is None:
-            taught = teach(robot, prompt)
+            with stops_as_ctrl_c():  # SIGTERM / SIGHUP save what was taught, as Ctrl-C does
+                taught = teach(robot, prompt)
             path = save_waypoints(cfg.output, taught)
             return {"status": "taught", "waypoints": len(taught), "file": str(path),
                     "note": "torque is off: put the arm on its rest"}

@@ -292,7 +292,11 @@ def test_plan_drop_reports_unreachable_points():
         plan_drop((0.0, 900.0), 0.0, 38.0, default_model().sleep_pose, default_model())
 
 
-def test_cli_serves_and_quits(tmp_path):
+@pytest.mark.parametrize("signals", [(signal.SIGINT,), (signal.SIGTERM,), (signal.SIGHUP,),
+                                     (signal.SIGTERM, signal.SIGINT)], ids=["int", "term", "hup", "term-int"])
+def test_cli_serves_and_quits(tmp_path, signals):
+    """Ctrl-C, SIGTERM (a service manager) and SIGHUP (a closed terminal) run the same shutdown; a second signal
+    while it stops is noted and does not cut it short."""
     proc = subprocess.Popen([sys.executable, "-m", "rx200_learn.gui", "--port=0", "--camera_width=320",
                              "--camera_height=180", f"--output_dir={tmp_path}"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
@@ -307,8 +311,13 @@ def test_cli_serves_and_quits(tmp_path):
         assert m, line[0]
         with urllib.request.urlopen(m.group(1) + "/api/state", timeout=30) as r:
             assert json.loads(r.read())["backend"]["camera"] == [320, 180]
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signals[0])
+        if len(signals) > 1:
+            assert proc.stdout.readline().startswith("rx200-gui: stopping")
+            proc.send_signal(signals[1])
         assert proc.wait(30) == 0
+        err = proc.stderr.read()
+        assert "Traceback" not in err and ("already stopping" in err) == (len(signals) > 1), err
     finally:
         if proc.poll() is None:
             proc.kill()

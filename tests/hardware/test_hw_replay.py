@@ -110,6 +110,35 @@ def test_ctrl_c_stops_holds_and_rests(dataset, replay, fake_arm, capsys):
     assert signal.getsignal(signal.SIGINT) is handler  # the handler is put back
 
 
+@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGHUP,), (signal.SIGINT, signal.SIGINT),
+                                     (signal.SIGINT, signal.SIGTERM)], ids=["term", "hup", "int-int", "int-term"])
+def test_stop_signals_mid_motion_hold_rest_and_torque_off_at_rest(signals, dataset, replay, fake_arm, capsys):
+    """SIGTERM (a service manager), SIGHUP (a closed terminal) and a second signal while stopping all end as one
+    Ctrl-C does: the replay stops, the arm goes to the sleep pose, torque goes off only once it rests."""
+    signalled = []
+
+    def on_frame(k):
+        if k == 20:
+            signalled.append(fake_arm.clock.now())
+            for sig in signals:
+                os.kill(os.getpid(), sig)
+
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    code, _ = replay(dataset, on_frame=on_frame)
+    out, err = capsys.readouterr()
+    report = report_of(out)
+    assert code == 130 and report["status"] == "interrupted" and 20 <= report["replayed"] <= 22
+    assert report["stop"]["resting"] and report["stop"]["torque_off"]
+    np.testing.assert_allclose(joints_of(fake_arm), SLEEP, atol=0.08)
+    assert not any(s.get("Torque_Enable") for s in fake_arm.servos.values())
+    assert ("already stopping" in err) == (len(signals) > 1)
+    assert {s: signal.getsignal(s) for s in handlers} == handlers  # the handlers are put back
+    after = [e for e in fake_arm.log if e[0] >= signalled[0]]
+    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
+    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
+    assert goals and offs and min(offs) >= max(goals)  # moved to rest first; torque off only once there
+
+
 def test_a_servo_error_mid_replay_stops_and_rests_without_the_limp_servo(dataset, replay, fake_arm, capsys):
     def on_frame(k):
         if k == 30:
