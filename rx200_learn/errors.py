@@ -55,7 +55,7 @@ def check_writable(flag: str, path) -> None:
     while not probe.exists():
         probe = probe.parent
     if probe != path and not probe.is_dir():
-        raise ConfigError(f"{flag}={path}: cannot create it, {probe} is a file, not a folder; choose another folder")
+        raise ConfigError(f"{flag}={path}: cannot write under {probe}: a file, not a folder; choose another folder")
     if not probe.is_dir():
         raise ConfigError(f"{flag}={path}: is a file, not a folder; choose another folder")
     if not os.access(probe, os.W_OK | os.X_OK):

@@ -30,8 +30,8 @@ def read_info(root: str | Path) -> dict:
         info = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise DatasetError(f"{path}: damaged ({exc}); {RECOVER}") from None
-    if not isinstance(info, dict) or not isinstance(info.get("features"), dict):
-        raise DatasetError(f"{path}: damaged (no 'features' mapping); {RECOVER}")
+    if not isinstance(info, dict):
+        raise DatasetError(f"{path}: damaged (not a JSON object); {RECOVER}")
     return info
 
 
@@ -68,6 +68,9 @@ def verify(root: str | Path) -> list[str]:
         info = read_info(root)
     except DatasetError as exc:
         return [str(exc)]
+    missing = [k for k in ("features", "fps", "data_path", "total_episodes") if k not in info]
+    if missing or not isinstance(info["features"], dict):
+        return [f"{root / INFO_FILE}: damaged (no {missing or ['features']}); {RECOVER}"]
     for name in (RECORDS_FILE, DROPPED_FILE):
         try:
             read_records(root, name)

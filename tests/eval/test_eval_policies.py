@@ -82,6 +82,9 @@ def test_policy_spec_errors_before_any_work(tmp_path):
     (ckpt / "config.json").write_text(json.dumps({"type": "act", "input_features": {
         "observation.images.overhead": {"type": "VISUAL", "shape": [3, 240, 320]},
         "observation.state": {"type": "STATE", "shape": [6]}}}))
+    with pytest.raises(ConfigError, match="no model.safetensors"):  # config without weights: a partial copy
+        PolicySpec(type="lerobot", path=str(ckpt)).check()
+    (ckpt / "model.safetensors").write_bytes(b"")
     spec = PolicySpec(type="lerobot", path=str(ckpt))
     spec.check()
     assert spec.env_kwargs() == {"obs_width": 320, "obs_height": 240, "obs_crop": True, "env_state": "perceived"}
@@ -90,12 +93,14 @@ def test_policy_spec_errors_before_any_work(tmp_path):
     nested = tmp_path / "run" / "checkpoints" / "012000" / "pretrained_model"
     nested.mkdir(parents=True)
     (nested / "config.json").write_text((ckpt / "config.json").read_text())
+    (nested / "model.safetensors").write_bytes(b"")
     assert PolicySpec(type="lerobot", path=str(nested)).label == "lerobot:act:012000"  # its step
     assert PolicySpec(type="lerobot", path=str(ckpt), n_action_steps=5).label == f"{spec.label}:k5"
     dp = tmp_path / "dp"
     dp.mkdir()
     (dp / "config.json").write_text(json.dumps({"type": "diffusion", "horizon": 16, "n_obs_steps": 2,
                                                 "n_action_steps": 8, "input_features": {}}))
+    (dp / "model.safetensors").write_bytes(b"")
     PolicySpec(type="lerobot", path=str(dp), n_action_steps=15).check()
     with pytest.raises(ConfigError, match=r"must be in \[1, 15\]"):  # horizon - n_obs_steps + 1
         PolicySpec(type="lerobot", path=str(dp), n_action_steps=16).check()
