@@ -19,8 +19,9 @@ SAMPLE = ROOT / "datasets" / "rx200_sample"
 def fake_checkpoint(tmp_path):
     ckpt = tmp_path / "ckpt"
     ckpt.mkdir()
-    (ckpt / "config.json").write_text("{}")
+    (ckpt / "config.json").write_text('{"type": "act"}')
     (ckpt / "train_config.json").write_text("{}")
+    (ckpt / "model.safetensors").write_bytes(b"")
     return ckpt
 
 
