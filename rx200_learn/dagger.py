@@ -27,11 +27,11 @@ import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import draccus
-
 from rx200_learn.data.features import ENV_STATE_KEY
+from rx200_learn.data.integrity import check_dataset
 from rx200_learn.data.sources import DaggerSourceConfig
-from rx200_learn.errors import ConfigError
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
+from rx200_learn.stops import stops_as_ctrl_c
 from rx200_learn.tasks.registry import task_names
 from rx200_learn.train_cli import NEAR_GROUP, TOOL_GROUP
 
@@ -81,14 +81,17 @@ def _tool(module: str) -> list[str]:
 
 def check(cfg: DaggerConfig) -> None:
     """ConfigError for anything that would fail later (before any work)."""
+    from rx200_learn.policies.lerobot_policy import checkpoint_config
+
     ckpt = Path(cfg.policy.path)
-    if not (ckpt / "config.json").is_file():
-        raise ConfigError(f"--policy.path={cfg.policy.path!r}: no config.json there; pass a pretrained_model folder")
+    checkpoint_config(ckpt)
     if not (ckpt / "train_config.json").is_file():
         raise ConfigError(f"--policy.path={cfg.policy.path}: no train_config.json (rx200-dagger fine-tunes; pass a "
                           f"checkpoint written by rx200-train / lerobot-train)")
     if not (Path(cfg.dataset.root) / "meta" / "info.json").is_file():
         raise ConfigError(f"--dataset.root={cfg.dataset.root!r} is not a LeRobot dataset (no meta/info.json)")
+    check_dataset(cfg.dataset.root)  # copied and trained on: a damaged file would fail a round later
+    check_writable("--output_dir", cfg.output_dir)
     if cfg.task not in task_names():
         raise ConfigError(f"--task={cfg.task!r}: unknown; expected one of {task_names()}")
     if cfg.level not in (1, 2, 3, 4):
@@ -217,12 +220,16 @@ def table(report: dict) -> str:
 
 
 def main(argv=None) -> int:
-    cfg = draccus.parse(DaggerConfig, args=argv)
+    cfg = parse_config("rx200-dagger", DaggerConfig, argv)
     try:
-        run(cfg)
-    except ConfigError as exc:
-        print(f"rx200-dagger: {exc}", file=sys.stderr)
-        return 2
+        with stops_as_ctrl_c():
+            run(cfg)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: the running step is stopped, finished rounds stay
+        print(f"rx200-dagger: interrupted; finished rounds are kept in {cfg.output_dir}/dagger.json, run again to go "
+              f"on", file=sys.stderr)
+        return 130
+    except RX200Error as exc:
+        return fail("rx200-dagger", exc)
     except RuntimeError as exc:
         print(f"rx200-dagger: {exc}; finished rounds are kept in {cfg.output_dir}/dagger.json, run again to go on",
               file=sys.stderr)

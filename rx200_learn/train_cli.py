@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import os
 import shlex
+import signal
 import subprocess
 import sys
 import time
@@ -36,7 +37,10 @@ from pathlib import Path
 
 import yaml
 
-from rx200_learn.errors import ConfigError
+from rx200_learn.data.integrity import read_info
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail
+from rx200_learn.policies.lerobot_policy import checkpoint_config
+from rx200_learn.stops import shielded, stops_as_ctrl_c
 
 PRESETS = Path(__file__).resolve().parents[1] / "configs" / "train"
 DEFAULTS = {
@@ -52,6 +56,9 @@ INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.
                 "images": "observation.images.", "depth": "observation.images.overhead_depth"}
 TOOL_GROUP = "tool"  # not a recorded feature: appended to environment_state by the training view
 NEAR_GROUP = "near"  # the tool features' near-field group (rx200_learn.envs.tool_state), after them
+# integer flags checked here (lerobot-train would fail on them after loading the dataset): the least value allowed
+INT_FLAGS = {"steps": 1, "batch_size": 1, "num_processes": 1, "save_freq": 1, "log_freq": 1, "eval_freq": 0,
+             "num_workers": 0, "seed": 0}
 
 
 def _parse(argv: list[str]) -> dict[str, str]:
@@ -107,7 +114,7 @@ def input_features(root: str | Path, inputs: str, truth: bool = False) -> str:
     from lerobot.configs.types import FeatureType
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
-    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    info = read_info(root)
     if truth:
         from rx200_learn.data.views import with_truth
 
@@ -203,14 +210,19 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
         raise ConfigError("say which policy to train: --policy.type=act|diffusion|... or --preset=NAME")
     if flags.get("policy.device", "auto") == "auto":
         flags["policy.device"] = "cuda" if _cuda() else "cpu"
+    _check_ints({**flags, **own})
     root = flags.get("dataset.root")
     if not root or not (Path(root) / "meta" / "info.json").is_file():
         raise ConfigError(f"--dataset.root={root!r} is not a LeRobot dataset (no meta/info.json); record one with "
                           f"rx200-record")
+    read_info(root)
+    if "policy.path" in flags:
+        checkpoint_config(flags["policy.path"])
     flags.setdefault("dataset.repo_id", f"local/{Path(root).name}")
     out = flags.get("output_dir")
     if not out:
         raise ConfigError("--output_dir=OUT is required (the checkpoint goes to OUT/checkpoints/last/pretrained_model)")
+    check_writable("--output_dir", out)
     if Path(out).exists() and flags.get("resume", "false") != "true":
         raise ConfigError(f"--output_dir={out} exists; pick a new folder or pass --resume=true "
                           f"--config_path={out}/checkpoints/last/pretrained_model/train_config.json")
@@ -253,6 +265,37 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     return cmd, flags
 
 
+def _check_ints(flags: dict[str, str]) -> None:
+    for name, least in INT_FLAGS.items():
+        if name not in flags:
+            continue
+        try:
+            value = int(flags[name])
+        except ValueError:
+            raise ConfigError(f"--{name}={flags[name]}: expected an integer") from None
+        if value < least:
+            raise ConfigError(f"--{name}={value}: must be >= {least}")
+
+
+def _train(cmd: list[str], env: dict) -> int | None:
+    """Run the trainer; its exit code, or None when Ctrl-C, SIGTERM or SIGHUP stopped it (passed on as SIGINT, so
+    it ends as after a Ctrl-C; killed if it has not ended 30 s later)."""
+    child = subprocess.Popen(cmd, env=env)
+    try:
+        with stops_as_ctrl_c():
+            return child.wait()
+    except KeyboardInterrupt:
+        with shielded("rx200-train"):
+            if child.poll() is None:
+                child.send_signal(signal.SIGINT)
+            try:
+                child.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+        return None
+
+
 def write_summary(out: Path, flags: dict[str, str], wall_s: float) -> None:
     """OUT/rx200_train.json: the flags lerobot-train ran with, the dataset's size and the wall time (s)."""
     import json
@@ -267,15 +310,18 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         cmd, flags = build_command(argv)
-    except ConfigError as exc:
-        print(f"rx200-train: {exc}", file=sys.stderr)
-        return 2
+    except RX200Error as exc:
+        return fail("rx200-train", exc)
     print("rx200-train:", shlex.join(cmd), flush=True)
     if flags.get("print_command") == "true":
         return 0
     env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1")}
     t0 = time.time()
-    rc = subprocess.run(cmd, env=env).returncode
+    rc = _train(cmd, env)
+    if rc is None:
+        print(f"rx200-train: interrupted; checkpoints saved so far are in {flags['output_dir']}/checkpoints "
+              f"(--resume=true goes on)", file=sys.stderr)
+        return 130
     wall = time.time() - t0
     if rc != 0:
         print(f"rx200-train: lerobot-train exited with {rc}", file=sys.stderr)

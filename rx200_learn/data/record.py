@@ -22,7 +22,6 @@ import math
 import multiprocessing as mp
 import os
 import shutil
-import signal
 import sys
 import time
 import warnings
@@ -30,18 +29,18 @@ from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import draccus
-
 from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.features import ENV_STATE_KEY, dataset_features
+from rx200_learn.data.integrity import check_dataset, read_info
 from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
 from rx200_learn.envs.state_layout import check_env_state
-from rx200_learn.errors import ConfigError
+from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.policies.replay import ReplayPolicy
+from rx200_learn.stops import install, raise_interrupt, restore
 
 ROBOT_TYPE = "rx200"
 RECORDING_FILE = "meta/rx200_recording.json"
@@ -111,15 +110,6 @@ class Job:
 
 
 # ------------------------------------------------------------------------------------------------- checks
-def _writable(path: Path) -> None:
-    probe = path
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError(f"--dataset.root={path}: cannot write under {probe} (permission denied); choose "
-                          f"another folder")
-
-
 def _crop_for(width: int, height: int) -> bool:
     """Whether the size needs a centre crop (not the camera's aspect); ConfigError when it cannot be made."""
     from rx200_learn.vision.camera import load_camera
@@ -188,7 +178,7 @@ def plan(cfg: RecordConfig) -> Plan:
     if not cfg.resume and work.exists():
         raise ConfigError(f"{work} is left from an interrupted recording; pass --resume=true to continue it, or "
                           f"delete it")
-    _writable(root)
+    check_writable("--dataset.root", root)
     if cfg.backend == "real":
         _check_real_backend()
         if d.environment_state:
@@ -207,6 +197,7 @@ def plan(cfg: RecordConfig) -> Plan:
                                 d.environment_state else None, _env_state_names(cfg, "truth") if sim_state and
                                 cfg.env_state == "perceived" else None, d.include_depth)
     if cfg.resume and is_dataset(root):
+        check_dataset(root)  # a damaged dataset is refused before anything is recorded into it
         _check_compatible(root, features, d.fps)
     return Plan(root, failures_root, work, features, spec, importlib.metadata.version("rx200-learn"))
 
@@ -256,7 +247,7 @@ def _env_state_names(cfg: RecordConfig, env_state: str) -> list[str]:
 def _check_compatible(root: Path, features: dict, fps: int) -> None:
     from rx200_learn.envs.state_layout import env_state_of_names
 
-    info = json.loads((root / "meta" / "info.json").read_text())
+    info = read_info(root)
     if info.get("fps") != fps:
         raise ConfigError(f"--resume=true: {root} was recorded at {info.get('fps')} fps, not {fps}")
     if ENV_STATE_KEY in info["features"] and ENV_STATE_KEY in features:
@@ -412,7 +403,7 @@ def record(cfg: RecordConfig) -> dict:
     main_lock = None
     records: list[dict] = []
     interrupted = False
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    previous = install(raise_interrupt)  # SIGTERM, SIGHUP: as Ctrl-C
     bar = Progress(cfg.episodes, cfg.progress)
     cache = _datasets_cache(p.work / "hf-datasets-cache")
     try:
@@ -423,20 +414,24 @@ def record(cfg: RecordConfig) -> dict:
         items = [(i, cfg.seed + i) for i in range(cfg.episodes) if cfg.seed + i not in have]
         if not items:
             pass
-        elif cfg.workers == 1 and not cfg.ray_address:
-            records = run_job(Job(cfg, p, items, p.root, p.failures_root, p.work / "direct"), _Callback(bar))
+        elif cfg.workers == 1 and not cfg.ray_address:  # records fill as episodes end: Ctrl-C keeps the count
+            run_job(Job(cfg, p, items, p.root, p.failures_root, p.work / "direct"), _Callback(bar, records))
         else:
             jobs = [Job(cfg, p, chunk, shards / f"{chunk[0][1]:08d}", shards / f"{chunk[0][1]:08d}-failures",
                         shards / f"{chunk[0][1]:08d}.work") for chunk in _chunks(items, cfg.workers * 2)]
             runner = _run_ray if cfg.ray_address else _run_pool
             try:
-                records = runner(cfg, jobs, bar)
+                runner(cfg, jobs, bar, records)
             finally:
                 _merge_shards(cfg, p, shards)
     except KeyboardInterrupt:
         interrupted = True
+    except RX200Error:  # e.g. the arm did not answer: drop the work folder unless shards wait there for a resume
+        if not shards.exists():
+            shutil.rmtree(p.work, ignore_errors=True)
+        raise
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        restore(previous)
         bar.close()
         if main_lock is not None:
             main_lock.close()
@@ -454,18 +449,15 @@ def record(cfg: RecordConfig) -> dict:
     return summary
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 class _Callback:
-    """A queue-like sink that updates the progress bar in-process."""
+    """A queue-like sink that updates the progress bar in-process and collects the records."""
 
-    def __init__(self, bar: Progress):
-        self.bar = bar
+    def __init__(self, bar: Progress, records: list[dict]):
+        self.bar, self.records = bar, records
 
     def put(self, rec: dict) -> None:
         self.bar.update(rec)
+        self.records.append(rec)
 
 
 def _merge_shards(cfg: RecordConfig, p: Plan, shards: Path) -> None:
@@ -479,9 +471,10 @@ def _merge_shards(cfg: RecordConfig, p: Plan, shards: Path) -> None:
     shutil.rmtree(shards, ignore_errors=True)
 
 
-def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
+def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[dict]) -> None:
+    """Run the jobs in worker processes; ``records`` fills as episodes end (in the order they end)."""
     ctx = mp.get_context("spawn")
-    records: list[dict] = []
+    sink = _Callback(bar, records)
     with ctx.Manager() as manager:
         queue = manager.Queue()
         pool = ProcessPoolExecutor(cfg.workers, mp_context=ctx)
@@ -491,11 +484,12 @@ def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
             while pending:
                 _, pending = wait(pending, timeout=0.5)
                 while not queue.empty():
-                    bar.update(queue.get())
+                    sink.put(queue.get())
             for f in futures:
-                records += f.result()
+                f.result()  # a worker's exception, raised here
             while not queue.empty():
-                bar.update(queue.get())
+                sink.put(queue.get())
+            records.sort(key=lambda r: r["index"])
         except BaseException:
             for proc in list(getattr(pool, "_processes", {}).values()):
                 with contextlib.suppress(Exception):
@@ -503,10 +497,10 @@ def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
-    return records
 
 
-def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
+def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[dict]) -> None:
+    """Run the jobs as Ray tasks; ``records`` fills as each task ends (a task cut short reports none)."""
     import ray
 
     env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "HF_HUB_OFFLINE": "1"}
@@ -515,7 +509,6 @@ def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
     try:
         task = ray.remote(num_cpus=1)(run_job)
         refs = [task.remote(job) for job in jobs]
-        records: list[dict] = []
         try:
             while refs:
                 ready, refs = ray.wait(refs, num_returns=1)
@@ -526,7 +519,7 @@ def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress) -> list[dict]:
             for r in refs:
                 ray.cancel(r, force=True)
             raise
-        return sorted(records, key=lambda r: r["index"])
+        records.sort(key=lambda r: r["index"])
     finally:
         ray.shutdown()
 
@@ -598,12 +591,11 @@ def _default_source(argv: list[str]) -> list[str]:
 
 def main(argv=None) -> int:
     quiet()
-    cfg = draccus.parse(RecordConfig, args=_default_source(sys.argv[1:] if argv is None else list(argv)))
+    cfg = parse_config("rx200-record", RecordConfig, _default_source(sys.argv[1:] if argv is None else list(argv)))
     try:
         s = record(cfg)
-    except ConfigError as exc:
-        print(f"rx200-record: {exc}", file=sys.stderr)
-        return 2
+    except RX200Error as exc:
+        return fail("rx200-record", exc)
     print(summary_line(s))
     if s["interrupted"]:
         print("interrupted: every finished episode is in the dataset; --resume=true continues", file=sys.stderr)

@@ -19,10 +19,9 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from urllib.parse import parse_qs, urlparse
 
-import draccus
-
-from rx200_learn.errors import RX200Error
+from rx200_learn.errors import RX200Error, fail, parse_config
 from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
+from rx200_learn.stops import shielded, stops_as_ctrl_c
 
 STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; charset=utf-8",
           "style.css": "text/css; charset=utf-8"}
@@ -239,7 +238,9 @@ class Panel:
 
 
 def main(argv=None) -> int:
-    cfg = draccus.parse(GuiConfig, args=argv)
+    cfg = parse_config("rx200-gui", GuiConfig, argv)
+    if not 0 <= cfg.port <= 65535:  # checked again by the Controller; the port is bound before it is made
+        return fail("rx200-gui", f"--port must be in 0..65535 (0: any free port), got {cfg.port}")
     try:
         panel = Panel(cfg)
     except OSError as exc:
@@ -247,18 +248,20 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     except RX200Error as exc:
-        print(f"rx200-gui: {exc}", file=sys.stderr)
-        return 2
+        return fail("rx200-gui", exc)
     c = panel.controller
     if c.backend_error:
         print(f"rx200-gui: {c.backend_error}", file=sys.stderr)
     print(f"rx200-gui: {c.backend.name} backend; open {panel.url}/ (Ctrl-C to quit)", flush=True)
     try:
-        threading.Event().wait()
+        with stops_as_ctrl_c():  # SIGTERM and SIGHUP stop the panel as Ctrl-C does
+            threading.Event().wait()
     except KeyboardInterrupt:
-        print("rx200-gui: stopping", flush=True)
+        pass
     finally:
-        panel.close()
+        with shielded("rx200-gui"):  # the arm's safe stop runs to its end
+            print("rx200-gui: stopping", flush=True)
+            panel.close()
     return 0
 
 

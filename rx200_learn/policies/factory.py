@@ -7,7 +7,6 @@ recorded for the same task, level and seed in the dataset at ``path``), ``random
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
@@ -70,11 +69,14 @@ class PolicySpec:
             raise ConfigError("--policy.n_action_steps and --policy.temporal_ensemble_coeff are for "
                               "--policy.type=lerobot")
         if self.type == "replay":
-            from rx200_learn.data.store import is_dataset
+            from rx200_learn.data.integrity import read_info
+            from rx200_learn.data.store import is_dataset, read_records
 
             if not self.path or not is_dataset(self.path):
                 raise ConfigError(f"--policy.path={self.path!r} is not a recorded dataset (no meta/info.json); "
                                   f"replay needs the dataset the actions come from")
+            read_info(self.path)
+            read_records(self.path)
 
     def env_kwargs(self, env_state: str = "perceived") -> dict:
         """Env settings the policy needs: pixels only for policies that look at them, at the checkpoint's size; the
@@ -123,11 +125,9 @@ class PolicySpec:
 
 
 def _checkpoint_config(path: str) -> dict:
-    cfg = Path(path) / "config.json"
-    if not path or not cfg.is_file():
-        raise ConfigError(f"--policy.path={path!r}: not a LeRobot pretrained policy folder (no config.json); pass "
-                          f"e.g. OUT/checkpoints/last/pretrained_model from rx200-train / lerobot-train")
-    return json.loads(cfg.read_text())
+    from rx200_learn.policies.lerobot_policy import checkpoint_config
+
+    return checkpoint_config(path)
 
 
 def _replay_factory(root: str, repo_id: str, env) -> Callable[[], object]:
