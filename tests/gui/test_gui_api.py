@@ -198,9 +198,12 @@ def test_stop_halts_a_move(client):
     s = client.wait_idle(10)
     assert s["last_run"]["result"]["status"] == "stopped"
     assert abs(s["arm"]["q_deg"][0] + 60) > 5  # it did not get there
-    time.sleep(0.5)
-    s2 = client.state()
-    np.testing.assert_allclose(s2["arm"]["q_deg"], s["arm"]["q_deg"], atol=1.0)  # and holds where it stopped
+    # and holds where it stopped: once the servos have braked (half a simulated second; on a loaded machine the
+    # sim runs slower than the wall clock), it stays put for the next half second
+    s1 = client.wait(lambda st: st["arm"]["t"] > s["arm"]["t"] + 0.5, 10, "half a simulated second after the stop")
+    assert np.max(np.abs(np.subtract(s1["arm"]["q_deg"], s["arm"]["q_deg"]))) < 5  # braking took only a little
+    s2 = client.wait(lambda st: st["arm"]["t"] > s1["arm"]["t"] + 0.5, 10, "half a simulated second more")
+    np.testing.assert_allclose(s2["arm"]["q_deg"], s1["arm"]["q_deg"], atol=1.0)
 
 
 def test_teach_repeat_clear_and_plots(client):
