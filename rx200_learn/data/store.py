@@ -99,10 +99,11 @@ def _file_mode() -> int:
 
 
 def share_files(root: Path) -> None:
-    """Give every file of ``root`` the mode a newly created file gets (LeRobot's video packing writes through
-    tempfile, whose files are 0600 whatever the umask)."""
+    """Give the video files of ``root`` the mode a newly created file gets (LeRobot's video packing writes them
+    through tempfile, whose files are 0600 whatever the umask; its other files already follow the umask). Only
+    ``videos/`` is walked: this runs at every episode commit."""
     mode = _file_mode()
-    for dirpath, _dirs, files in os.walk(root):
+    for dirpath, _dirs, files in os.walk(root / "videos"):
         for f in files:
             path = os.path.join(dirpath, f)
             if os.stat(path).st_mode & 0o777 != mode:

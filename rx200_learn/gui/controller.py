@@ -326,7 +326,7 @@ class Controller:
                 cmd()
             except Exception as exc:  # noqa: BLE001  (a failed command must not end the arm loop)
                 self.log(f"command failed: {type(exc).__name__}: {exc}", "error")
-        self._maybe_frame()
+        self._maybe_frame(tool)
         self._pace()
         if self._quit.is_set() or (self._run is not None and self._cancel.is_set()):
             raise Cancelled
@@ -340,7 +340,8 @@ class Controller:
         elif delay < -0.25:  # fell behind (rendering, perception): do not try to catch up
             self._next = time.perf_counter()
 
-    def _maybe_frame(self) -> None:
+    def _maybe_frame(self, tool: np.ndarray) -> None:
+        """Send a frame to perception when one is due; ``tool``: this step's tool point (mm), for the tracker."""
         now = time.monotonic()
         if now < self._next_frame or (now > self._watch_until and self._frames):
             return
@@ -350,7 +351,6 @@ class Controller:
         rgb, depth = self.backend.capture()
         self._seq += 1
         self._latest = (rgb, depth)
-        tool, _ = tool_point_and_yaw(self.backend.joint_positions())
         self._pending_frame = self._pool.submit(self._process_frame, rgb, depth, self._seq, tool)
 
     # ------------------------------------------------------------------------------------------ perception
