@@ -37,12 +37,12 @@ from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
+from rx200_learn.envs.rx200_env import ROBOT_TYPE
 from rx200_learn.envs.state_layout import check_env_state
 from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
 from rx200_learn.policies.replay import ReplayPolicy
 from rx200_learn.stops import install, raise_interrupt, restore
 
-ROBOT_TYPE = "rx200"
 RECORDING_FILE = "meta/rx200_recording.json"
 VCODECS = ("libsvtav1", "h264", "hevc")
 COMPACT_EVERY = 40  # a store packs its per-episode files once it has this many (each commit re-reads them all)

@@ -15,7 +15,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from rx200_learn.envs import registration
-from rx200_learn.envs.rx200_env import ACTION_NAMES, MAX_BLOCKS, goal_size, resolve_task
+from rx200_learn.envs.rx200_env import ACTION_NAMES, MAX_BLOCKS, ROBOT_TYPE, goal_size, resolve_task
 from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_names
 from rx200_learn.envs.tool_state import check_near_field
 from rx200_learn.errors import ConfigError
@@ -100,6 +100,17 @@ class RX200EnvConfig(EnvConfig):
                 "max_episode_seconds": self.max_episode_seconds, "max_blocks": self.max_blocks, "reward": self.reward,
                 "env_state": self.env_state, "tool_state": self._tool_state, "near_field": self.near_field,
                 "render_mode": self.render_mode, "randomization": self.randomization}
+
+    def sim_settings(self) -> dict:
+        """LeRobot 0.7's simulator settings (``lerobot.sim``): this gym env with absolute joint-position actions
+        (rad, gripper 0-1) named as the real follower's (``waist.pos`` ... ``gripper.pos``), so that
+        ``--robot.type=sim --robot.env.type=rx200`` and ``--robot.type=rx200_follower`` take one policy and one
+        teleoperator."""
+        return {"type": "gym", "task": self.task, "fps": self.fps, "control_mode": "position",
+                "semantics": "rx200-position-v1", "state_names": list(ACTION_NAMES),
+                "action_names": list(ACTION_NAMES), "robot_type": ROBOT_TYPE,
+                "kwargs": {"gym_id": self.gym_id, "gym_kwargs": self.gym_kwargs,
+                           "disable_env_checker": self.disable_env_checker}}
 
     def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
         """LeRobotDataset features with names (for recorders): image, state, environment_state and action."""

@@ -1,7 +1,9 @@
 """Gymnasium ids of the RX200 task envs: ``rx200_learn/<EnvName>-v0`` for every task.
 
 Imported by ``import rx200_learn``, so it stays cheap: only ``gymnasium.register`` calls with string entry points
-(no MuJoCo, no task modules). The env itself is built by ``rx200_learn.envs.rx200_env:make_env``.
+(no MuJoCo, no task modules). The env itself is built by ``rx200_learn.envs.rx200_env:make_env``; registered
+without Gymnasium's OrderEnforcing wrapper, so that the outermost env (``EpisodeLimit``) is the one that exposes
+``task_description`` to LeRobot.
 """
 
 from __future__ import annotations
@@ -74,7 +76,7 @@ def register_task(task: type | str) -> str:
     path = task if isinstance(task, str) else task_path(cls)
     gid = f"{NAMESPACE}/{cls.env_name}-v0"
     if gid not in gym.registry:
-        gym.register(gid, entry_point=ENTRY_POINT, kwargs={"task": path})
+        gym.register(gid, entry_point=ENTRY_POINT, kwargs={"task": path}, order_enforce=False)
     elif gym.registry[gid].kwargs.get("task") not in (path, cls.name):
         raise ValueError(f"{gid} is already registered for task {gym.registry[gid].kwargs.get('task')!r}, not "
                          f"{path!r}: give the class another env_name")
@@ -88,7 +90,7 @@ def register_envs() -> None:
     for name, env_name in TASK_ENV_NAMES.items():
         gid = f"{NAMESPACE}/{env_name}-v0"
         if gid not in gym.registry:
-            gym.register(gid, entry_point=ENTRY_POINT, kwargs={"task": name})
+            gym.register(gid, entry_point=ENTRY_POINT, kwargs={"task": name}, order_enforce=False)
 
 
 register_envs()

@@ -43,6 +43,7 @@ MAX_BLOCKS = 16  # default block slots in environment_state (level 4 layouts hav
 BLOCK_FIELDS = SLOT_FIELDS  # [x, y, z, yaw, present] per block slot, the truth's and the perceived layout's
 JOINT_FEATURES = ("waist.pos", "shoulder.pos", "elbow.pos", "wrist_angle.pos", "wrist_rotate.pos")
 ACTION_NAMES = (*JOINT_FEATURES, "gripper.pos")  # names of action and agent_pos (observation.state)
+ROBOT_TYPE = "rx200"  # the datasets' robot_type, sim and real alike
 STATE_BOUND = 1e5  # mm: |environment_state| bound declared in the observation space
 REWARDS = ("delta", "score")
 
@@ -319,12 +320,21 @@ class RX200Env(gym.Env):
 _ENV_KWARGS = frozenset(inspect.signature(RX200Env.__init__).parameters) - {"self"}
 
 
+class EpisodeLimit(gym.wrappers.TimeLimit):
+    """TimeLimit that passes the episode's ``task_description`` through (Gymnasium 1.x wrappers forward no
+    attributes; LeRobot's vector envs read it from the outermost env as the language prompt)."""
+
+    @property
+    def task_description(self) -> str:
+        return self.env.unwrapped.task_description
+
+
 def make_env(task: str | type[Task] | Task = "pick_and_sort", **kwargs) -> gym.Env:
-    """The gym entry point: RX200Env wrapped in TimeLimit(ceil(max_episode_seconds * control_hz)).
+    """The gym entry point: RX200Env wrapped in EpisodeLimit(ceil(max_episode_seconds * control_hz)).
 
     ``task`` is a registry name, a ``module:Class`` path, a Task subclass or instance; kwargs are RX200Env's."""
     unknown = sorted(set(kwargs) - _ENV_KWARGS)
     if unknown:
         raise TypeError(f"unknown rx200 env argument(s) {unknown}; valid: {sorted(_ENV_KWARGS - {'task'})}")
     env = RX200Env(task, **kwargs)
-    return gym.wrappers.TimeLimit(env, env.max_episode_steps)
+    return EpisodeLimit(env, env.max_episode_steps)
