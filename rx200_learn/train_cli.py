@@ -12,7 +12,7 @@
     rx200-train ... --inputs=state,environment_state,tool --env_state=truth  # the simulator's truth (an ablation)
 
 Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
-the built-in defaults (no backbone download, no hub push, no wandb, PyAV video decoding, device auto).
+the built-in defaults (no backbone download, no hub push, no trackio, PyAV video decoding, device auto).
 ``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
 the dataset without its videos (OUT.lowdim_dataset, rx200_learn.data.views), decodes no frames and holds the
 frame table in memory (rx200_learn.data.memory: the same samples, ~10x faster than LeRobot's Arrow reads). ``tool``
@@ -46,7 +46,7 @@ PRESETS = Path(__file__).resolve().parents[1] / "configs" / "train"
 DEFAULTS = {
     "policy.pretrained_backbone_weights": "null",  # the ImageNet weights would be downloaded
     "policy.push_to_hub": "false",
-    "wandb.enable": "false",
+    "trackio.enable": "false",
     "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
 }
 OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr", "env_state")

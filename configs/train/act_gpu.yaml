@@ -9,4 +9,4 @@ steps: 30000
 num_workers: 4
 save_freq: 5000
 log_freq: 200
-wandb.enable: false
+trackio.enable: false

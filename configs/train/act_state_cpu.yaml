@@ -18,4 +18,4 @@ steps: 12000
 num_workers: 0
 save_freq: 2000
 log_freq: 100
-wandb.enable: false
+trackio.enable: false

@@ -15,4 +15,4 @@ steps: 3000
 num_workers: 0
 save_freq: 1000
 log_freq: 100
-wandb.enable: false
+trackio.enable: false

@@ -11,4 +11,4 @@ steps: 50000
 num_workers: 4
 save_freq: 10000
 log_freq: 200
-wandb.enable: false
+trackio.enable: false

@@ -83,7 +83,7 @@ def trained(resumed, tmp_path_factory):
            f"--dataset.root={root}", "--policy.type=act", "--policy.device=cpu", "--policy.push_to_hub=false",
            "--policy.pretrained_backbone_weights=null", "--policy.chunk_size=10", "--policy.n_action_steps=10",
            "--steps=2", "--batch_size=2", "--num_workers=0", "--save_freq=2", f"--output_dir={out}",
-           "--dataset.video_backend=pyav", "--wandb.enable=false"]
+           "--dataset.video_backend=pyav", "--trackio.enable=false"]
     p = subprocess.run(cmd, env={**_env(), "HF_HOME": str(out.parent / "hf")}, capture_output=True, text=True,
                        timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
