@@ -1,0 +1,79 @@
+"""The simulated arm through LeRobot 0.7's own tools: ``--robot.type=sim --robot.env.type=rx200`` is a Robot with
+the real follower's observation and action names, and stock ``lerobot-rollout`` runs a checkpoint on it."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lerobot.robots.sim_robot import SimRobot, SimRobotConfig
+
+from rx200_learn.envs.lerobot_config import RX200EnvConfig
+from rx200_learn.envs.rx200_env import ACTION_NAMES, ROBOT_TYPE
+
+HERE = Path(__file__).parent
+REACH = "rx200_testtasks:ReachTask"
+
+
+def subprocess_env() -> dict:
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
+
+
+def test_sim_robot_speaks_the_followers_names():
+    from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
+    from rx200_learn.hardware.realsense import RX200L515Config
+    from rx200_learn.hardware.rx200_follower import RX200Follower
+
+    sim = SimRobot(SimRobotConfig(env=RX200EnvConfig(task=REACH, max_episode_seconds=0.2)))
+    try:
+        camera = RX200L515Config(serial_number_or_name="L515", width=320, height=180, fps=30)
+        follower = RX200Follower(RX200FollowerConfig(port="/dev/null", cameras={"overhead": camera}))
+        assert sim.observation_features == follower.observation_features
+        assert sim.action_features == follower.action_features == dict.fromkeys(ACTION_NAMES, float)
+        assert sim.robot_type == ROBOT_TYPE
+        sim.connect()
+        obs = sim.get_observation()
+        assert obs["overhead"].shape == (180, 320, 3) and obs["overhead"].dtype == np.uint8
+        start = np.array([obs[n] for n in ACTION_NAMES])
+        goal = start + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+        for _ in range(6):  # 0.2 s at 30 Hz: the episode's limit
+            sent = sim.send_action(dict(zip(ACTION_NAMES, goal, strict=True)))
+        assert list(sent) == list(ACTION_NAMES)
+        assert sim.episode_ended and sim.latest.truncated[0]
+        assert sim.get_observation()["waist.pos"] > start[0] + 0.05  # the waist turned toward the goal
+        with pytest.raises(ValueError, match="missing"):
+            sim.send_action({"waist.pos": 0.0})
+    finally:
+        sim.disconnect()
+
+
+def tiny_joint_image_act(path: Path) -> Path:
+    """A randomly initialised, never-trained ACT on the joints and the overhead image (what a Robot observes)."""
+    from lerobot.configs import FeatureType, PolicyFeature
+    from lerobot.policies.act.configuration_act import ACTConfig
+    from lerobot.policies.act.modeling_act import ACTPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+
+    act = ACTConfig(device="cpu", pretrained_backbone_weights=None, dim_model=32, n_heads=2, dim_feedforward=64,
+                    n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1, chunk_size=10,
+                    n_action_steps=10, push_to_hub=False)
+    act.input_features = {"observation.state": PolicyFeature(FeatureType.STATE, (6,)),
+                          "observation.images.overhead": PolicyFeature(FeatureType.VISUAL, (3, 180, 320))}
+    act.output_features = {"action": PolicyFeature(FeatureType.ACTION, (6,))}
+    pre, post = make_pre_post_processors(act, dataset_stats=None)
+    for obj in (ACTPolicy(act), pre, post):
+        obj.save_pretrained(path)
+    return path
+
+
+@pytest.mark.slow
+def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path):
+    ckpt = tiny_joint_image_act(tmp_path / "act")
+    exe = shutil.which("lerobot-rollout", path=str(Path(sys.executable).parent))
+    cmd = [exe, "--strategy.type=base", f"--policy.path={ckpt}", "--policy.device=cpu", "--robot.type=sim",
+           "--robot.env.type=rx200", f"--robot.env.task={REACH}", "--duration=1", "--fps=30"]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
