@@ -289,7 +289,8 @@ class KeyboardSourceConfig(SourceConfig):
                               "--source.script='[keys per step, ...]'")
 
     def build(self):
-        from rx200_learn.data.teleop import KeyboardSource, ScriptedKeys, TerminalKeys
+        from rx200_learn.data.teleop import KeyboardSource
+        from rx200_learn.hardware.keyboard import ScriptedKeys, TerminalKeys
 
         keys = ScriptedKeys(self.script) if self.script else TerminalKeys()
         return KeyboardSource(keys, self.step_mm, self.step_deg, self.realtime and not self.script)

@@ -12,8 +12,9 @@ from rx200_learn.data.episode import run_episode
 from rx200_learn.data.features import ACTION_KEY, STATE_KEY, dataset_features
 from rx200_learn.data.record import record
 from rx200_learn.data.sources import ClickSourceConfig, KeyboardSourceConfig
-from rx200_learn.data.teleop import HOME, KeyboardTeleop, ScriptedKeys
+from rx200_learn.data.teleop import KeyboardTeleop
 from rx200_learn.envs.registration import env_id
+from rx200_learn.hardware.keyboard import HOME, ScriptedKeys
 from rx200_learn.robot import forward
 from rx200_learn.tasks.registry import make_task
 

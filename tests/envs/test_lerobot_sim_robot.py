@@ -1,6 +1,7 @@
 """The simulated arm through LeRobot 0.7's own tools: ``--robot.type=sim --robot.env.type=rx200`` is a Robot with
 the real follower's observation and action names, and stock ``lerobot-rollout`` runs a checkpoint on it."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -77,3 +78,51 @@ def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path):
            "--robot.env.type=rx200", f"--robot.env.task={REACH}", "--duration=1", "--fps=30"]
     out = subprocess.run(cmd, capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
+
+
+def test_keyboard_teleoperator_jogs_the_tool_through_the_ik():
+    from rx200_learn.errors import ConfigError
+    from rx200_learn.hardware.config_rx200_keyboard import RX200KeyboardConfig
+    from rx200_learn.hardware.keyboard import HOME
+    from rx200_learn.hardware.rx200_keyboard import RX200Keyboard
+    from rx200_learn.robot import forward
+
+    teleop = RX200Keyboard(RX200KeyboardConfig(script=["", "ww", "r", " "], readout=False))
+    assert teleop.action_features == dict.fromkeys(ACTION_NAMES, float) and teleop.feedback_features == {}
+    teleop.connect()
+    tools = []
+    for _ in range(4):
+        action = teleop.get_action()
+        assert list(action) == list(ACTION_NAMES)
+        tools.append(forward(np.array([action[n] for n in ACTION_NAMES[:5]]))[:3, 3])
+    np.testing.assert_allclose(tools[0], HOME[:3], atol=0.5)  # starts above the board centre
+    np.testing.assert_allclose(tools[1] - tools[0], [0, 10, 0], atol=0.5)  # two presses of w: +y 2 x 5 mm
+    np.testing.assert_allclose(tools[2] - tools[1], [0, 0, 5], atol=0.5)  # r: up 5 mm
+    assert action["gripper.pos"] == 0.0  # space closed the gripper
+    teleop.disconnect()
+    assert not teleop.is_connected
+    with pytest.raises(ConfigError, match="terminal"):  # pytest's stdin is no terminal
+        RX200Keyboard(RX200KeyboardConfig(readout=False)).connect()
+
+
+@pytest.mark.slow
+def test_lerobot_record_keyboard_episodes_in_the_sim(tmp_path):
+    import pandas as pd
+
+    exe = shutil.which("lerobot-record", path=str(Path(sys.executable).parent))
+    root = tmp_path / "kb"
+    cmd = [exe, "--robot.type=sim", "--robot.env.type=rx200", f"--robot.env.task={REACH}",
+           "--teleop.type=rx200_keyboard", '--teleop.script=["w", "w", "w", " "]', "--dataset.repo_id=local/kb",
+           f"--dataset.root={root}", "--dataset.num_episodes=2", "--dataset.episode_time_s=1",
+           "--dataset.reset_time_s=0", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
+           "--display_data=false"]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    info = json.loads((root / "meta" / "info.json").read_text())
+    assert info["robot_type"] == ROBOT_TYPE and info["total_episodes"] == 2
+    assert info["features"]["action"]["names"] == list(ACTION_NAMES)
+    assert info["features"]["observation.images.overhead"]["shape"] == [180, 320, 3]
+    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    assert len(frames) == info["total_frames"] >= 40
+    actions = np.stack(frames["action"].to_numpy())
+    assert actions[0, 5] == 1.0 and actions[3, 5] == 0.0  # the space bar closed the gripper on the 4th step

@@ -1,0 +1,79 @@
+"""RX200Keyboard: LeRobot Teleoperator ``rx200_keyboard``; key presses jog the tool target, the analytic IK gives
+absolute joint targets (rad) and the gripper command (0 closed .. 1 open), in the follower's action keys."""
+
+from __future__ import annotations
+
+import sys
+from functools import cached_property
+
+from lerobot.teleoperators.teleoperator import Teleoperator
+
+from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.hardware.config_rx200_keyboard import RX200KeyboardConfig
+from rx200_learn.hardware.keyboard import HELP, KeyboardJog, ScriptedKeys, TerminalKeys
+
+
+class RX200Keyboard(Teleoperator):
+    """The keyboard as a LeRobot teleoperator. The target starts at HOME (above the board centre, pointing down);
+    the follower and the sim arm limit the speed of the move there. Enter is an intervention key in
+    ``lerobot-rollout --strategy.type=dagger`` only through LeRobot's own keys; here it only ends nothing."""
+
+    config_class = RX200KeyboardConfig
+    name = "rx200_keyboard"
+
+    def __init__(self, config: RX200KeyboardConfig, out=None):
+        super().__init__(config)
+        self.config = config
+        self.out = out if out is not None else sys.stderr
+        self.keys = None
+        self.jog = KeyboardJog(config.step_mm, config.step_deg)
+
+    @cached_property
+    def action_features(self) -> dict[str, type]:
+        return dict.fromkeys(ACTION_NAMES, float)
+
+    @cached_property
+    def feedback_features(self) -> dict[str, type]:
+        return {}
+
+    @property
+    def is_connected(self) -> bool:
+        return self.keys is not None
+
+    @property
+    def is_calibrated(self) -> bool:
+        return True
+
+    def connect(self, calibrate: bool = True) -> None:
+        """Take the terminal (cbreak mode) or the script; raises ConfigError when stdin is not a terminal."""
+        keys = ScriptedKeys(self.config.script) if self.config.script else TerminalKeys()
+        if not self.config.script:
+            keys.read()  # enters cbreak mode now, so a missing terminal fails at connect, not mid-episode
+        self.keys = keys
+        self.jog.reset()
+        if self.config.readout:
+            print(HELP, file=self.out)
+
+    def calibrate(self) -> None:
+        """Nothing to calibrate."""
+
+    def configure(self) -> None:
+        """Nothing to configure."""
+
+    def get_action(self) -> dict[str, float]:
+        if self.keys is None:
+            raise RuntimeError(f"{self} is not connected: call connect() first")
+        self.jog.press(self.keys.read())
+        if self.config.readout:
+            self.out.write(self.jog.readout())
+            self.out.flush()
+        return dict(zip(ACTION_NAMES, (float(x) for x in self.jog.command()), strict=True))
+
+    def send_feedback(self, feedback: dict[str, float]) -> None:
+        """No feedback (``feedback_features`` is empty)."""
+
+    def disconnect(self) -> None:
+        """Give the terminal back (its saved mode)."""
+        if self.keys is not None:
+            self.keys.close()
+            self.keys = None
