@@ -1,4 +1,5 @@
-"""RX200Bus: the RX200's seven servos on LeRobot's DynamixelMotorsBus, in joint units (rad, normalised gripper).
+"""RX200Bus: the RX200's seven servos on LeRobot's SerialMotorsBus (rustypot), in joint units (rad, normalised
+gripper).
 
 What it takes care of, so that nothing above it can get it wrong:
 - EEPROM set-up with the shadow shoulder detached first (Secondary_ID off, so writes to id 2 cannot leak into
@@ -17,6 +18,7 @@ import importlib.util
 import logging
 import math
 import os
+import stat
 from collections.abc import Mapping
 
 import numpy as np
@@ -49,6 +51,16 @@ SHADOW_TOLERANCE_TICKS = 40  # shoulder and its shadow must agree within ~3.5 de
 RETRIES = 2
 GRIP_DEADBAND = 0.01  # normalised opening
 GRIP_SATURATION = 0.1  # full grip PWM this far from the command
+
+
+def _open_fds() -> list[str]:
+    """This process's open file descriptors (Linux, macOS)."""
+    for folder in ("/proc/self/fd", "/dev/fd"):
+        try:
+            return os.listdir(folder)
+        except OSError:
+            continue
+    return []
 
 
 def describe_hardware_error(status: int) -> str:
@@ -91,12 +103,10 @@ class RX200Bus:
     def __init__(self, port: str, calibration: Mapping | None = None, model: RobotModel | None = None,
                  wrist_angle_model: str = "xl430-w250", reversed_joints: tuple[str, ...] = ("elbow", "wrist_angle"),
                  gripper_pressure: float = 0.5):
-        if importlib.util.find_spec("dynamixel_sdk") is None:
-            raise HardwareError("the Dynamixel SDK is not installed: pip install 'lerobot[dynamixel]' "
+        if importlib.util.find_spec("rustypot") is None:
+            raise HardwareError("rustypot (LeRobot's servo driver) is not installed: pip install 'lerobot[dynamixel]' "
                                 "(scripts/setup.sh installs it)")
-        from lerobot.motors import Motor, MotorNormMode
-        from lerobot.motors.dynamixel import DynamixelMotorsBus
-
+        from lerobot.motors import Motor, MotorNormMode, SerialMotorsBus
 
         self.model = model or default_model()
         self.servos = servo_chain(wrist_angle_model, tuple(reversed_joints))
@@ -104,7 +114,7 @@ class RX200Bus:
         self.calibration = dict(calibration) if calibration else default_calibration(self.servos, self.model)
         self.gripper_pressure = float(gripper_pressure)
         motors = {s.name: Motor(s.id, s.model, MotorNormMode.DEGREES) for s in self.servos}
-        self.bus = DynamixelMotorsBus(port=port, motors=motors, calibration=self.calibration)
+        self.bus = SerialMotorsBus(port=port, motors=motors, calibration=self.calibration)
         self.port = port
         self.arm = list(JOINT_NAMES)  # the commanded servos (the shadow is not among them)
 
@@ -292,21 +302,40 @@ class RX200Bus:
         return self.joints(ticks)
 
     def recover_port(self) -> None:
-        """Make the port usable after an interrupted transaction (Ctrl-C inside the SDK leaves it 'in use' and
-        may leave a partial status packet behind)."""
-        ph = self.bus.port_handler
-        ph.is_using = False
-        pending = ph.getBytesAvailable()
-        if pending:
-            ph.readPort(pending)
+        """Make the port usable after an interrupted transaction: discard whatever waits in the port's input
+        queue (a status packet, or part of one, that came after its timeout or whose reader was interrupted), so
+        the next answer read is the next instruction's. rustypot holds the port exclusively (TIOCEXCL), so the
+        queue is flushed through its own descriptor, found among this process's open files. Never raises."""
+        if not self.bus.is_connected:
+            return
+        import termios  # POSIX only, as the U2D2's tty
+
+        try:
+            device = os.stat(self.port).st_rdev
+        except OSError:
+            return
+        fds = []
+        for name in _open_fds():
+            try:
+                st = os.fstat(int(name))
+            except (OSError, ValueError):
+                continue
+            if stat.S_ISCHR(st.st_mode) and st.st_rdev == device:
+                fds.append(int(name))
+        for fd in fds:
+            try:
+                termios.tcflush(fd, termios.TCIFLUSH)
+            except (OSError, termios.error) as e:
+                logger.debug("%s: could not flush the input queue: %s", self.port, e)
 
     def torque_on(self) -> None:
         self._call("enabling torque", self.bus.enable_torque, num_retry=RETRIES)
 
     def torque_off(self) -> None:
-        """Torque off on every servo, verified by reading it back. A sync write (no status packets), because a
-        faulted servo answers every instruction with the alert bit, which LeRobot's single writes treat as a
-        failure although the servo obeys."""
+        """Torque off on every servo, verified by reading it back. A sync write: one packet for seven servos and
+        no status packet to wait for. (A faulted servo answers every instruction with the alert bit; LeRobot 0.7
+        no longer treats it as a refusal, rustypot's ``refuses`` ignores it, but nothing here depends on that:
+        the read-back decides.)"""
         names = [s.name for s in self.servos]
         for _ in range(1 + RETRIES):
             self._call("disabling torque", self.bus.sync_write, "Torque_Enable", dict.fromkeys(names, 0),

@@ -1,11 +1,23 @@
-"""Fixtures: a fake RX200 (protocol level) on a fake port, and followers calibrated against it in virtual time."""
+"""Fixtures: a fake RX200 (protocol level) behind a pty, and followers calibrated against it in virtual time."""
 
 import numpy as np
 import pytest
-from fake_dynamixel import FakeRX200, VirtualClock, install
+from fake_dynamixel import FakeRX200, VirtualClock, close_all, install
 from hw_helpers import PORT, ZeroPoseHelper
 
 from rx200_learn.hardware.motion import Clock
+
+FAKE_TIMEOUT_MS = 500  # the product waits 50 ms for a status packet; the fake's thread may be late on a busy CI box
+
+
+@pytest.fixture(autouse=True)
+def fake_ports(monkeypatch):
+    """A longer status timeout for the fake arm (tests only), and every fake arm's pty closed after the test."""
+    from lerobot.motors import SerialMotorsBus
+
+    monkeypatch.setattr(SerialMotorsBus, "default_timeout", FAKE_TIMEOUT_MS)
+    yield
+    close_all()
 
 
 @pytest.fixture

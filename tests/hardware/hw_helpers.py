@@ -4,9 +4,9 @@ folder's conftest when the whole suite runs)."""
 import json
 
 import numpy as np
-from fake_dynamixel import FakeRX200
+from fake_dynamixel import PORT, FakeRX200
 
-PORT = "/dev/fake_rx200"
+__all__ = ["PORT", "ZeroPoseHelper", "expert_like_episode", "joints_of", "report_of", "write_dataset"]
 
 
 class ZeroPoseHelper:
@@ -31,7 +31,8 @@ class ZeroPoseHelper:
 
 
 def joints_of(arm: FakeRX200) -> np.ndarray:
-    arm.update()
+    with arm.lock:
+        arm.update()
     return np.array([arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")])
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hw_helpers import joints_of
+from hw_helpers import PORT, joints_of
 
 from rx200_learn.envs.rx200_env import ACTION_NAMES
 from rx200_learn.hardware.errors import HardwareError, ServoError, UnsafeMotionError
@@ -168,7 +168,7 @@ def test_lerobot_record_flags_build_a_follower_with_the_overhead_camera(fake_arm
 
     register_third_party_plugins()
     cfg = draccus.parse(RecordConfig, args=[
-        "--robot.type=rx200_follower", "--robot.port=/dev/fake_rx200", "--robot.id=rec",
+        "--robot.type=rx200_follower", f"--robot.port={PORT}", "--robot.id=rec",
         f"--robot.calibration_dir={tmp_path}",
         f"--robot.cameras={{overhead: {{type: rx200_l515, serial_number_or_name: '{l515.serial}', width: 320, "
         f"height: 180, fps: 30}}}}",
@@ -207,3 +207,15 @@ def test_a_stop_near_the_board_lifts_the_tool_first(follower, fake_arm):
     moves = [h for h in heights if h > 25.0]  # goals after the hold (which stays at 20 mm)
     assert moves[0] == pytest.approx(20.0 + 60.0, abs=1.0)  # straight up 60 mm first, then to sleep
     np.testing.assert_allclose(joints_of(fake_arm), [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+
+
+def test_recover_port_drops_what_a_cut_off_transaction_left_in_the_port(follower, fake_arm):
+    expected = follower.arm.present_ticks()
+    with fake_arm.lock:
+        fake_arm._status(1, 0, (1234).to_bytes(4, "little"))  # a late Present_Position of id 1 ...
+        late = bytes(fake_arm.rx)
+        fake_arm.rx.clear()
+    fake_arm.pty.send_unasked(late + late[:9])  # ... and the start of another
+    follower.arm.recover_port()
+    assert fake_arm.pty.pending() == 0
+    assert follower.arm.present_ticks() == expected

@@ -1,7 +1,7 @@
 """Hardware in the loop: the scripted expert (or a learned policy) drives the real-arm code (RealArmBackend ->
-RX200Follower -> LeRobot's Dynamixel bus -> dynamixel_sdk packets) against a fake RX200 whose joints and gripper are
-the MuJoCo arm's, and sees the board through the sim camera (also the perceived object state of environment_state).
-The task is judged from the simulator's truth."""
+RX200Follower -> LeRobot's SerialMotorsBus -> rustypot packets on a pty) against a fake RX200 whose joints and
+gripper are the MuJoCo arm's, and sees the board through the sim camera (also the perceived object state of
+environment_state). The task is judged from the simulator's truth."""
 
 from pathlib import Path
 

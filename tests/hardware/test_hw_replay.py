@@ -6,7 +6,7 @@ import signal
 
 import numpy as np
 import pytest
-from hw_helpers import expert_like_episode, joints_of, report_of, write_dataset
+from hw_helpers import PORT, expert_like_episode, joints_of, report_of, write_dataset
 
 from rx200_learn.hardware.replay import main
 from rx200_learn.hardware.safety import trajectory_problems
@@ -43,7 +43,7 @@ def replay(make_follower, vclock):
         return robot
 
     def run(root, *args, on_frame=None, capsys=None):
-        code = main([f"--dataset.root={root}", "--backend=real", "--port=/dev/fake_rx200", *args],
+        code = main([f"--dataset.root={root}", "--backend=real", f"--port={PORT}", *args],
                     robot_factory=factory, clock=Clock(vclock.now, vclock.sleep), on_frame=on_frame)
         return code, built
 
