@@ -4,6 +4,7 @@ the real follower's observation and action names, and stock ``lerobot-rollout`` 
 import json
 import os
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +22,12 @@ REACH = "rx200_testtasks:ReachTask"
 
 def subprocess_env() -> dict:
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def test_sim_robot_speaks_the_followers_names():
@@ -107,6 +114,7 @@ def test_keyboard_teleoperator_jogs_the_tool_through_the_ik():
 
 @pytest.mark.slow
 def test_lerobot_record_keyboard_episodes_in_the_sim(tmp_path):
+    """Stock lerobot-record: keyboard episodes on the sim arm, with the live view served to Foxglove."""
     import pandas as pd
 
     exe = shutil.which("lerobot-record", path=str(Path(sys.executable).parent))
@@ -115,7 +123,7 @@ def test_lerobot_record_keyboard_episodes_in_the_sim(tmp_path):
            "--teleop.type=rx200_keyboard", '--teleop.script=["w", "w", "w", " "]', "--dataset.repo_id=local/kb",
            f"--dataset.root={root}", "--dataset.num_episodes=2", "--dataset.episode_time_s=1",
            "--dataset.reset_time_s=0", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
-           "--display_data=false"]
+           "--display_data=true", "--display_mode=foxglove", "--display_ip=127.0.0.1", f"--display_port={free_port()}"]
     out = subprocess.run(cmd, capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     info = json.loads((root / "meta" / "info.json").read_text())
