@@ -14,13 +14,32 @@ from rx200_learn.data.sources import Source
 from rx200_learn.hardware.keyboard import HELP, KeyboardJog
 
 
+def scene_note(env_state, tool_xyz, max_blocks: int, goal_size: int) -> str:
+    """Where things are, from the observation's object state (perceived or truth layout): the present cube nearest
+    the tool target (x, y, z mm and its distance) and each goal point (x, y mm and the xy distance)."""
+    state = np.asarray(env_state, float)
+    slots = state[:5 * max_blocks].reshape(max_blocks, 5)
+    tool = np.asarray(tool_xyz, float)
+    parts = []
+    present = slots[slots[:, 4] > 0.5]
+    if len(present):
+        d = np.linalg.norm(present[:, :3] - tool, axis=1)
+        x, y, z = present[int(np.argmin(d)), :3]
+        parts.append(f"cube ({x:.0f}, {y:.0f}, {z:.0f}) {d.min():.0f} mm")
+    goal = state[5 * max_blocks:5 * max_blocks + goal_size]
+    for gx, gy in goal[:len(goal) // 2 * 2].reshape(-1, 2):
+        parts.append(f"goal ({gx:.0f}, {gy:.0f}) {np.hypot(gx - tool[0], gy - tool[1]):.0f} mm")
+    return "  ".join(parts)
+
+
 class KeyboardTeleop:
     """Policy: a KeyboardJog driven by key presses, one command per control step (paced to ``fps`` when
-    ``realtime``)."""
+    ``realtime``). With ``layout`` (max_blocks, goal_size) the readout also says where the nearest cube and the goal
+    points are (``scene_note``)."""
 
     def __init__(self, keys, step_mm: float = 5.0, step_deg: float = 3.0, fps: float = 30.0,
-                 realtime: bool = True, score=None, out=None):
-        self.keys, self.fps, self.realtime = keys, fps, realtime
+                 realtime: bool = True, score=None, out=None, layout: tuple[int, int] | None = None):
+        self.keys, self.fps, self.realtime, self.layout = keys, fps, realtime, layout
         self.score = score or (lambda: float("nan"))
         self.out = out if out is not None else sys.stderr
         self.jog = KeyboardJog(step_mm, step_deg)
@@ -44,7 +63,10 @@ class KeyboardTeleop:
             self.jog.reset(q_ref=np.asarray(obs["agent_pos"], float)[:5])
             self._started = True
         self.jog.press(self.keys.read())
-        self.out.write(self.jog.readout(self.score()))
+        line = self.jog.readout(self.score())
+        if self.layout is not None and "environment_state" in obs:
+            line = line.rstrip() + "  " + scene_note(obs["environment_state"], self.jog.target[:3], *self.layout)
+        self.out.write(line.ljust(110))
         self.out.flush()
         if self.realtime:
             now = time.perf_counter()
@@ -67,7 +89,8 @@ class KeyboardSource(Source):
         score = (lambda: float(u.last_result.score)) if last is not None else None
         out = self.out if self.out is not None else sys.stderr
         print(f"\nepisode {index} (seed {seed}): {getattr(u, 'task_description', '')}\n{HELP}", file=out)
-        return KeyboardTeleop(self.keys, self.step_mm, self.step_deg, fps, self.realtime, score, out)
+        layout = (u.max_blocks, u.goal_size) if hasattr(u, "max_blocks") and hasattr(u, "goal_size") else None
+        return KeyboardTeleop(self.keys, self.step_mm, self.step_deg, fps, self.realtime, score, out, layout)
 
     def close(self) -> None:
         self.keys.close()

@@ -36,6 +36,19 @@ def test_keyboard_teleop_jogs_the_tool_through_the_ik(tmp_path):
         == "gripper.pos"
 
 
+def test_keyboard_readout_names_the_nearest_cube_and_the_goal():
+    state = np.zeros(5 * 2 + 4, np.float32)
+    state[0:5] = [100, 250, 15, 0, 1]  # block 0 present
+    state[5:10] = [0, 260, 15, 0, 0]  # block 1 absent: not named although nearer
+    state[10:14] = [100, 250, -80, 200]  # goal points: pick (100, 250), place (-80, 200)
+    out = io.StringIO()
+    p = KeyboardTeleop(ScriptedKeys([""]), realtime=False, out=out, layout=(2, 4))
+    p.select_action({"agent_pos": np.zeros(6, np.float32), "environment_state": state})
+    line = out.getvalue()
+    assert "cube (100, 250, 15) 168 mm" in line  # from HOME (0, 250, 150): hypot(100, 135)
+    assert "goal (100, 250) 100 mm" in line and "goal (-80, 200) 94 mm" in line
+
+
 def test_keyboard_readout_and_unreachable_targets():
     out = io.StringIO()
     p = KeyboardTeleop(ScriptedKeys(["w" * 200]), fps=30, realtime=False, out=out)
