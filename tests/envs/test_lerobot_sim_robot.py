@@ -37,7 +37,7 @@ def test_sim_robot_speaks_the_followers_names():
 
     sim = SimRobot(SimRobotConfig(env=RX200EnvConfig(task=REACH, max_episode_seconds=0.2)))
     try:
-        camera = RX200L515Config(serial_number_or_name="L515", width=320, height=180, fps=30)
+        camera = RX200L515Config(serial_number_or_name="123456789012", width=320, height=180, fps=30)  # no lookup
         follower = RX200Follower(RX200FollowerConfig(port="/dev/null", cameras={"overhead": camera}))
         assert sim.observation_features == follower.observation_features
         assert sim.action_features == follower.action_features == dict.fromkeys(ACTION_NAMES, float)
