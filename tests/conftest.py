@@ -5,4 +5,32 @@ import os
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import pytest  # noqa: E402
+
 import rx200_learn.vision.tags  # noqa: E402, F401  (replaces pupil_apriltags' use-after-free destructor)
+
+
+@pytest.fixture
+def tiny_act():
+    """Factory: ``tiny_act(path, image=True)`` saves a randomly initialised, never-trained ACT (a LeRobot
+    pretrained_model folder) on the joints, and the overhead image with ``image``: what a LeRobot Robot observes."""
+
+    def make(path, image: bool = True):
+        from lerobot.configs import FeatureType, PolicyFeature
+        from lerobot.policies.act.configuration_act import ACTConfig
+        from lerobot.policies.act.modeling_act import ACTPolicy
+        from lerobot.policies.factory import make_pre_post_processors
+
+        act = ACTConfig(device="cpu", pretrained_backbone_weights=None, dim_model=32, n_heads=2, dim_feedforward=64,
+                        n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1, chunk_size=10,
+                        n_action_steps=10, push_to_hub=False)
+        act.input_features = {"observation.state": PolicyFeature(FeatureType.STATE, (6,))}
+        if image:
+            act.input_features["observation.images.overhead"] = PolicyFeature(FeatureType.VISUAL, (3, 180, 320))
+        act.output_features = {"action": PolicyFeature(FeatureType.ACTION, (6,))}
+        pre, post = make_pre_post_processors(act, dataset_stats=None)
+        for obj in (ACTPolicy(act), pre, post):
+            obj.save_pretrained(path)
+        return path
+
+    return make

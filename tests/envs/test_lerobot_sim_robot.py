@@ -58,28 +58,9 @@ def test_sim_robot_speaks_the_followers_names():
         sim.disconnect()
 
 
-def tiny_joint_image_act(path: Path) -> Path:
-    """A randomly initialised, never-trained ACT on the joints and the overhead image (what a Robot observes)."""
-    from lerobot.configs import FeatureType, PolicyFeature
-    from lerobot.policies.act.configuration_act import ACTConfig
-    from lerobot.policies.act.modeling_act import ACTPolicy
-    from lerobot.policies.factory import make_pre_post_processors
-
-    act = ACTConfig(device="cpu", pretrained_backbone_weights=None, dim_model=32, n_heads=2, dim_feedforward=64,
-                    n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1, chunk_size=10,
-                    n_action_steps=10, push_to_hub=False)
-    act.input_features = {"observation.state": PolicyFeature(FeatureType.STATE, (6,)),
-                          "observation.images.overhead": PolicyFeature(FeatureType.VISUAL, (3, 180, 320))}
-    act.output_features = {"action": PolicyFeature(FeatureType.ACTION, (6,))}
-    pre, post = make_pre_post_processors(act, dataset_stats=None)
-    for obj in (ACTPolicy(act), pre, post):
-        obj.save_pretrained(path)
-    return path
-
-
 @pytest.mark.slow
-def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path):
-    ckpt = tiny_joint_image_act(tmp_path / "act")
+def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path, tiny_act):
+    ckpt = tiny_act(tmp_path / "act")
     exe = shutil.which("lerobot-rollout", path=str(Path(sys.executable).parent))
     cmd = [exe, "--strategy.type=base", f"--policy.path={ckpt}", "--policy.device=cpu", "--robot.type=sim",
            "--robot.env.type=rx200", f"--robot.env.task={REACH}", "--duration=1", "--fps=30"]

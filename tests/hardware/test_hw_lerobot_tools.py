@@ -1,0 +1,81 @@
+"""LeRobot's stock commands with ``--robot.type=rx200_follower`` against the fake servo chain: the same command lines
+as on the sim arm (tests/envs/test_lerobot_sim_robot.py), only ``--robot.*`` differs. The fake arm runs in this
+process behind a pty, in real time; the command runs in a subprocess and opens the pty as its serial port."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fake_dynamixel import FakeRX200, PtyPort
+
+from rx200_learn.envs.rx200_env import ACTION_NAMES
+
+HERE = Path(__file__).parent
+RUN_STOCK = HERE / "run_stock.py"  # the stock entry point with a fake L515 and a longer status timeout
+CAMERA = ("{overhead: {type: rx200_l515, serial_number_or_name: '123456789', width: 320, height: 180, "
+          "fps: 30}}")
+
+
+class RealClock:
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, dt: float) -> None:
+        time.sleep(max(0.0, dt))
+
+
+@pytest.fixture
+def real_time_arm(tmp_path):
+    arm = FakeRX200(RealClock(), assembly=(0,) * 7)  # assembled as Interbotix's factory: calibration_mode=factory
+    port = PtyPort(arm, link=str(tmp_path / "ttyDXL"))
+    yield arm, port
+    port.close()
+
+
+def stock(tool: str, *args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "envs"), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, str(RUN_STOCK), tool, *args], capture_output=True, text=True, env=env,
+                          cwd=cwd, timeout=timeout)
+
+
+def follower_args(tmp_path) -> list[str]:
+    return ["--robot.type=rx200_follower", f"--robot.port={tmp_path / 'ttyDXL'}", "--robot.id=fake",
+            f"--robot.calibration_dir={tmp_path / 'cal'}", "--robot.calibration_mode=factory",
+            f"--robot.cameras={CAMERA}"]
+
+
+@pytest.mark.slow
+def test_lerobot_rollout_runs_a_checkpoint_on_the_follower(real_time_arm, tmp_path, tiny_act):
+    arm, port = real_time_arm
+    ckpt = tiny_act(tmp_path / "act")
+    out = stock("lerobot_rollout", "--strategy.type=base", f"--policy.path={ckpt}", "--policy.device=cpu",
+                *follower_args(tmp_path), "--duration=1", "--fps=30", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    goals = [e for e in arm.log if e[2] == "Goal_Position"]
+    assert len(goals) > 30  # the policy's actions reached the servos
+    assert json.loads((tmp_path / "cal" / "fake.json").read_text())  # the calibration LeRobot saved
+    assert not any(s.get("Torque_Enable") for s in arm.servos.values())  # resting at the sleep pose, torque off
+
+
+@pytest.mark.slow
+def test_lerobot_record_keyboard_episodes_on_the_follower(real_time_arm, tmp_path):
+    import pandas as pd
+
+    arm, port = real_time_arm
+    root = tmp_path / "kb"
+    out = stock("lerobot_record", *follower_args(tmp_path), "--teleop.type=rx200_keyboard",
+                '--teleop.script=["w", "w", "w", " "]', "--dataset.repo_id=local/kb", f"--dataset.root={root}",
+                "--dataset.num_episodes=1", "--dataset.episode_time_s=1", "--dataset.reset_time_s=0",
+                "--dataset.push_to_hub=false", "--dataset.single_task=reach", "--display_data=false", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    info = json.loads((root / "meta" / "info.json").read_text())
+    assert info["robot_type"] == "rx200_follower" and info["total_episodes"] == 1
+    assert info["features"]["action"]["names"] == info["features"]["observation.state"]["names"] == list(ACTION_NAMES)
+    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    actions = np.stack(frames["action"].to_numpy())
+    assert len(frames) >= 20 and actions[0, 5] == 1.0 and actions[3, 5] == 0.0  # space closed the gripper
