@@ -13,7 +13,7 @@ import pytest
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.envs.factory import make_env
-from lerobot.envs.utils import env_to_policy_features, preprocess_observation
+from lerobot.envs.utils import env_to_policy_features, prepare_canonical_observation
 
 from rx200_learn.envs.lerobot_config import RX200EnvConfig
 from rx200_learn.envs.rx200_env import ACTION_NAMES, MAX_BLOCKS
@@ -77,20 +77,20 @@ def test_bad_task_is_a_config_error():
 def test_lerobot_factory_builds_a_working_vector_env():
     cfg = RX200EnvConfig(task=REACH, max_episode_seconds=0.2)  # 6 steps at 30 Hz
     envs = make_env(cfg, n_envs=1)
-    vec = envs["rx200"][0]
+    vec = envs[REACH][0]  # {task: {task_id: vector env}}
     try:
         obs, info = vec.reset(seed=[1000])
         assert vec.call("_max_episode_steps") == (6,)
         assert vec.unwrapped.metadata["render_fps"] == 30
         assert vec.call("task_description")[0].startswith("lift the ")
-        batch = preprocess_observation(obs)
+        batch = prepare_canonical_observation(obs)  # the vector env already speaks LeRobot keys
         assert batch["observation.images.overhead"].shape == (1, 3, 180, 320)
         assert batch["observation.state"].shape == (1, 6)
         assert batch["observation.environment_state"].shape == (1, 5 * MAX_BLOCKS + 1 + 3 * MAX_BLOCKS)
         for step in range(1, 7):
             obs, reward, terminated, truncated, info = vec.step(np.zeros((1, 6), np.float32))
             assert truncated[0] == (step == 6) and not terminated[0]
-        assert info["final_info"]["is_success"].tolist() == [False]
+        assert info["is_success"].tolist() == [False] and vec.latest.truncated.tolist() == [True]
         assert vec.call("render")[0].shape == (180, 320, 3)
     finally:
         vec.close()
