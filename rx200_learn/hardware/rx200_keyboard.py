@@ -9,14 +9,15 @@ from functools import cached_property
 from lerobot.teleoperators.teleoperator import Teleoperator
 
 from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.errors import ConfigError
 from rx200_learn.hardware.config_rx200_keyboard import RX200KeyboardConfig
 from rx200_learn.hardware.keyboard import HELP, KeyboardJog, ScriptedKeys, TerminalKeys
 
 
 class RX200Keyboard(Teleoperator):
     """The keyboard as a LeRobot teleoperator. The target starts at HOME (above the board centre, pointing down);
-    the follower and the sim arm limit the speed of the move there. Enter is an intervention key in
-    ``lerobot-rollout --strategy.type=dagger`` only through LeRobot's own keys; here it only ends nothing."""
+    the follower and the sim arm limit the speed of the move there. Enter does nothing here (LeRobot's tools end
+    episodes by time or with their own keys)."""
 
     config_class = RX200KeyboardConfig
     name = "rx200_keyboard"
@@ -26,6 +27,7 @@ class RX200Keyboard(Teleoperator):
         self.config = config
         self.out = out if out is not None else sys.stderr
         self.keys = None
+        self._stream = None  # the terminal device when config.terminal is given
         self.jog = KeyboardJog(config.step_mm, config.step_deg)
 
     @cached_property
@@ -45,11 +47,25 @@ class RX200Keyboard(Teleoperator):
         return True
 
     def connect(self, calibrate: bool = True) -> None:
-        """Take the terminal (cbreak mode) or the script; raises ConfigError when stdin is not a terminal."""
-        keys = ScriptedKeys(self.config.script) if self.config.script else TerminalKeys()
-        if not self.config.script:
-            keys.read()  # enters cbreak mode now, so a missing terminal fails at connect, not mid-episode
-        self.keys = keys
+        """Take the terminal (cbreak mode) or the script; raises ConfigError when the terminal is none."""
+        if self.config.script:
+            self.keys = ScriptedKeys(self.config.script)
+        else:
+            stream = None
+            if self.config.terminal:
+                try:
+                    stream = open(self.config.terminal, "rb", buffering=0)  # noqa: SIM115 (closed in disconnect)
+                except OSError as e:
+                    raise ConfigError(f"teleop.terminal={self.config.terminal}: {e.strerror}; give the device "
+                                      f"that `tty` prints in the terminal to read the keys from") from e
+            keys = TerminalKeys(stream)
+            try:
+                keys.read()  # enters cbreak mode now, so a missing terminal fails at connect, not mid-episode
+            except BaseException:
+                if stream is not None:
+                    stream.close()
+                raise
+            self.keys, self._stream = keys, stream
         self.jog.reset()
         if self.config.readout:
             print(HELP, file=self.out)
@@ -77,3 +93,6 @@ class RX200Keyboard(Teleoperator):
         if self.keys is not None:
             self.keys.close()
             self.keys = None
+        if self._stream is not None:
+            self._stream.close()
+            self._stream = None

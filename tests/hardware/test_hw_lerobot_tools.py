@@ -4,8 +4,10 @@ process behind a pty, in real time; the command runs in a subprocess and opens t
 
 import json
 import os
+import queue
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -79,3 +81,74 @@ def test_lerobot_record_keyboard_episodes_on_the_follower(real_time_arm, tmp_pat
     frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
     actions = np.stack(frames["action"].to_numpy())
     assert len(frames) >= 20 and actions[0, 5] == 1.0 and actions[3, 5] == 0.0  # space closed the gripper
+
+
+class Log:
+    """A subprocess's merged output, read on a thread; ``wait_for`` blocks until a line contains a text."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.proc = proc
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=lambda: [self.lines.put(line) for line in proc.stdout], daemon=True).start()
+
+    def wait_for(self, text: str, timeout: float = 120.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            try:
+                line = self.lines.get(timeout=0.5)
+            except queue.Empty:
+                if self.proc.poll() is not None and self.lines.empty():
+                    return False  # the command ended without saying it
+                continue
+            self.seen.append(line)
+            if text in line:
+                return True
+        return False
+
+
+@pytest.mark.slow
+def test_lerobot_rollout_dagger_with_the_keyboard_as_the_human(real_time_arm, tmp_path, tiny_act):
+    """DAgger's controls on the command's terminal (space pauses, tab starts and ends a correction), the jog keys
+    on a second terminal (``--teleop.terminal``): the correction is recorded as an episode of interventions."""
+    import pandas as pd
+
+    arm, port = real_time_arm
+    ckpt = tiny_act(tmp_path / "act")
+    controls, controls_tty = os.openpty()  # the command's stdin: DAgger's key listener reads it
+    jog, jog_tty = os.openpty()  # the keyboard teleoperator's terminal
+    root = tmp_path / "dagger"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "envs"), os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, str(RUN_STOCK), "lerobot_rollout", "--strategy.type=dagger", f"--policy.path={ckpt}",
+           "--policy.device=cpu", *follower_args(tmp_path), "--teleop.type=rx200_keyboard",
+           f"--teleop.terminal={os.ttyname(jog_tty)}", "--dataset.repo_id=local/rollout_dagger",
+           f"--dataset.root={root}", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
+           "--strategy.num_episodes=1", "--duration=120"]
+    proc = subprocess.Popen(cmd, stdin=controls_tty, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env, cwd=tmp_path)
+    log = Log(proc)
+    try:
+        assert log.wait_for("keep this terminal focused"), "".join(log.seen)[-3000:]
+        time.sleep(1.0)
+        os.write(controls, b" ")
+        assert log.wait_for("Pausing engine"), "".join(log.seen)[-3000:]
+        os.write(controls, b"\t")
+        assert log.wait_for("Entering correction mode"), "".join(log.seen)[-3000:]
+        time.sleep(1.0)
+        for _ in range(20):  # 20 x 5 mm forward, then close the gripper
+            os.write(jog, b"w")
+            time.sleep(0.05)
+        os.write(jog, b" ")
+        time.sleep(1.0)
+        os.write(controls, b"\t")
+        assert log.wait_for("Correction 1/1 saved"), "".join(log.seen)[-3000:]
+        assert proc.wait(timeout=120) == 0, "".join(log.seen)[-3000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for fd in (controls, controls_tty, jog, jog_tty):
+            os.close(fd)
+    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    assert frames["intervention"].all() and len(frames) >= 30
+    actions = np.stack(frames["action"].to_numpy())
+    assert actions[0, 5] == 1.0 and actions[-1, 5] == 0.0  # the gripper closed during the correction
