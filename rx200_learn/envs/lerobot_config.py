@@ -8,6 +8,7 @@ overrides ``gym_id`` (``rx200_learn/<EnvName>-v0`` instead of ``gym_rx200/<task>
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, PolicyFeature
@@ -59,6 +60,15 @@ class RX200EnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=_features_map)
 
     def __post_init__(self):
+        try:
+            self._check_and_describe()
+        except ConfigError as e:
+            # draccus reports a config that fails inside a choice (``--robot.env.task=nope`` under
+            # ``--robot.type=sim``) only as "Couldn't instantiate class RX200EnvConfig": say why on stderr first
+            print(f"rx200 env config: {e}", file=sys.stderr)
+            raise
+
+    def _check_and_describe(self) -> None:
         if not self.task:
             raise ConfigError(f"env.task is required: one of {registration.task_names()} or 'module:Class'")
         try:

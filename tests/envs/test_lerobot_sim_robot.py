@@ -115,3 +115,12 @@ def test_lerobot_record_keyboard_episodes_in_the_sim(tmp_path):
     assert len(frames) == info["total_frames"] >= 40
     actions = np.stack(frames["action"].to_numpy())
     assert actions[0, 5] == 1.0 and actions[3, 5] == 0.0  # the space bar closed the gripper on the 4th step
+
+
+def test_an_unknown_task_under_the_sim_robot_is_named(tmp_path):
+    exe = shutil.which("lerobot-rollout", path=str(Path(sys.executable).parent))
+    out = subprocess.run([exe, "--strategy.type=base", "--policy.path=unused", "--robot.type=sim",
+                          "--robot.env.type=rx200", "--robot.env.task=nope", "--duration=1"],
+                         capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
+    assert out.returncode != 0
+    assert "unknown rx200 task 'nope'; expected one of ['teach_and_repeat', 'click_to_grab'" in out.stderr
