@@ -47,9 +47,10 @@ def is_dataset(root: str | Path) -> bool:
 
 
 def skip_empty_image_embedding() -> None:
-    """LeRobot 0.6.1's writer embeds image bytes with a per-row ``datasets.map`` on every saved episode, even
-    when no feature holds images (ours are videos): 2.7 ms per frame here. Skip that map when no feature needs
-    decoding (it would leave the table unchanged); datasets with image features go through LeRobot's own."""
+    """LeRobot's writer (0.6.1, still in 0.7.1) embeds image bytes with a per-row ``datasets.map`` on every saved
+    episode, even when no feature holds images (ours are videos): 2.7 ms per frame here (0.6.1). Skip that map when
+    no feature needs decoding (it would leave the table unchanged); datasets with image features go through
+    LeRobot's own."""
     import lerobot.datasets.dataset_writer as writer
     from datasets.features.features import require_decoding
 

@@ -1,6 +1,6 @@
 """A LeRobot checkpoint (e.g. ``lerobot-train`` output ``.../checkpoints/last/pretrained_model``) as a Policy.
 
-Loaded offline with LeRobot 0.6.1's inference recipe: config + policy class + the saved pre/post-processors.
+Loaded offline with LeRobot's inference recipe: config + policy class + the saved pre/post-processors.
 Observations are the env's (``pixels/overhead`` HWC uint8, ``agent_pos``, optional ``environment_state``),
 converted with ``lerobot.envs.utils.preprocess_observation``; only the features the checkpoint was trained on
 are passed. Actions come back as (6,) float32 in the env's units (rad, gripper 0..1). A checkpoint trained with
