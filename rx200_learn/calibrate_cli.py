@@ -6,7 +6,7 @@ solvePnP, compute the homography that rectifies the board, print the result and 
 
 Writes calibration.yaml (load it with rx200_learn.vision.calibration.load_calibration, or as a camera config
 with rx200_learn.vision.camera.load_camera), tags.png (detections drawn) and rectified.png (the top-down board).
-``--intrinsics=factory`` (default) uses K from configs/scene/camera.yaml, as the paper did; ``checkerboard``
+``--intrinsics=factory`` (default) uses K from rx200_learn/configs/scene/camera.yaml, as the paper did; ``checkerboard``
 first calibrates K and distortion from ``--views`` rendered checkerboard poses.
 """
 
@@ -31,7 +31,7 @@ class CalibrateConfig:
     intrinsics: str = "factory"  # factory | checkerboard
     views: int = 15  # checkerboard views for --intrinsics=checkerboard
     seed: int = 0
-    tag_family: str | None = None  # default: configs/scene/board.yaml
+    tag_family: str | None = None  # default: rx200_learn/configs/scene/board.yaml
 
 
 def _draw_tags(rgb: np.ndarray, cal) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -11,18 +12,18 @@ import yaml
 
 from rx200_learn.errors import ConfigError
 
-#: The repository's configs/ folder (defaults and presets live there).
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+#: The run-time configuration shipped inside the package (the arm, the simulator, the scene, the detector):
+#: rx200_learn/configs/{robot,sim,scene,vision}/*.yaml. User presets (configs/train, configs/eval) stay in the
+#: checkout, where users edit them.
+CONFIG_DIR = Path(str(resources.files("rx200_learn") / "configs"))
 
 
 def config_path(relative: str) -> Path:
-    """Absolute path of a file under configs/, e.g. ``config_path("robot/rx200.yaml")``."""
+    """Absolute path of a packaged configuration file, e.g. ``config_path("robot/rx200.yaml")``."""
     path = CONFIG_DIR / relative
     if not path.is_file():
-        raise ConfigError(
-            f"{path}: configuration file not found. rx200_learn expects the repository's configs/ folder "
-            f"beside the package (install with `pip install -e .` from a checkout)."
-        )
+        raise ConfigError(f"{path}: configuration file not found: the rx200_learn package is incomplete "
+                          f"(reinstall it; the files ship as package data under rx200_learn/configs/).")
     return path
 
 

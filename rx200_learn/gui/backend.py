@@ -142,8 +142,8 @@ class RealBackend:
     when selected), used like the sim env: ``reset() -> (obs, info)`` (the arm goes to its sleep pose),
     ``step(action) -> (obs, ...)`` with obs["agent_pos"] (5 joints rad + gripper opening), obs["pixels"]["overhead"]
     and obs["depth"]["overhead"] (uint16 mm). Intrinsics from ``arm.camera.intrinsics`` (the device's, at the
-    delivered size; else the factory K of configs/scene/camera.yaml); torque through ``arm.set_torque(on)`` or the
-    follower's bus (``arm.robot.arm``: ``torque_off()``, ``hold()`` + ``torque_on()``)."""
+    delivered size; else the factory K of rx200_learn/configs/scene/camera.yaml); torque through
+    ``arm.set_torque(on)`` or the follower's bus (``arm.robot.arm``: ``torque_off()``, ``hold()`` + ``torque_on()``)."""
 
     name = "real"
     realtime = True

@@ -75,7 +75,7 @@ class RealArmBackend:
     (no goal). ``env_state``: "perceived" or None (module docstring); ``goal``: click_to_grab's clicks
     ``{"p1": [u, v], "p2": [u, v]}`` (1280x720 colour pixels; ``reset(options={"goal": ...})`` changes them);
     ``max_blocks`` (default 16) and ``near_field`` as in the sim env; ``board``: the BoardSpec (default
-    configs/scene/board.yaml)."""
+    rx200_learn/configs/scene/board.yaml)."""
 
     def __init__(self, obs_width: int = 320, obs_height: int = 180, fps: int = 30, include_depth: bool = False,
                  obs_crop: bool | None = None, max_episode_seconds: float | None = None, task: str = "",

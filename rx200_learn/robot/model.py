@@ -1,4 +1,4 @@
-"""The RX200 as a typed, immutable model read from ``configs/robot/rx200.yaml`` (mm, rad)."""
+"""The RX200 as a typed, immutable model read from ``rx200_learn/configs/robot/rx200.yaml`` (mm, rad)."""
 
 from __future__ import annotations
 
@@ -236,7 +236,7 @@ def parse_robot_model(data: dict, path: str | Path = "<memory>") -> RobotModel:
 
 
 def load_robot_model(path: str | Path | None = None) -> RobotModel:
-    """Load a robot model file (default: configs/robot/rx200.yaml). Raises ConfigError on bad input."""
+    """Load a robot model file (default: rx200_learn/configs/robot/rx200.yaml). Raises ConfigError on bad input."""
     if path is None:
         return default_model()
     return parse_robot_model(load_yaml_mapping(path), path)
@@ -244,6 +244,6 @@ def load_robot_model(path: str | Path | None = None) -> RobotModel:
 
 @lru_cache(maxsize=1)
 def default_model() -> RobotModel:
-    """The RX200 model from configs/robot/rx200.yaml (parsed once)."""
+    """The RX200 model from rx200_learn/configs/robot/rx200.yaml (parsed once)."""
     path = config_path("robot/rx200.yaml")
     return parse_robot_model(load_yaml_mapping(path), path)

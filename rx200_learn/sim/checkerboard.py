@@ -202,7 +202,7 @@ def render_checkerboard_views(n: int, rng: np.random.Generator, width: int = 128
                               ) -> list[np.ndarray]:
     """``n`` RGB (H, W, 3) uint8 views of the checkerboard (default 10 x 7 squares of 25 mm, 9 x 6 inner
     corners) at random poses, each showing the whole board: 0.4-1.0 m from the camera, tilted up to 45 deg.
-    The camera defaults to configs/scene/camera.yaml; its true distortion is zero."""
+    The camera defaults to rx200_learn/configs/scene/camera.yaml; its true distortion is zero."""
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
     with CheckerboardScene(board, camera, width, height) as scene:

@@ -1,5 +1,6 @@
-"""Simulator parameters read from configs/sim/rx200_sim.yaml, configs/scene/blocks.yaml and the depth part of
-configs/scene/camera.yaml. Units as in the files (SI for MuJoCo physics, mm for geometry)."""
+"""Simulator parameters read from rx200_learn/configs/sim/rx200_sim.yaml, rx200_learn/configs/scene/blocks.yaml and
+the depth part of rx200_learn/configs/scene/camera.yaml. Units as in the files (SI for MuJoCo physics, mm for
+geometry)."""
 
 from __future__ import annotations
 

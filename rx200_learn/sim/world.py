@@ -68,7 +68,7 @@ class SimConfig:
     obs_crop: bool = False  # True: render at obs_height with the camera's aspect, centre-crop to obs_width (4:3)
     shadows: bool = False  # render quality: shadows cost ~10x in software rendering
     multisample: int = 0  # MSAA samples (0 = off)
-    tag_family: str | None = None  # None: configs/scene/board.yaml's family
+    tag_family: str | None = None  # None: rx200_learn/configs/scene/board.yaml's family
     depth_noise: bool = True
     board_px_per_mm: float = 2.0
     pool_large: int = 12

@@ -1,4 +1,4 @@
-"""The workspace board and its AprilTags, read from ``configs/scene/board.yaml`` (mm)."""
+"""The workspace board and its AprilTags, read from ``rx200_learn/configs/scene/board.yaml`` (mm)."""
 
 from __future__ import annotations
 
@@ -106,7 +106,7 @@ def parse_board(data: dict, path: str | Path = "<memory>", family: str | None = 
 
 
 def load_board(path: str | Path | None = None, family: str | None = None) -> BoardSpec:
-    """Load a board file (default configs/scene/board.yaml); ``family`` overrides the tag family."""
+    """Load a board file (default rx200_learn/configs/scene/board.yaml); ``family`` overrides the tag family."""
     if path is None:
         return _default_board(family)
     return parse_board(load_yaml_mapping(path), path, family)

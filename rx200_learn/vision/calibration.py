@@ -195,7 +195,7 @@ def calibrate_extrinsics(detections: Sequence[TagDetection], tags: TagLayout, in
             f"expected at least {min_tags} of ids {list(tags.ids)}"
             + (f" (ignored detections not on the board: {ignored})" if ignored else "")
             + ". Make sure the board tags are in view, unoccluded and well lit, and that the tag family and "
-              "ids match configs/scene/board.yaml.")
+              "ids match rx200_learn/configs/scene/board.yaml.")
     K = intrinsics.K
     dist = _distortion(distortion)
     obj, img = world.astype(np.float64), image.astype(np.float64)
@@ -380,7 +380,8 @@ def _floats(a) -> list:
 
 def save_calibration(cal: Calibration, path: str | Path) -> Path:
     """Write a calibration as YAML in the configs' style (its ``colour`` and ``world_to_camera`` keys are those
-    of configs/scene/camera.yaml, so ``load_camera(path)`` reads it too). Written atomically; returns the path."""
+    of rx200_learn/configs/scene/camera.yaml, so ``load_camera(path)`` reads it too). Written atomically; returns the
+    path."""
     k = cal.camera.intrinsics
     data = {
         "timestamp": cal.timestamp or datetime.now(UTC).isoformat(timespec="seconds"),

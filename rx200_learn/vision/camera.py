@@ -127,7 +127,7 @@ def parse_camera(data: dict, path: str | Path = "<memory>") -> CameraModel:
 
 
 def load_camera(path: str | Path | None = None) -> CameraModel:
-    """The overhead colour camera from configs/scene/camera.yaml (or another file)."""
+    """The overhead colour camera from rx200_learn/configs/scene/camera.yaml (or another file)."""
     if path is None:
         return _default_camera()
     return parse_camera(load_yaml_mapping(path), path)

@@ -1,6 +1,6 @@
 """Block detection from an aligned RGB-D frame: the paper's HSV pipeline, measured in world millimetres.
 
-Per colour (Table I thresholds, configs/vision/detection.yaml): HSV threshold -> median filter -> contours.
+Per colour (Table I thresholds, rx200_learn/configs/vision/detection.yaml): HSV threshold -> median filter -> contours.
 Each region is lifted into the world with the depth image; the top face is the part within a few mm of the
 region's highest points (the tilted camera also sees side faces of the same colour), its outline is intersected
 with the plane of the face, and minAreaRect, area and shape filters run there, in mm, not in pixels. Cubes get a
@@ -33,7 +33,7 @@ FOOTPRINT_BAND = 15.0  # mm below the top over which the footprint is measured (
 
 @dataclass(frozen=True)
 class DetectionParams:
-    """Thresholds of the detector (see configs/vision/detection.yaml for what each one means)."""
+    """Thresholds of the detector (see rx200_learn/configs/vision/detection.yaml for what each one means)."""
 
     hsv_min: dict
     hsv_max: dict

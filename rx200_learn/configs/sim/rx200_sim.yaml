@@ -1,5 +1,5 @@
 # Physical parameters of the simulated RX200 (SI units where MuJoCo needs them, marked). Geometry (link lengths,
-# limits) comes from configs/robot/rx200.yaml; nothing here repeats it.
+# limits) comes from rx200_learn/configs/robot/rx200.yaml; nothing here repeats it.
 physics:
   timestep: 0.002            # s
   integrator: implicitfast
