@@ -15,6 +15,8 @@ def test_demo_cli_writes_json(tmp_path):
         capture_output=True, text=True, check=True, cwd=ROOT,
     )
     assert "teach-and-repeat" in out.stdout
+    console = out.stdout + out.stderr  # the platform's own lines only: no FFmpeg notes, no LeRobot progress bars
+    assert "moov atom" not in console and "it/s]" not in console, console[-2000:]
     result = json.loads((tmp_path / "kinematics_demo.json").read_text())
     tr = result["teach_and_repeat"]
     assert tr["max_fk_error_mm"] < 1e-6

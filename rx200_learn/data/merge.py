@@ -6,7 +6,15 @@ import shutil
 import uuid
 from pathlib import Path
 
-from rx200_learn.data.store import DROPPED_FILE, RECORDS_FILE, append_lines, is_dataset, read_records, swap_in
+from rx200_learn.data.store import (
+    DROPPED_FILE,
+    RECORDS_FILE,
+    append_lines,
+    is_dataset,
+    quiet_writers,
+    read_records,
+    swap_in,
+)
 
 
 def _key(r: dict) -> tuple:
@@ -75,7 +83,8 @@ def compact(root: Path, repo_id: str, work: Path) -> None:
     work.mkdir(parents=True, exist_ok=True)
     packed = work / f"packed-{uuid.uuid4().hex[:8]}"
     float_episode_stats(root)
-    aggregate_datasets(repo_ids=[repo_id], aggr_repo_id=repo_id, roots=[root], aggr_root=packed)
+    with quiet_writers():
+        aggregate_datasets(repo_ids=[repo_id], aggr_repo_id=repo_id, roots=[root], aggr_root=packed)
     fix_episode_file_indices(packed)
     for name in (RECORDS_FILE, DROPPED_FILE, "meta/rx200_recording.json", "README.md"):
         if (root / name).is_file():
@@ -128,8 +137,9 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
         if full:
             for src in sources:
                 float_episode_stats(src)
-            aggregate_datasets(repo_ids=[repo_id] * len(sources), aggr_repo_id=repo_id, roots=sources,
-                               aggr_root=merged)
+            with quiet_writers():
+                aggregate_datasets(repo_ids=[repo_id] * len(sources), aggr_repo_id=repo_id, roots=sources,
+                                   aggr_root=merged)
             fix_episode_file_indices(merged)
         else:  # only dropped records to add
             from rx200_learn.data.store import link_tree

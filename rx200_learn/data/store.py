@@ -13,6 +13,7 @@ metadata in ``meta/rx200_episodes.jsonl`` (one JSON line per dataset episode, ``
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -44,6 +45,28 @@ def read_records(root: str | Path, name: str = RECORDS_FILE) -> list[dict]:
 
 def is_dataset(root: str | Path) -> bool:
     return (Path(root) / "meta" / "info.json").is_file()
+
+
+@contextlib.contextmanager
+def quiet_writers():
+    """Keep LeRobot's writers off the console inside the block: FFmpeg's own messages below warnings (LeRobot
+    restores FFmpeg's default log callback, which prints the mp4 muxer's "moving the moov atom" notes) and the
+    progress bars of ``aggregate_datasets`` (made with ``tqdm.tqdm`` of its module). rx200-record reports progress
+    itself."""
+    import functools
+    import types
+
+    import av.logging
+    import lerobot.datasets.aggregate as aggregate
+    import tqdm
+
+    av.logging.set_libav_level(av.logging.WARNING)
+    saved = aggregate.tqdm
+    aggregate.tqdm = types.SimpleNamespace(tqdm=functools.partial(tqdm.tqdm, disable=True))
+    try:
+        yield
+    finally:
+        aggregate.tqdm = saved
 
 
 def skip_empty_image_embedding() -> None:
@@ -208,8 +231,9 @@ class EpisodeStore:
         ds, staging = self._ds, self._staging
         self._ds, self._staging, self._frames = None, None, 0
         try:
-            ds.save_episode()
-            ds.finalize()
+            with quiet_writers():
+                ds.save_episode()
+                ds.finalize()
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
