@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.data.sources import Source, _require_sim
+from rx200_learn.data.source_base import Source, require_sim
 from rx200_learn.errors import ConfigError
 
 MODES = ("prompt", "goal", "list")
@@ -86,7 +86,7 @@ class ClickSource(Source):
         from scripted_experts.expert import ExpertConfig, ScriptedExpert
         from scripted_experts.perception import CameraPerception, SimCamera
 
-        _require_sim("click", backend)
+        require_sim("click", backend)
         u = backend.unwrapped
         world = u.world
         image, colour = world.observation_intrinsics(), world.camera.intrinsics

@@ -15,38 +15,18 @@ from typing import Any
 
 import numpy as np
 
-from rx200_learn.envs.rx200_env import ACTION_NAMES
-from rx200_learn.envs.state_layout import TRUTH_KEY
-
-CAMERA = "overhead"
-IMAGE_KEY = f"observation.images.{CAMERA}"
-DEPTH_KEY = f"observation.images.{CAMERA}_depth"
-STATE_KEY = "observation.state"
-ENV_STATE_KEY = "observation.environment_state"
-ACTION_KEY = "action"
-IMAGE_NAMES = ["height", "width", "channels"]
-
-
-def dataset_features(height: int, width: int, env_state_names: list[str] | None = None,
-                     truth_names: list[str] | None = None, depth: bool = False) -> dict[str, dict]:
-    """Feature spec for ``LeRobotDataset.create``: environment_state named ``env_state_names`` (None: left out),
-    the simulator's truth under TRUTH_KEY named ``truth_names`` (None: left out)."""
-    names = list(ACTION_NAMES)
-    feats: dict[str, dict] = {
-        IMAGE_KEY: {"dtype": "video", "shape": (height, width, 3), "names": IMAGE_NAMES},
-        STATE_KEY: {"dtype": "float32", "shape": (len(names),), "names": names},
-        ACTION_KEY: {"dtype": "float32", "shape": (len(names),), "names": names},
-        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
-        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
-        "next.success": {"dtype": "bool", "shape": (1,), "names": None},
-    }
-    if depth:
-        feats[DEPTH_KEY] = {"dtype": "video", "shape": (height, width, 1), "names": IMAGE_NAMES,
-                            "info": {"is_depth_map": True}}
-    for key, names in ((ENV_STATE_KEY, env_state_names), (TRUTH_KEY, truth_names)):
-        if names is not None:
-            feats[key] = {"dtype": "float32", "shape": (len(names),), "names": list(names)}
-    return feats
+from rx200_learn.schema import (  # noqa: F401  (the keys' home; re-exported for the recorder's modules)
+    ACTION_KEY,
+    ACTION_NAMES,
+    CAMERA,
+    DEPTH_KEY,
+    ENV_STATE_KEY,
+    IMAGE_KEY,
+    IMAGE_NAMES,
+    STATE_KEY,
+    TRUTH_KEY,
+    dataset_features,
+)
 
 
 def make_frame(obs: dict[str, Any], action, reward: float, done: bool, success: bool, task: str,

@@ -10,17 +10,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rx200_learn.errors import RX200Error
+from rx200_learn.data.files import RECOVER, DatasetError  # noqa: F401  (raised here; callers import them here)
 
 INFO_FILE = "meta/info.json"
-RECOVER = ("a file was cut short or removed after it was written (a full disk, an interrupted copy, a deleted "
-           "file): restore the dataset from where it was copied from, or record into a new --dataset.root")
-
-
-class DatasetError(RX200Error, ValueError):
-    """A dataset's files are missing or damaged (message names the file and how to recover)."""
-
-
 def read_info(root: str | Path) -> dict:
     """``meta/info.json`` of the dataset at ``root``; DatasetError naming the file when it is missing or damaged."""
     path = Path(root) / INFO_FILE
@@ -60,7 +52,7 @@ def video_frame_times(path: Path) -> list[float]:
 def verify(root: str | Path) -> list[str]:
     """Problems of the dataset at ``root`` (empty when whole): unreadable metadata, parquet or video files,
     an episode whose data rows or video frames differ from its length."""
-    from rx200_learn.data.store import DROPPED_FILE, RECORDS_FILE, read_records
+    from rx200_learn.data.files import DROPPED_FILE, RECORDS_FILE, read_records
 
     root = Path(root)
     problems: list[str] = []

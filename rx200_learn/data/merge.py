@@ -6,7 +6,7 @@ import shutil
 import uuid
 from pathlib import Path
 
-from rx200_learn.data.store import (
+from rx200_learn.data.files import (
     DROPPED_FILE,
     RECORDS_FILE,
     append_lines,
@@ -142,7 +142,7 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
                                    aggr_root=merged)
             fix_episode_file_indices(merged)
         else:  # only dropped records to add
-            from rx200_learn.data.store import link_tree
+            from rx200_learn.data.files import link_tree
 
             link_tree(root, merged)
         records = []

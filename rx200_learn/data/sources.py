@@ -25,7 +25,7 @@ from pathlib import Path
 import draccus
 
 from rx200_learn.data.backend import is_sim
-from rx200_learn.envs.rollout import SETTLE_STEPS
+from rx200_learn.data.source_base import Source, require_sim  # noqa: F401  (Source: the sources' base class)
 from rx200_learn.errors import ConfigError
 from rx200_learn.policies.replay import ReplayPolicy, episode_actions
 
@@ -41,37 +41,6 @@ class SourceConfig(draccus.ChoiceRegistry):
 
     def check(self, backend_type: str) -> None:
         """Raise ConfigError for a source that cannot drive this backend (before any work)."""
-
-
-class Source:
-    """Base: one policy per episode, seeds as given. ``task`` / ``level`` are set by the recorder."""
-
-    name = "source"
-    task, level = "", 1
-    settle_steps = SETTLE_STEPS  # steps after the policy is done, for the blocks to come to rest
-
-    def seed_for(self, index: int, seed: int) -> int:
-        return seed
-
-    def policy(self, backend, seed: int, index: int):
-        """The Policy for recording episode ``index`` (seeded ``seed``), called after ``backend.reset``."""
-        raise NotImplementedError
-
-    def wrap(self, backend):
-        """The backend the recorder drives (this one unchanged)."""
-        return backend
-
-    def episode_info(self) -> dict:
-        """Fields added to the record of the episode just recorded."""
-        return {}
-
-    def close(self) -> None:
-        pass
-
-
-def _require_sim(name: str, backend) -> None:
-    if not is_sim(backend):
-        raise ConfigError(f"--source.type={name} drives the simulated arm only (use --backend=sim)")
 
 
 # ---------------------------------------------------------------------------------------------------- expert
@@ -225,7 +194,7 @@ class DaggerSource(Source):
         return self._wrapped
 
     def policy(self, backend, seed, index):
-        _require_sim("dagger", backend)
+        require_sim("dagger", backend)
         from scripted_experts.runner import make_expert
 
         return make_expert(backend)

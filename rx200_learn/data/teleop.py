@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from rx200_learn.data.sources import Source
+from rx200_learn.data.source_base import Source
 from rx200_learn.hardware.keyboard import HELP, KeyboardJog
 
 

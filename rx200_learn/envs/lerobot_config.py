@@ -13,21 +13,29 @@ from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+from lerobot.utils.constants import ACTION
 
 from rx200_learn.envs import registration
-from rx200_learn.envs.rx200_env import ACTION_NAMES, MAX_BLOCKS, ROBOT_TYPE, goal_size, resolve_task
+from rx200_learn.envs.rx200_env import MAX_BLOCKS, goal_size, resolve_task
 from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_names
 from rx200_learn.envs.tool_state import check_near_field
 from rx200_learn.errors import ConfigError
-from rx200_learn.sim.world import CAMERA, Randomization
+from rx200_learn.schema import (
+    ACTION_NAMES,
+    CAMERA,
+    ENV_STATE_KEY,
+    IMAGE_KEY,
+    ROBOT_TYPE,
+    STATE_KEY,
+    dataset_features,
+)
+from rx200_learn.sim.world import Randomization
 
 PIXELS_KEY = f"pixels/{CAMERA}"
-IMAGE_KEY = f"{OBS_IMAGES}.{CAMERA}"  # observation.images.overhead
 
 
 def _features_map() -> dict[str, str]:
-    return {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE, PIXELS_KEY: IMAGE_KEY}
+    return {ACTION: ACTION, "agent_pos": STATE_KEY, "environment_state": ENV_STATE_KEY, PIXELS_KEY: IMAGE_KEY}
 
 
 @EnvConfig.register_subclass("rx200")
@@ -123,13 +131,6 @@ class RX200EnvConfig(EnvConfig):
                            "disable_env_checker": self.disable_env_checker}}
 
     def dataset_features(self, use_video: bool = True) -> dict[str, dict]:
-        """LeRobotDataset features with names (for recorders): image, state, environment_state and action."""
-        names = self.environment_state_names(self._goal_size)
-        vec = {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)}
-        return {
-            IMAGE_KEY: {"dtype": "video" if use_video else "image", "shape": (self.obs_height, self.obs_width, 3),
-                        "names": ["height", "width", "channels"]},
-            OBS_STATE: dict(vec),
-            OBS_ENV_STATE: {"dtype": "float32", "shape": (len(names),), "names": names},
-            ACTION: dict(vec),
-        }
+        """LeRobotDataset features with names (for recorders), from the one builder ``schema.dataset_features``."""
+        return dataset_features(self.obs_height, self.obs_width, self.environment_state_names(self._goal_size),
+                                video=use_video)

@@ -12,20 +12,14 @@ import importlib
 
 import gymnasium as gym
 
+from rx200_learn.tasks import catalog
+
 NAMESPACE = "rx200_learn"
 ENTRY_POINT = "rx200_learn.envs.rx200_env:make_env"
 
-# snake_case task name -> CamelCase env name (each task's ``name`` / ``env_name``; checked against the task
-# registry by the tests once it exists)
-TASK_ENV_NAMES: dict[str, str] = {
-    "teach_and_repeat": "TeachAndRepeat",
-    "click_to_grab": "ClickToGrab",
-    "pick_and_sort": "PickAndSort",
-    "pick_and_stack": "PickAndStack",
-    "line_them_up": "LineThemUp",
-    "stack_them_high": "StackThemHigh",
-    "to_the_sky": "ToTheSky",
-}
+# snake_case task name -> CamelCase env name, derived from the task catalog (the tests check each class's
+# ``name`` and ``env_name`` against it)
+TASK_ENV_NAMES: dict[str, str] = {name: catalog.env_name(path) for name, path in catalog.BUILTIN_TASKS.items()}
 _EXTRA_TASKS: dict[str, str] = {}  # name -> "module:Class" of tasks added with register_task
 
 

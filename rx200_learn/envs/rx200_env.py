@@ -35,15 +35,13 @@ from gymnasium import spaces
 from rx200_learn.envs.registration import extra_task_path, load_class
 from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_size
 from rx200_learn.envs.tool_state import check_near_field, tool_state
+from rx200_learn.schema import ACTION_NAMES, JOINT_FEATURES, ROBOT_TYPE  # noqa: F401  (agent_pos / action names)
 from rx200_learn.sim.world import CAMERA, Randomization, SimConfig, SimWorld
 from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
 from rx200_learn.vision.object_state import SLOT_FIELDS, STREAM_SIZE, ObjectStatePerception
 
 MAX_BLOCKS = 16  # default block slots in environment_state (level 4 layouts have up to 15 blocks)
 BLOCK_FIELDS = SLOT_FIELDS  # [x, y, z, yaw, present] per block slot, the truth's and the perceived layout's
-JOINT_FEATURES = ("waist.pos", "shoulder.pos", "elbow.pos", "wrist_angle.pos", "wrist_rotate.pos")
-ACTION_NAMES = (*JOINT_FEATURES, "gripper.pos")  # names of action and agent_pos (observation.state)
-ROBOT_TYPE = "rx200"  # the datasets' robot_type, sim and real alike
 STATE_BOUND = 1e5  # mm: |environment_state| bound declared in the observation space
 REWARDS = ("delta", "score")
 

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 from rx200_learn.envs.tool_state import tool_state_names
 from rx200_learn.errors import ConfigError
+from rx200_learn.schema import TRUTH_KEY  # noqa: F401  (the truth's dataset key; truth layout, no tool features)
 from rx200_learn.vision.object_state import SLOT_FIELDS, STATUS_FIELDS
 
 ENV_STATES = ("perceived", "truth")
-TRUTH_KEY = "truth.environment_state"  # dataset key of the simulator's truth (truth layout without tool features)
 
 
 def check_env_state(env_state: str) -> str:

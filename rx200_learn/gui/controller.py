@@ -47,13 +47,13 @@ from rx200_learn.gui.overlays import (
     rounded,
 )
 from rx200_learn.gui.recording import Recorder
+from rx200_learn.robot.model import JOINT_NAMES
 from rx200_learn.vision.calibration import Calibration, calibrate, save_calibration
 from rx200_learn.vision.detection import Block, detect_blocks
 from rx200_learn.vision.object_state import ObjectTracker, tool_point_and_yaw
 from rx200_learn.vision.reconstruction import pixel_to_world
 from scripted_experts.perception import CameraPerception
 
-JOINT_NAMES = ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")
 VIEWS = ("colour", "depth", "rectified")
 WATCH_SECONDS = 3.0  # frames are rendered while a page fetched one this recently
 HELD_MARGIN_MM = 6.0  # a grasp holds when the measured jaw gap is within this of the cube's edge

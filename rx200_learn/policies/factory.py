@@ -13,9 +13,9 @@ from fractions import Fraction
 from pathlib import Path
 
 from rx200_learn.errors import ConfigError
+from rx200_learn.schema import IMAGE_KEY
 
 POLICY_TYPES = ("expert", "lerobot", "replay", "random", "hold")
-IMAGE_KEY = "observation.images.overhead"
 
 
 @dataclass

@@ -16,10 +16,9 @@ import cv2
 import mujoco
 import numpy as np
 
+from rx200_learn.schema import CAMERA
 from rx200_learn.sim import mjcf
 from rx200_learn.vision.camera import CameraModel, load_camera
-
-CAMERA = "overhead"
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.schema import CAMERA
 from rx200_learn.sim import mjcf
 from rx200_learn.sim.layout import Layout, PlacedBlock
 from rx200_learn.sim.params import (
@@ -32,7 +33,6 @@ from rx200_learn.sim.textures import board_texture
 from rx200_learn.vision.board import BoardSpec, load_board
 from rx200_learn.vision.camera import CameraModel, Intrinsics, load_camera
 
-CAMERA = "overhead"
 _LIVE_WORLDS: weakref.WeakSet = weakref.WeakSet()
 
 

@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
-from rx200_learn.tasks.base import Task, TaskError
-from rx200_learn.tasks.click_to_grab import ClickToGrab
-from rx200_learn.tasks.line_them_up import LineThemUp
-from rx200_learn.tasks.pick_and_sort import PickAndSort
-from rx200_learn.tasks.pick_and_stack import PickAndStack
-from rx200_learn.tasks.stack_them_high import StackThemHigh
-from rx200_learn.tasks.teach_and_repeat import TeachAndRepeat
-from rx200_learn.tasks.to_the_sky import ToTheSky
+import importlib
 
-TASKS: dict[str, type[Task]] = {t.name: t for t in (
-    TeachAndRepeat, ClickToGrab, PickAndSort, PickAndStack, LineThemUp, StackThemHigh, ToTheSky)}
+from rx200_learn.tasks.base import Task, TaskError
+from rx200_learn.tasks.catalog import BUILTIN_TASKS
+
+
+def _load(path: str) -> type[Task]:
+    module, _, name = path.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+TASKS: dict[str, type[Task]] = {name: _load(path) for name, path in BUILTIN_TASKS.items()}
 
 
 def task_names() -> list[str]:

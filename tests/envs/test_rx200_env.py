@@ -1,7 +1,6 @@
 """The gymnasium envs: registration, spaces, determinism, time limit, rendering, info, depth, errors."""
 
 import dataclasses
-import importlib.util
 import math
 import subprocess
 import sys
@@ -20,15 +19,12 @@ from rx200_learn.envs.rx200_env import MAX_BLOCKS, RX200Env, make_env
 from rx200_learn.tasks.base import TaskError
 
 HERE = Path(__file__).parent
-HAS_REGISTRY = importlib.util.find_spec("rx200_learn.tasks.registry") is not None
 REACH = register_task(ReachTask)
 INSTANT = register_task(InstantTask)
 ACTION_SPACE_HINT = "symmetric and normalized"  # check_env's advice for non-[-1, 1] actions: joint targets are rad
 
 
 def registry_tasks() -> dict:
-    if not HAS_REGISTRY:
-        return {}
     from rx200_learn.tasks.registry import TASKS
 
     return TASKS
@@ -71,7 +67,6 @@ def test_works_without_the_task_registry():
     assert out.stdout.startswith("TaskError task 'pick_and_sort': the task registry"), out.stdout
 
 
-@pytest.mark.skipif(not HAS_REGISTRY, reason="rx200_learn.tasks.registry not there yet")
 def test_ids_match_task_registry():
     tasks = registry_tasks()
     assert set(tasks) == set(TASK_ENV_NAMES)
@@ -83,7 +78,6 @@ def test_check_env_test_task(env):
     assert run_check_env(env) == []
 
 
-@pytest.mark.skipif("click_to_grab" not in registry_tasks(), reason="click_to_grab task not there yet")
 def test_check_env_click_to_grab():
     e = gym.make("rx200_learn/ClickToGrab-v0")
     try:
@@ -258,7 +252,6 @@ def test_block_overflow_is_a_clear_error():
         e.close()
 
 
-@pytest.mark.skipif(not HAS_REGISTRY, reason="rx200_learn.tasks.registry not there yet")
 @pytest.mark.parametrize("level", [1, 2, 3])
 def test_registry_layouts_fit_the_default_block_slots(level):
     from rx200_learn.envs.rx200_env import goal_vector, resolve_task
@@ -273,7 +266,6 @@ def test_registry_layouts_fit_the_default_block_slots(level):
         assert len(sizes) == 1, (name, sizes)
 
 
-@pytest.mark.skipif(not HAS_REGISTRY, reason="rx200_learn.tasks.registry not there yet")
 @pytest.mark.parametrize("name", sorted(TASK_ENV_NAMES))
 def test_every_registry_env_resets_and_steps(name):
     e = gym.make(env_id(name), obs_width=160, obs_height=90)

@@ -1,6 +1,5 @@
 """The LeRobot ``rx200`` EnvConfig: registration, features, lerobot's env factory, plugin discovery, lerobot-eval."""
 
-import importlib.util
 import json
 import os
 import shutil
@@ -21,7 +20,6 @@ from rx200_learn.errors import ConfigError
 
 HERE = Path(__file__).parent
 REACH = "rx200_testtasks:ReachTask"
-HAS_REGISTRY = importlib.util.find_spec("rx200_learn.tasks.registry") is not None
 
 
 def subprocess_env() -> dict:
@@ -59,7 +57,6 @@ def test_registered_choice_and_features():
         "block0.seen", "block0.held", "block0.large"]
 
 
-@pytest.mark.skipif(not HAS_REGISTRY, reason="rx200_learn.tasks.registry not there yet")
 def test_builtin_task_config():
     cfg = RX200EnvConfig(task="pick_and_sort", level=2, obs_width=640, obs_height=360)
     assert cfg.gym_id == "rx200_learn/PickAndSort-v0"
