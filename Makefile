@@ -9,7 +9,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	$(PY) -m rx200_learn.demo --output_dir=outputs/demo
+	$(PY) -m rx200_learn.scripts.rx200_demo --output_dir=outputs/demo
 
 lint: setup
 	.venv/bin/ruff check .

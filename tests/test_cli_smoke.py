@@ -10,7 +10,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_demo_cli_writes_json(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "rx200_learn.demo", f"--output_dir={tmp_path}", "--seed=3", "--dataset_episodes=1",
+        [sys.executable, "-m", "rx200_learn.scripts.rx200_demo",
+         f"--output_dir={tmp_path}", "--seed=3", "--dataset_episodes=1",
          "--eval_episodes=1", "--learned_episodes=1"],
         capture_output=True, text=True, check=True, cwd=ROOT,
     )
@@ -39,7 +40,7 @@ def test_demo_cli_writes_json(tmp_path):
 
 
 def test_demo_rejects_unknown_flag(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "rx200_learn.demo", "--no_such_flag=1"],
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_demo", "--no_such_flag=1"],
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode != 0
     assert "no_such_flag" in out.stderr
@@ -84,7 +85,8 @@ def test_perception_benchmark_small_run(tmp_path):
 def test_perception_eval_cli_grid_and_stacks(tmp_path):
     for protocol in ("grid", "stacks"):
         out = tmp_path / protocol
-        subprocess.run([sys.executable, "-m", "rx200_learn.eval.perception", f"--protocol={protocol}", "--seed=3",
+        subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_perception_eval",
+                        f"--protocol={protocol}", "--seed=3",
                         f"--output_dir={out}"], capture_output=True, text=True, check=True, cwd=ROOT)
         r = json.loads((out / "perception_eval.json").read_text())
         assert (out / "perception_eval.md").exists()
@@ -97,13 +99,13 @@ def test_perception_eval_cli_grid_and_stacks(tmp_path):
             assert r["camera"]["source"] == "calibrated"
         else:
             assert r["overall"]["max_error_mm"] <= 2.0
-    bad = subprocess.run([sys.executable, "-m", "rx200_learn.eval.perception", "--protocol=spiral"],
+    bad = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_perception_eval", "--protocol=spiral"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "grid or stacks" in bad.stderr
 
 
 def test_calibrate_cli(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "rx200_learn.calibrate_cli", f"--output_dir={tmp_path}"],
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_calibrate", f"--output_dir={tmp_path}"],
                          capture_output=True, text=True, check=True, cwd=ROOT)
     assert "reprojection rms" in out.stdout
     summary = json.loads((tmp_path / "calibration_summary.json").read_text())
@@ -113,13 +115,14 @@ def test_calibrate_cli(tmp_path):
     cal = load_calibration(tmp_path / "calibration.yaml")
     assert cal.tag_ids == (1, 2, 3, 4)
     assert (tmp_path / "rectified.png").exists() and (tmp_path / "tags.png").exists()
-    real = subprocess.run([sys.executable, "-m", "rx200_learn.calibrate_cli", "--backend=real",
+    real = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_calibrate", "--backend=real",
                            f"--output_dir={tmp_path / 'real'}"], capture_output=True, text=True, cwd=ROOT)
     assert real.returncode == 2 and "RealSense" in real.stderr  # no camera on this machine: a clear error
 
 
 def test_eval_cli_writes_lerobot_style_results(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--policy.type=expert", "--task=click_to_grab",
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
+                          "--policy.type=expert", "--task=click_to_grab",
                           "--level=1", "--episodes=2", "--seed=5", f"--output_dir={tmp_path}"],
                          capture_output=True, text=True, check=True, cwd=ROOT)
     assert "click_to_grab/level1" in out.stdout
@@ -130,7 +133,7 @@ def test_eval_cli_writes_lerobot_style_results(tmp_path):
     eps = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     assert [e["seed"] for e in eps] == [5, 6]
     assert all({"success", "score", "steps", "sim_seconds", "wall_seconds", "reason"} <= set(e) for e in eps)
-    bad = subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--task=juggle"], capture_output=True,
+    bad = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval", "--task=juggle"], capture_output=True,
                          text=True, cwd=ROOT)
     assert bad.returncode == 2 and "unknown task" in bad.stderr
 

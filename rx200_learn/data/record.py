@@ -1,7 +1,5 @@
-"""rx200-record: record demonstration episodes into a LeRobotDataset v3.
-
-    rx200-record --source.type=expert --task=pick_and_sort --level=1 --episodes=50 --seed=0 \\
-        --dataset.repo_id=local/NAME --dataset.root=DIR [--workers=2 | --ray_address=HOST:PORT] [--resume=true]
+"""The work of ``rx200-record`` (its command line: ``rx200_learn.scripts.rx200_record``): record demonstration episodes
+into a LeRobotDataset v3.
 
 Episode i is seeded seed + i. Successful episodes are committed to DIR one by one (``rx200_learn.data.store``):
 at any moment DIR loads with every finished episode. Failed episodes are dropped (their seed and reason kept in
@@ -39,7 +37,7 @@ from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
 from rx200_learn.envs.rx200_env import ROBOT_TYPE
 from rx200_learn.envs.state_layout import check_env_state
-from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
+from rx200_learn.errors import ConfigError, RX200Error, check_writable
 from rx200_learn.policies.replay import ReplayPolicy
 from rx200_learn.stops import install, raise_interrupt, restore
 
@@ -579,29 +577,3 @@ def record_expert(root: str | Path, task: str = "pick_and_sort", level: int = 1,
     return record(RecordConfig(task=task, level=level, episodes=episodes, seed=seed, obs_height=obs_height,
                                obs_width=obs_width, workers=workers, resume=resume, progress=progress,
                                dataset=DatasetConfig(repo_id=repo_id, root=str(root))))
-
-
-def _default_source(argv: list[str]) -> list[str]:
-    """``--source.X=...`` without ``--source.type`` means the default source (expert), as draccus needs it named."""
-    named = any(a.startswith("--source.type=") or a == "--source.type" for a in argv)
-    if not named and any(a.startswith("--source.") for a in argv):
-        return ["--source.type=expert", *argv]
-    return argv
-
-
-def main(argv=None) -> int:
-    quiet()
-    cfg = parse_config("rx200-record", RecordConfig, _default_source(sys.argv[1:] if argv is None else list(argv)))
-    try:
-        s = record(cfg)
-    except RX200Error as exc:
-        return fail("rx200-record", exc)
-    print(summary_line(s))
-    if s["interrupted"]:
-        print("interrupted: every finished episode is in the dataset; --resume=true continues", file=sys.stderr)
-        return 130
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

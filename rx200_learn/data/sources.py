@@ -139,7 +139,7 @@ class ExpertSource(Source):
     def policy(self, backend, seed, index):
         """The camera-based expert: in sim through the env's world, on the arm through its L515."""
         if not is_sim(backend):
-            from rx200_learn.hardware.expert import make_real_expert
+            from scripted_experts.real_arm import make_real_expert
 
             return make_real_expert(self.task, backend, self.level)
         from scripted_experts.runner import make_expert
@@ -290,7 +290,7 @@ class KeyboardSourceConfig(SourceConfig):
 
     def build(self):
         from rx200_learn.data.teleop import KeyboardSource
-        from rx200_learn.hardware.keyboard import ScriptedKeys, TerminalKeys
+        from rx200_learn.teleoperators.rx200_keyboard.keyboard import ScriptedKeys, TerminalKeys
 
         keys = ScriptedKeys(self.script) if self.script else TerminalKeys()
         return KeyboardSource(keys, self.step_mm, self.step_deg, self.realtime and not self.script)

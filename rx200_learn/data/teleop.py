@@ -1,7 +1,6 @@
-"""rx200-record's keyboard source: the keys of ``rx200_learn.hardware.keyboard`` (a plain terminal, SSH too) jog the
-tool target, and a one-line readout shows the target, the gripper and the task's score. Actions have the expert's
-format (5 joint targets, rad + gripper 0..1), so datasets from any source mix.
-"""
+"""rx200-record's keyboard source: the keys of ``rx200_learn.teleoperators.rx200_keyboard.keyboard`` (a plain terminal,
+SSH too) jog the tool target, and a one-line readout shows the target, the gripper and the task's score. Actions
+have the expert's format (5 joint targets, rad + gripper 0..1), so datasets from any source mix."""
 
 from __future__ import annotations
 
@@ -11,7 +10,7 @@ import time
 import numpy as np
 
 from rx200_learn.data.sources import Source
-from rx200_learn.hardware.keyboard import HELP, KeyboardJog
+from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog
 
 
 def scene_note(env_state, tool_xyz, max_blocks: int, goal_size: int) -> str:

@@ -1,6 +1,5 @@
-"""rx200-compare: line policies up on identical seeds from rx200-eval output folders.
-
-    rx200-compare outputs/eval_expert outputs/eval_act [--output_dir=outputs/compare]
+"""The work of ``rx200-compare`` (its command line: ``rx200_learn.scripts.rx200_compare``): line policies up on
+identical seeds from rx200-eval output folders.
 
 For every task/level cell the policies share: success with Wilson 95 % intervals, mean score, mean episode time
 (simulated s), the commonest failure reasons, and paired differences against the first folder (seeds one solves
@@ -9,10 +8,8 @@ and the other does not, exact McNemar p). Writes compare.json, compare.md and co
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
-import sys
 from collections import Counter
 from pathlib import Path
 
@@ -127,29 +124,3 @@ def plot(result: dict, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="rx200-compare", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("folders", nargs="+", help="rx200-eval output folders (the first is the reference)")
-    ap.add_argument("--output_dir", default="outputs/compare")
-    a = ap.parse_args(argv)
-    try:
-        result = compare(a.folders)
-    except CompareError as exc:
-        print(f"rx200-compare: {exc}", file=sys.stderr)
-        return 2
-    out = Path(a.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    md = markdown(result)
-    (out / "compare.json").write_text(json.dumps(result, indent=2))
-    (out / "compare.md").write_text(md + "\n")
-    plot(result, out / "compare.png")
-    print(md)
-    print(f"wrote {out / 'compare.json'}, compare.md and compare.png")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

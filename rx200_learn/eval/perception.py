@@ -1,7 +1,5 @@
-"""rx200-perception-eval: the paper's perception protocols in the simulator, written as JSON, Markdown and images.
-
-    rx200-perception-eval --protocol=grid --seed=0 --output_dir=DIR [--randomize=true] [--repeats=2]
-    rx200-perception-eval --protocol=stacks --seed=0 --output_dir=DIR
+"""The work of ``rx200-perception-eval`` (its command line: ``rx200_learn.scripts.rx200_perception_eval``): the paper's
+perception protocols in the simulator, written as JSON, Markdown and images.
 
 grid (the paper's Table II set-up): cubes of one size on the grid x = -400..400 step 100, y = -125..375 step 100,
 one colour per row, random yaw; per colour and size: average / max position error of the top-face centre (mm),
@@ -27,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from rx200_learn.errors import check_writable, parse_config
+from rx200_learn.errors import check_writable
 from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, Randomization, SimConfig, SimWorld
 from rx200_learn.sim.params import COLOURS
 from rx200_learn.vision.camera import CameraModel
@@ -238,19 +236,3 @@ def run(cfg: PerceptionEvalConfig) -> dict:
     (out / "perception_eval.json").write_text(json.dumps(result, indent=2))
     (write_grid_report if cfg.protocol == "grid" else write_stacks_report)(result, out)
     return result
-
-
-def main(argv=None) -> int:
-    cfg = parse_config("rx200-perception-eval", PerceptionEvalConfig, argv)
-    try:
-        result = run(cfg)
-    except ValueError as exc:
-        print(f"rx200-perception-eval: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps(result["overall"], indent=2))
-    print(f"wrote {Path(cfg.output_dir) / 'perception_eval.json'}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,9 +1,5 @@
-"""rx200-eval: run a policy on seeded task episodes and write lerobot-eval-style results.
-
-    rx200-eval --policy.type=expert --task=pick_and_sort --level=1 --episodes=20 --seed=0 --output_dir=DIR
-    rx200-eval --policy.type=expert --policy.oracle=true --task=all --level=all --episodes=30 --workers=2
-    rx200-eval --policy.type=lerobot --policy.path=OUT/checkpoints/last/pretrained_model --suite=configs/eval/quick.yaml
-    rx200-eval --policy.type=random --task=click_to_grab --episodes=10 --videos=2
+"""The work of ``rx200-eval`` (its command line: ``rx200_learn.scripts.rx200_eval``): run a policy on seeded task
+episodes and write lerobot-eval-style results.
 
 Episode i of a cell is seeded seed + i (as lerobot-eval does). Writes DIR/eval_info.json (lerobot-eval's
 layout: per_task, per_group, overall) with a Wilson 95 % interval per cell, DIR/episodes.jsonl (task, level,
@@ -14,7 +10,6 @@ DIR/episodes.partial.jsonl while it runs, so an interrupted run keeps them.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import multiprocessing as mp
 import sys
@@ -27,10 +22,9 @@ import yaml
 from tqdm import tqdm
 
 from rx200_learn.configio import yaml_problem
-from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
+from rx200_learn.errors import ConfigError
 from rx200_learn.eval.metrics import wilson_interval
 from rx200_learn.policies.factory import PolicySpec
-from rx200_learn.stops import stops_as_ctrl_c
 from rx200_learn.tasks.base import LEVELS
 
 
@@ -84,7 +78,7 @@ def load_suite(path: str | Path) -> dict:
     return data
 
 
-def _cells(cfg: EvalConfig) -> list[tuple[str, int]]:
+def suite_cells(cfg: EvalConfig) -> list[tuple[str, int]]:
     """The (task, level) cells to run; applies the suite to cfg; ConfigError for anything invalid."""
     from rx200_learn.tasks.registry import task_names
 
@@ -164,7 +158,7 @@ def _every_other_frame(env, video):
 def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
     """Every cell's episodes (in parallel with workers > 1); each finished episode is also appended to
     ``journal`` (JSON lines) as it completes, so an interrupted run keeps what it did."""
-    cells = _cells(cfg)
+    cells = suite_cells(cfg)
     seeds = [cfg.seed + i for i in range(cfg.episodes)]
     video_seeds = tuple(seeds[:max(0, cfg.videos)])
     video_dir = str(Path(cfg.output_dir) / "videos") if video_seeds else None
@@ -284,48 +278,3 @@ def merge(folders: list[str], cfg: EvalConfig) -> dict:
     result = summarise(cfg, records, 0.0)
     result["policy"], result["merged_from"] = labels.pop(), list(folders)
     return result
-
-
-def main(argv=None) -> int:
-    cfg = parse_config("rx200-eval", EvalConfig, argv)
-    out = Path(cfg.output_dir)
-    if cfg.merge:
-        try:
-            result = merge([f for f in cfg.merge.split(",") if f], cfg)
-            out.mkdir(parents=True, exist_ok=True)
-            write_results(out, result)
-        except RX200Error as exc:
-            return fail("rx200-eval", exc)
-        print(table(result))
-        print(f"wrote {out / 'eval_info.json'} and episodes.jsonl (merged from {len(result['merged_from'])} runs)")
-        return 0
-    journal = out / "episodes.partial.jsonl"
-    created = not out.exists()
-    try:
-        _cells(cfg)
-        check_writable("--output_dir", out)
-        out.mkdir(parents=True, exist_ok=True)
-        journal.unlink(missing_ok=True)
-        with stops_as_ctrl_c():
-            result = run(cfg, journal)
-        write_results(out, result)
-    except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: no eval_info.json; the finished episodes stay in the journal
-        print(f"rx200-eval: interrupted; the finished episodes are in {journal} (no results written)",
-              file=sys.stderr)
-        return 130
-    except (RX200Error, OSError) as exc:  # a refused run leaves no partial results behind
-        with contextlib.suppress(OSError):
-            journal.unlink(missing_ok=True)
-            if created and not any(out.iterdir()):
-                out.rmdir()
-        if isinstance(exc, OSError):
-            return fail("rx200-eval", f"cannot write to {out}: {exc}")
-        return fail("rx200-eval", exc)
-    journal.unlink(missing_ok=True)
-    print(table(result))
-    print(f"wrote {out / 'eval_info.json'} and episodes.jsonl")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -858,9 +858,9 @@ class Controller:
 
         def job():
             try:
-                from rx200_learn.hardware.expert import make_real_expert
+                from scripted_experts.real_arm import make_real_expert
             except ImportError as exc:
-                raise GuiError(f"the real-arm expert (rx200_learn.hardware.expert) is not available: {exc}") from exc
+                raise GuiError(f"the real-arm expert (scripted_experts.real_arm) is not available: {exc}") from exc
             with self._lock:
                 self._plan, self._plan_info = None, None
             expert = make_real_expert(task, b.arm, level)

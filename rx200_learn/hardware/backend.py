@@ -26,7 +26,7 @@ import numpy as np
 from rx200_learn.errors import ConfigError, RX200Error
 from rx200_learn.hardware.errors import UnsafeMotionError
 from rx200_learn.hardware.motion import Clock
-from rx200_learn.hardware.rx200_follower import ACTION_KEYS, make_follower
+from rx200_learn.robots.rx200_follower.rx200_follower import ACTION_KEYS, make_follower
 from rx200_learn.vision.object_state import ObjectStatePerception, PerceptionError
 
 CAMERA = "overhead"
@@ -52,6 +52,36 @@ def stream_frames(colour: np.ndarray, depth: np.ndarray, size: tuple[int, int]) 
     if depth.shape[::-1] != tuple(size):
         depth = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
     return colour, depth
+
+
+COURSE_SWAP = {"starts": [[-100.0, 225.0], [100.0, 225.0]], "via": [250.0, 75.0]}
+
+
+def real_episode(task, goal: dict | None = None):
+    """An Episode for the strategies: the real board's layout is unknown (the camera finds it), only the goal.
+    Only two tasks need a goal that the sim samples: ``click_to_grab`` (``{"p1": [u, v], "p2": [u, v]}``, pixels of
+    the 1280x720 colour frame) and ``teach_and_repeat`` (default: the course's swap of (-100, 225) and (100, 225)
+    via (250, 75))."""
+    from rx200_learn.sim.layout import Layout
+    from rx200_learn.tasks.base import Episode
+
+    if task.name == "click_to_grab" and not (goal and {"p1", "p2"} <= set(goal)):
+        raise RX200Error("click_to_grab on the real arm needs goal={'p1': [u, v], 'p2': [u, v]} (colour pixels)")
+    if task.name == "teach_and_repeat":
+        goal = {**COURSE_SWAP, **(goal or {})}
+    return Episode(Layout(), dict(goal or {}))
+
+
+def instruction_for(task: str, level: int = 1) -> str:
+    """The task's language instruction for a real-board episode (the dataset frames' task); tasks whose
+    instruction names blocks of the sampled layout (teach_and_repeat), and free text, give the text itself."""
+    from rx200_learn.envs.rx200_env import resolve_task
+
+    try:
+        t = resolve_task(task, level)
+        return t.instruction(real_episode(t))
+    except (RX200Error, LookupError, ValueError, TypeError):
+        return str(task)
 
 
 def _task_of(task, level: int):
@@ -87,8 +117,6 @@ class RealArmBackend:
         del obs_crop  # decided by the size (camera_size), as the sim does
         if not (isinstance(fps, int | float) and fps > 0):
             raise ValueError(f"fps must be positive, got {fps!r}")
-        from rx200_learn.hardware.expert import instruction_for
-
         self.fps, self.include_depth = float(fps), bool(include_depth)
         self.task_description = instruction_for(task, level) if task else ""  # a task name -> its instruction
         self.task = _task_of(task, level)
@@ -107,7 +135,7 @@ class RealArmBackend:
         if not self.robot.is_connected:
             self.robot.connect_calibrated()
         if self.camera is None:
-            from rx200_learn.hardware.realsense import open_l515
+            from rx200_learn.cameras.l515.rx200_l515 import open_l515
 
             self.camera = open_l515(camera_name, fps=int(fps), width=self.camera_size[0], height=self.camera_size[1])
         self.perception = None
@@ -146,8 +174,6 @@ class RealArmBackend:
 
     def _real_episode(self, goal: dict | None):
         """The Episode the real arm knows (no layout; the goal), checked when environment_state needs the goal."""
-        from rx200_learn.hardware.expert import real_episode
-
         if self.task is None:
             return None
         if self.env_state is None:
@@ -173,7 +199,7 @@ class RealArmBackend:
     @property
     def camera_source(self):
         """The camera as the expert's Camera protocol (full-size colour + aligned depth, device intrinsics)."""
-        from rx200_learn.hardware.realsense import L515Source
+        from rx200_learn.cameras.l515.rx200_l515 import L515Source
 
         return L515Source(self.camera)
 

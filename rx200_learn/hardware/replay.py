@@ -1,7 +1,5 @@
-"""rx200-replay: replay one recorded episode's actions on the real arm, safely (or in the sim first).
-
-    rx200-replay --dataset.root=DIR --episode=K --backend=real --port=/dev/ttyDXL [--velocity_scale=0.5]
-    rx200-replay --dataset.root=DIR --episode=K --dry_run=true      # the sim only: recorded vs reached joints
+"""The work of ``rx200-replay`` (its command line: ``rx200_learn.scripts.rx200_replay``): replay one recorded episode's
+actions on the real arm, safely (or in the sim first).
 
 Before anything moves, every frame is checked against the joint limits, the velocity limits (at the chosen
 speed) and the board (tool and wrist above it by FK), and so is the slow move from the arm's pose to the first
@@ -12,7 +10,6 @@ pose, torque off only once resting. Exit codes: 0 done, 1 stopped by an error, 2
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 from dataclasses import dataclass, field
@@ -20,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.errors import RX200Error, check_writable, fail, parse_config
+from rx200_learn.errors import RX200Error, check_writable
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
-from rx200_learn.hardware.rx200_follower import ACTION_KEYS, make_follower
 from rx200_learn.hardware.safety import SafetyLimits, check_trajectory
 from rx200_learn.robot.model import default_model
 from rx200_learn.robot.timing import Segment, plan_paper
+from rx200_learn.robots.rx200_follower.rx200_follower import ACTION_KEYS, make_follower
 from rx200_learn.stops import STOP_SIGNALS, install, restore
 
 logger = logging.getLogger(__name__)
@@ -249,23 +246,3 @@ def run(cfg: ReplayConfig, robot_factory=None, clock: Clock | None = None, on_fr
                                cfg.rest_at_end, on_frame)
     finally:
         robot.disconnect()
-
-
-def main(argv=None, robot_factory=None, clock: Clock | None = None, on_frame=None) -> int:
-    cfg = parse_config("rx200-replay", ReplayConfig, argv)
-    try:
-        report = run(cfg, robot_factory, clock, on_frame)
-    except RX200Error as e:  # refused (unsafe episode, bad arguments, no calibration): nothing has moved
-        return fail("rx200-replay", e)
-    text = json.dumps(report, indent=2)
-    if cfg.output:
-        Path(cfg.output).write_text(text)
-    print(text)
-    status = report.get("status", "done")
-    if status != "done" and "stop" in report:
-        print(f"rx200-replay: {report['message']}; {report['stop']['message']}", file=sys.stderr)
-    return {"done": 0, "interrupted": 130}.get(status, 1)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

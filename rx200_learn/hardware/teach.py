@@ -1,7 +1,5 @@
-"""rx200-teach: the paper's Teach and Repeat on the real arm.
-
-    rx200-teach --port=/dev/ttyDXL --output=taught.json            # teach: torque off, Enter records a waypoint
-    rx200-teach --port=/dev/ttyDXL --repeat=taught.json --cycles=2  # repeat with the motion profile
+"""The work of ``rx200-teach`` (its command line: ``rx200_learn.scripts.rx200_teach``): the paper's Teach and Repeat on
+the real arm.
 
 Teach: the torque goes off (support the arm), you move the arm and the gripper by hand; Enter records the pose
 (5 joints in rad + the gripper opening), ``u`` Enter undoes the last one, ``q`` Enter saves. Repeat: the whole
@@ -19,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.errors import RX200Error, check_writable, fail, parse_config
+from rx200_learn.errors import RX200Error, check_writable
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.replay import StopRequest
@@ -160,17 +158,3 @@ def run(cfg: TeachConfig, robot_factory=None, clock: Clock | None = None, prompt
             return repeat(robot, waypoints, cfg.cycles, cfg.slow_factor, cfg.limits, stop)
     finally:
         robot.arm.disconnect(torque_off=False)
-
-
-def main(argv=None, robot_factory=None, clock: Clock | None = None, prompt=input) -> int:
-    cfg = parse_config("rx200-teach", TeachConfig, argv)
-    try:
-        report = run(cfg, robot_factory, clock, prompt)
-    except RX200Error as e:
-        return fail("rx200-teach", e)
-    print(json.dumps(report, indent=2))
-    return {"taught": 0, "done": 0, "interrupted": 130}.get(report["status"], 1)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

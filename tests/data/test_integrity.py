@@ -9,10 +9,10 @@ import pytest
 from data_helpers import small_config
 from test_store import _frames, _store
 
-from rx200_learn.data.info import main as info_main
 from rx200_learn.data.integrity import DatasetError, check_dataset, verify
 from rx200_learn.data.merge import compact
 from rx200_learn.data.record import record
+from rx200_learn.scripts.rx200_dataset_info import main as info_main
 
 SAMPLE = Path(__file__).resolve().parents[2] / "datasets" / "rx200_sample"
 DATA = "data/chunk-000/file-000.parquet"

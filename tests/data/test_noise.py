@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from rx200_learn.data.noise import ExecutionNoise
-from rx200_learn.data.record import _default_source
 from rx200_learn.data.sources import ExpertSource, ExpertSourceConfig
 from rx200_learn.errors import ConfigError
+from rx200_learn.scripts.rx200_record import _default_source
 
 
 class _Echo(gym.Env):

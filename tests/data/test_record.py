@@ -7,15 +7,15 @@ import pytest
 from data_helpers import load, small_config, table
 
 from rx200_learn.data.features import ACTION_KEY, ENV_STATE_KEY, IMAGE_KEY, STATE_KEY
-from rx200_learn.data.info import main as info_main
 from rx200_learn.data.merge import file_count
-from rx200_learn.data.record import main as record_main
 from rx200_learn.data.record import plan, record
 from rx200_learn.data.sources import ReplaySourceConfig
 from rx200_learn.data.store import read_records
 from rx200_learn.envs.rx200_env import ACTION_NAMES
 from rx200_learn.envs.state_layout import TRUTH_KEY
 from rx200_learn.errors import ConfigError
+from rx200_learn.scripts.rx200_dataset_info import main as info_main
+from rx200_learn.scripts.rx200_record import main as record_main
 
 
 def _frames(ds, episode: int) -> np.ndarray:

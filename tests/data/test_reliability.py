@@ -32,7 +32,7 @@ def _default_sigint() -> None:
 def _record_until(root: Path, episodes: int, committed: int, sig: int, resume: bool) -> int:
     """Run rx200-record in a subprocess and send ``sig`` once ``committed`` episodes are in the dataset."""
     args = [f"--{k}={v}" for k, v in SMALL.items() if k != "progress"]
-    cmd = [sys.executable, "-m", "rx200_learn.data.record", *args, f"--episodes={episodes}", "--seed=0",
+    cmd = [sys.executable, "-m", "rx200_learn.scripts.rx200_record", *args, f"--episodes={episodes}", "--seed=0",
            f"--dataset.root={root}", "--dataset.repo_id=local/test", "--progress=false", f"--resume={resume}"]
     p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                          preexec_fn=_default_sigint)

@@ -14,9 +14,9 @@ from rx200_learn.data.record import record
 from rx200_learn.data.sources import ClickSourceConfig, KeyboardSourceConfig
 from rx200_learn.data.teleop import KeyboardTeleop
 from rx200_learn.envs.registration import env_id
-from rx200_learn.hardware.keyboard import HOME, ScriptedKeys
 from rx200_learn.robot import forward
 from rx200_learn.tasks.registry import make_task
+from rx200_learn.teleoperators.rx200_keyboard.keyboard import HOME, ScriptedKeys
 
 
 def test_keyboard_teleop_jogs_the_tool_through_the_ik(tmp_path):

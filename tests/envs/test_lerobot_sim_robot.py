@@ -31,9 +31,9 @@ def free_port() -> int:
 
 
 def test_sim_robot_speaks_the_followers_names():
-    from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
-    from rx200_learn.hardware.realsense import RX200L515Config
-    from rx200_learn.hardware.rx200_follower import RX200Follower
+    from rx200_learn.cameras.l515.config_rx200_l515 import RX200L515Config
+    from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
+    from rx200_learn.robots.rx200_follower.rx200_follower import RX200Follower
 
     sim = SimRobot(SimRobotConfig(env=RX200EnvConfig(task=REACH, max_episode_seconds=0.2)))
     try:
@@ -70,10 +70,10 @@ def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path, tiny_act):
 
 def test_keyboard_teleoperator_jogs_the_tool_through_the_ik():
     from rx200_learn.errors import ConfigError
-    from rx200_learn.hardware.config_rx200_keyboard import RX200KeyboardConfig
-    from rx200_learn.hardware.keyboard import HOME
-    from rx200_learn.hardware.rx200_keyboard import RX200Keyboard
     from rx200_learn.robot import forward
+    from rx200_learn.teleoperators.rx200_keyboard.config_rx200_keyboard import RX200KeyboardConfig
+    from rx200_learn.teleoperators.rx200_keyboard.keyboard import HOME
+    from rx200_learn.teleoperators.rx200_keyboard.rx200_keyboard import RX200Keyboard
 
     teleop = RX200Keyboard(RX200KeyboardConfig(script=["", "ww", "r", " "], readout=False))
     assert teleop.action_features == dict.fromkeys(ACTION_NAMES, float) and teleop.feedback_features == {}

@@ -5,8 +5,9 @@ import math
 
 import pytest
 
-from rx200_learn.eval.compare import CompareError, compare, main, markdown
+from rx200_learn.eval.compare import CompareError, compare, markdown
 from rx200_learn.eval.metrics import mcnemar_exact, paired
+from rx200_learn.scripts.rx200_compare import main
 
 
 def write_run(folder, policy, successes, task="click_to_grab", level=1, first_seed=0):

@@ -13,7 +13,7 @@ import rx200_learn  # noqa: F401
 from rx200_learn.envs.registration import env_id
 from rx200_learn.envs.rollout import run_policy
 from rx200_learn.errors import ConfigError
-from rx200_learn.eval.run import EvalConfig, _cells, load_suite
+from rx200_learn.eval.run import EvalConfig, load_suite, suite_cells
 from rx200_learn.policies.baselines import HoldPolicy, RandomPolicy
 from rx200_learn.policies.factory import PolicySpec
 
@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def eval_cli(*args, check=True):
-    return subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
+                           *args], capture_output=True, text=True,
                           cwd=ROOT, check=check)
 
 
@@ -54,15 +55,15 @@ def test_random_policy_is_seeded_and_inside_the_bounds():
 
 def test_suites_expand_to_cells(tmp_path):
     cfg = EvalConfig(suite=str(ROOT / "configs" / "eval" / "quick.yaml"))
-    cells = _cells(cfg)
+    cells = suite_cells(cfg)
     assert cells == [("click_to_grab", 1), ("click_to_grab", 2), ("pick_and_sort", 1), ("pick_and_stack", 1)]
     assert cfg.episodes == 10 and cfg.seed == 100000
     full = EvalConfig(suite=str(ROOT / "configs" / "eval" / "full.yaml"))
-    assert len(_cells(full)) == 28
+    assert len(suite_cells(full)) == 28
     bad = tmp_path / "bad.yaml"
     bad.write_text("cells: [{task: click_to_grab, levels: [5]}]\nepisodes: 3\nseed: 0\n")
     with pytest.raises(ConfigError, match="level must be one of"):
-        _cells(EvalConfig(suite=str(bad)))
+        suite_cells(EvalConfig(suite=str(bad)))
     bad.write_text("episodes: 3\n")
     with pytest.raises(ConfigError, match="cells"):
         load_suite(bad)

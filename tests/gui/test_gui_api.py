@@ -313,7 +313,7 @@ def test_plan_drop_reports_unreachable_points():
 def test_cli_serves_and_quits(tmp_path, signals):
     """Ctrl-C, SIGTERM (a service manager) and SIGHUP (a closed terminal) run the same shutdown; a second signal
     while it stops is noted and does not cut it short."""
-    proc = subprocess.Popen([sys.executable, "-m", "rx200_learn.gui", "--port=0", "--camera_width=320",
+    proc = subprocess.Popen([sys.executable, "-m", "rx200_learn.scripts.rx200_gui", "--port=0", "--camera_width=320",
                              "--camera_height=180", f"--output_dir={tmp_path}"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # Ctrl-C works
@@ -342,7 +342,7 @@ def test_cli_serves_and_quits(tmp_path, signals):
 
 def test_cli_reports_a_busy_port(panel):
     port = panel.server.server_address[1]
-    out = subprocess.run([sys.executable, "-m", "rx200_learn.gui", f"--port={port}", "--camera_width=320",
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_gui", f"--port={port}", "--camera_width=320",
                           "--camera_height=180"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "cannot listen" in out.stderr and "--port" in out.stderr
 
@@ -406,7 +406,7 @@ def test_bad_settings_fail_before_anything_starts(tmp_path):
         Controller(GuiConfig(backend="moon"))
     with pytest.raises(GuiError, match="positive"):
         Controller(GuiConfig(fps=0))
-    out = subprocess.run([sys.executable, "-m", "rx200_learn.gui", "--port=0", "--camera_width=500",
+    out = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_gui", "--port=0", "--camera_width=500",
                           "--camera_height=500", f"--output_dir={tmp_path}"], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 2 and "aspect" in out.stderr, out.stderr

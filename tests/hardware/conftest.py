@@ -35,8 +35,8 @@ def fake_arm(vclock, monkeypatch):
 @pytest.fixture
 def make_follower(fake_arm, vclock, tmp_path):
     """Factory: an RX200Follower on the fake arm (calibrated at the zero pose on first connect)."""
-    from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
-    from rx200_learn.hardware.rx200_follower import RX200Follower
+    from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
+    from rx200_learn.robots.rx200_follower.rx200_follower import RX200Follower
 
     def make(**kw):
         cfg = RX200FollowerConfig(port=PORT, id="test", calibration_dir=tmp_path / "cal", **kw)

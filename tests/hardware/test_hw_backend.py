@@ -10,9 +10,9 @@ from rx200_learn.vision.object_state import PerceptionError
 
 @pytest.fixture
 def backend_of(follower, l515, vclock):
+    from rx200_learn.cameras.l515.rx200_l515 import open_l515
     from rx200_learn.hardware.backend import RealArmBackend
     from rx200_learn.hardware.motion import Clock
-    from rx200_learn.hardware.realsense import open_l515
 
     made = []
 
@@ -65,7 +65,7 @@ def test_a_4_3_observation_is_centre_cropped(backend_of):
 
 
 def test_the_scripted_expert_runs_on_the_real_arm_path(backend_of, fake_arm, board_scene):
-    from rx200_learn.hardware.expert import make_real_expert
+    from scripted_experts.real_arm import make_real_expert
 
     b = backend_of()
     obs, _ = b.reset()
@@ -83,7 +83,7 @@ def test_the_scripted_expert_runs_on_the_real_arm_path(backend_of, fake_arm, boa
 
 def test_click_to_grab_needs_its_clicks_on_the_real_arm(backend_of):
     from rx200_learn.errors import RX200Error
-    from rx200_learn.hardware.expert import make_real_expert
+    from scripted_experts.real_arm import make_real_expert
 
     with pytest.raises(RX200Error, match="p1"):
         make_real_expert("click_to_grab", backend_of())
@@ -154,7 +154,7 @@ def test_the_recorder_points_the_backend_at_the_arm_through_the_environment(make
 
 
 def test_the_frames_task_is_the_tasks_instruction():
-    from rx200_learn.hardware.expert import instruction_for
+    from rx200_learn.hardware.backend import instruction_for
 
     assert instruction_for("pick_and_sort") == "sort the blocks: small ones to the left, large ones to the right"
     assert instruction_for("teach_and_repeat") == "teach_and_repeat"  # names the sampled blocks: not on the arm

@@ -10,7 +10,7 @@ from rx200_learn.hardware.errors import CameraError
 
 
 def test_frames_are_aligned_resized_and_in_mm(l515, board_scene):
-    from rx200_learn.hardware.realsense import L515Source, open_l515
+    from rx200_learn.cameras.l515.rx200_l515 import L515Source, open_l515
 
     cam = open_l515(l515.serial)
     try:
@@ -30,7 +30,7 @@ def test_frames_are_aligned_resized_and_in_mm(l515, board_scene):
 
 
 def test_rx200_calibrate_backend_real(l515, board_scene, tmp_path):
-    from rx200_learn.calibrate_cli import main
+    from rx200_learn.scripts.rx200_calibrate import main
 
     assert main(["--backend=real", f"--camera={l515.serial}", f"--output_dir={tmp_path}"]) == 0
     summary = json.loads((tmp_path / "calibration_summary.json").read_text())
@@ -42,8 +42,8 @@ def test_rx200_calibrate_backend_real(l515, board_scene, tmp_path):
 def test_missing_camera_or_library_is_a_clear_error(monkeypatch, capsys):
     from lerobot.cameras.realsense import camera_realsense
 
-    from rx200_learn.calibrate_cli import main
-    from rx200_learn.hardware.realsense import open_l515
+    from rx200_learn.cameras.l515.rx200_l515 import open_l515
+    from rx200_learn.scripts.rx200_calibrate import main
 
     install(monkeypatch, None)
     with pytest.raises(CameraError, match="USB 3"):

@@ -87,9 +87,9 @@ class BlackL515(SimL515):
 def coupled_backend(world, vclock, monkeypatch, tmp_path, camera=None, **kw):
     """(RealArmBackend on a follower calibrated against a SimCoupledRX200 of ``world``, that fake arm)."""
     from rx200_learn.hardware.backend import RealArmBackend
-    from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
     from rx200_learn.hardware.motion import Clock
-    from rx200_learn.hardware.rx200_follower import RX200Follower
+    from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
+    from rx200_learn.robots.rx200_follower.rx200_follower import RX200Follower
 
     arm = SimCoupledRX200(vclock, world)
     install(monkeypatch, {PORT: arm})
@@ -172,10 +172,10 @@ def test_the_perceived_state_without_tags_in_view_is_a_clear_error(vclock, monke
 def test_the_scripted_expert_sorts_the_cubes_through_the_real_arm_code(seed, vclock, monkeypatch, tmp_path):
     """pick_and_sort level 1 (six cubes, about a minute of arm time): every grasp with the PWM gripper, every
     move through the 0.1 s streamed profiles and the velocity-limited command stream."""
-    from rx200_learn.hardware.expert import make_real_expert
     from rx200_learn.sim import SimWorld
     from rx200_learn.tasks.base import observe_world
     from rx200_learn.tasks.registry import make_task
+    from scripted_experts.real_arm import make_real_expert
 
     task = make_task("pick_and_sort", 1)
     episode = task.sample_episode(np.random.default_rng(seed))
@@ -237,7 +237,7 @@ def run_click_to_grab(policy, seed, vclock, monkeypatch, tmp_path, settle: int =
 def test_the_scripted_expert_grabs_the_clicked_cube_through_the_real_arm_code(seed, vclock, monkeypatch, tmp_path):
     """click_to_grab (the seed of the learned-policy test) with the perceived environment_state on every step: the
     cube's slot is held while the measured gripper holds it and ends where the cube was put."""
-    from rx200_learn.hardware.expert import make_real_expert
+    from scripted_experts.real_arm import make_real_expert
 
     def expert(backend):
         return make_real_expert("click_to_grab", backend, goal=backend.episode.goal)

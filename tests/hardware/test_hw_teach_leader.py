@@ -7,7 +7,7 @@ import pytest
 from hw_helpers import PORT, ZeroPoseHelper, joints_of, report_of
 
 from rx200_learn.envs.rx200_env import ACTION_NAMES
-from rx200_learn.hardware.teach import main
+from rx200_learn.scripts.rx200_teach import main
 
 POSES = [([0.3, -0.4, 0.6, 0.9, 0.2], 1.0), ([0.3, -0.1, 0.6, 0.9, 0.2], 0.0), ([-0.4, -0.5, 0.4, 0.8, 0.0], 1.0)]
 JOINTS = ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")
@@ -82,8 +82,8 @@ def test_repeat_refuses_a_path_through_the_board(factory, fake_arm, vclock, tmp_
 
 
 def test_the_leader_arm_reads_in_the_followers_action_keys(fake_arm, tmp_path):
-    from rx200_learn.hardware.config_rx200_leader import RX200LeaderConfig
-    from rx200_learn.hardware.rx200_leader import RX200Leader
+    from rx200_learn.teleoperators.rx200_leader.config_rx200_leader import RX200LeaderConfig
+    from rx200_learn.teleoperators.rx200_leader.rx200_leader import RX200Leader
 
     leader = RX200Leader(RX200LeaderConfig(port=PORT, id="lead", calibration_dir=tmp_path), prompt=ZeroPoseHelper(
         fake_arm))

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from rx200_learn.dagger import DaggerConfig, DaggerDataset, DaggerPolicy, check
 from rx200_learn.data.sources import DaggerSourceConfig
 from rx200_learn.errors import ConfigError
+from rx200_learn.training.dagger import DaggerConfig, DaggerDataset, DaggerPolicy, check
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "datasets" / "rx200_sample"
@@ -51,7 +51,7 @@ def test_missing_checkpoint_or_dataset(tmp_path):
 
 
 def test_chunk_length_is_checked_and_passed_to_takeovers_and_evaluation(tmp_path):
-    from rx200_learn.dagger import _chunk_flag
+    from rx200_learn.training.dagger import _chunk_flag
 
     ckpt = fake_checkpoint(tmp_path)
     cfg = DaggerConfig(policy=DaggerPolicy(str(ckpt), n_action_steps=5), dataset=DaggerDataset(str(SAMPLE)),
@@ -65,7 +65,7 @@ def test_chunk_length_is_checked_and_passed_to_takeovers_and_evaluation(tmp_path
 
 
 def test_fine_tuning_keeps_the_checkpoint_inputs_and_its_tool_features(tmp_path):
-    from rx200_learn.dagger import checkpoint_inputs
+    from rx200_learn.training.dagger import checkpoint_inputs
 
     data = tmp_path / "data"
     (data / "meta").mkdir(parents=True)
@@ -92,12 +92,13 @@ def test_one_dagger_round_end_to_end(tmp_path):
     record(RecordConfig(task="click_to_grab", level=1, episodes=2, seed=0, obs_width=64, obs_height=36,
                         progress=False, dataset=DatasetConfig(repo_id="local/expert", root=str(data))))
     train = tmp_path / "train"
-    subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={data}",
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={data}",
                     "--preset=act_state_cpu", "--steps=2", "--batch_size=2", "--save_freq=2", "--log_freq=1",
                     f"--output_dir={train}"], check=True, cwd=ROOT, capture_output=True)
     ckpt = train / "checkpoints" / "last" / "pretrained_model"
     out = tmp_path / "dagger"
-    r = subprocess.run([sys.executable, "-m", "rx200_learn.dagger", f"--policy.path={ckpt}", f"--dataset.root={data}",
+    r = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_dagger",
+                        f"--policy.path={ckpt}", f"--dataset.root={data}",
                         "--task=click_to_grab", "--level=1", "--rounds=1", "--episodes=1", "--seed=300",
                         "--prefix_steps=[20,20]", "--train_steps=2", "--eval_episodes=1", "--eval_seed=900",
                         "--policy.n_action_steps=5", "--train_cosine_lr=1e-4", f"--output_dir={out}"], cwd=ROOT,
@@ -119,7 +120,7 @@ def test_one_dagger_round_end_to_end(tmp_path):
     assert new[0]["n_action_steps"] == 5 and r.stdout.count("--policy.n_action_steps=5") == 2  # both evaluations
     assert new[0]["success"]  # the expert finished from where the policy left the arm
     assert len(read_records(data)) == 2  # the original dataset is untouched
-    again = subprocess.run([sys.executable, "-m", "rx200_learn.dagger", f"--policy.path={ckpt}",
+    again = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_dagger", f"--policy.path={ckpt}",
                             f"--dataset.root={data}", "--task=click_to_grab", "--rounds=1", "--episodes=1",
                             "--seed=300", "--train_steps=2", "--eval_episodes=1", "--eval_seed=900",
                             f"--output_dir={out}"], cwd=ROOT, capture_output=True, text=True)

@@ -38,7 +38,8 @@ def test_the_click_to_grab_checkpoint_solves_most_episodes_in_rx200_eval_and_sto
     """rx200-eval with no extra flags but the ensembling its card names, then stock lerobot-eval --env.type=rx200
     with none at all (the env config's defaults give the inputs it was trained on)."""
     ours = tmp_path / "ours"
-    subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--policy.type=lerobot", f"--policy.path={C2G}",
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
+                    "--policy.type=lerobot", f"--policy.path={C2G}",
                     "--policy.temporal_ensemble_coeff=0.01", "--task=click_to_grab", "--level=1", "--episodes=10",
                     "--seed=130000", "--workers=2", f"--output_dir={ours}"], check=True, cwd=ROOT,
                    capture_output=True)

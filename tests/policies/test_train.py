@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from rx200_learn.errors import ConfigError
-from rx200_learn.train_cli import build_command, load_preset
+from rx200_learn.training.train import build_command, load_preset
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -54,7 +54,8 @@ def test_existing_output_dir_needs_resume(tmp_path):
     (tmp_path / "out").mkdir()
     with pytest.raises(ConfigError, match="exists"):
         build_command([f"--dataset.root={root}", "--policy.type=act", f"--output_dir={tmp_path / 'out'}"])
-    r = subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={root}", "--policy.type=act",
+    r = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train",
+                        f"--dataset.root={root}", "--policy.type=act",
                         f"--output_dir={tmp_path / 'new'}", "--print_command=true"], capture_output=True, text=True)
     assert r.returncode == 0 and "lerobot.scripts.lerobot_train" in r.stdout and not (tmp_path / "new").exists()
 
@@ -85,7 +86,7 @@ def two_episodes_truth(tmp_path_factory):
 def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path, two_episodes):
     root = two_episodes
     out = tmp_path / "train"
-    subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", "--dataset.repo_id=local/rt",
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", "--dataset.repo_id=local/rt",
                     f"--dataset.root={root}", "--preset=act_cpu", "--steps=2", "--batch_size=2", "--save_freq=2",
                     "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT, capture_output=True)
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
@@ -93,7 +94,8 @@ def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path, two_
     summary = json.loads((out / "rx200_train.json").read_text())
     assert summary["wall_s"] > 0 and summary["dataset_episodes"] == 2 and summary["flags"]["steps"] == "2"
     ours = tmp_path / "ours"
-    subprocess.run([sys.executable, "-m", "rx200_learn.eval.run", "--policy.type=lerobot", f"--policy.path={ckpt}",
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
+                    "--policy.type=lerobot", f"--policy.path={ckpt}",
                     "--task=click_to_grab", "--level=1", "--episodes=2", "--seed=500", f"--output_dir={ours}"],
                    check=True, cwd=ROOT, capture_output=True)
     stock = tmp_path / "stock"
@@ -168,7 +170,7 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
     from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
     out = tmp_path / "train"
-    subprocess.run([sys.executable, "-m", "rx200_learn.train_cli", f"--dataset.root={two_episodes_truth}",
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={two_episodes_truth}",
                     "--preset=act_state_cpu", f"--inputs=state,environment_state,tool{',near' if near else ''}",
                     "--steps=2", "--batch_size=2",
                     "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,

@@ -1,8 +1,6 @@
-"""rx200-calibrate: the paper's Calibrate button. Detect the board's AprilTags, solve the camera pose with
-solvePnP, compute the homography that rectifies the board, print the result and save it.
-
-    rx200-calibrate --backend=sim --output_dir=outputs/calibration [--intrinsics=checkerboard] [--seed=0]
-    rx200-calibrate --backend=real [--camera=SERIAL_OR_NAME]     # the L515, with the device's own intrinsics
+"""The work of ``rx200-calibrate`` (its command line: ``rx200_learn.scripts.rx200_calibrate``): the paper's Calibrate
+button. Detect the board's AprilTags, solve the camera pose with solvePnP, compute the homography that rectifies the
+board, print the result and save it.
 
 Writes calibration.yaml (load it with rx200_learn.vision.calibration.load_calibration, or as a camera config
 with rx200_learn.vision.camera.load_camera), tags.png (detections drawn) and rectified.png (the top-down board).
@@ -13,14 +11,13 @@ first calibrates K and distortion from ``--views`` rendered checkerboard poses.
 from __future__ import annotations
 
 import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from rx200_learn.errors import CalibrationError, RX200Error, check_writable, parse_config
+from rx200_learn.errors import RX200Error, check_writable
 
 
 @dataclass
@@ -63,7 +60,7 @@ def run(cfg: CalibrateConfig) -> dict:
     check_writable("--output_dir", out)
     result: dict = {"backend": cfg.backend, "intrinsics": cfg.intrinsics}
     if cfg.backend == "real":
-        from rx200_learn.hardware.realsense import capture_for_calibration
+        from rx200_learn.cameras.l515.rx200_l515 import capture_for_calibration
 
         rgb, intr, board = capture_for_calibration(cfg.camera, cfg.tag_family)
         cal = calibrate(rgb, board, intr, None)
@@ -111,28 +108,3 @@ def _calibrate_sim(cfg: CalibrateConfig, result: dict):
     result["sim_truth_error"] = {"position_mm": dt, "rotation_deg": dr}
     result["_rgb"] = rgb
     return cal
-
-
-def main(argv=None) -> int:
-    cfg = parse_config("rx200-calibrate", CalibrateConfig, argv)
-    try:
-        r = run(cfg)
-    except (CalibrationError, RX200Error) as exc:
-        print(f"rx200-calibrate: {exc}", file=sys.stderr)
-        return 2
-    print(f"tags {r['tag_family']} {r['tags']}: reprojection rms {r['reprojection_rms_px']:.3f} px, "
-          f"max {r['reprojection_max_px']:.3f} px")
-    p = r["camera_position_mm"]
-    print(f"camera at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) mm, tilted {r['camera_tilt_deg']:.2f} deg")
-    print("world -> camera:")
-    for row in r["world_to_camera"]:
-        print("   " + "  ".join(f"{v:10.4f}" for v in row))
-    if "sim_truth_error" in r:
-        e = r["sim_truth_error"]
-        print(f"against the simulator's truth: {e['position_mm']:.2f} mm, {e['rotation_deg']:.3f} deg")
-    print(f"saved {r['file']} (+ tags.png, rectified.png)")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,7 +1,5 @@
-"""rx200-dagger: DAgger with the scripted expert as the oracle, round over round on the same evaluation seeds.
-
-    rx200-dagger --policy.path=CKPT/pretrained_model --dataset.root=EXPERT_DATA --task=click_to_grab --level=1 \\
-        --rounds=2 --episodes=40 --train_steps=1000 --output_dir=outputs/dagger
+"""The work of ``rx200-dagger`` (its command line: ``rx200_learn.scripts.rx200_dagger``): DAgger with the scripted
+expert as the oracle, round over round on the same evaluation seeds.
 
 Round r (1..rounds), from the checkpoint of round r-1 (round 0: --policy.path):
 1. ``rx200-record --source.type=dagger``: the learned policy drives each episode for k ~ U[prefix_steps] steps
@@ -30,10 +28,9 @@ from pathlib import Path
 from rx200_learn.data.features import ENV_STATE_KEY
 from rx200_learn.data.integrity import check_dataset
 from rx200_learn.data.sources import DaggerSourceConfig
-from rx200_learn.errors import ConfigError, RX200Error, check_writable, fail, parse_config
-from rx200_learn.stops import stops_as_ctrl_c
+from rx200_learn.errors import ConfigError, check_writable
 from rx200_learn.tasks.registry import task_names
-from rx200_learn.train_cli import NEAR_GROUP, TOOL_GROUP
+from rx200_learn.training.train import NEAR_GROUP, TOOL_GROUP
 
 
 @dataclass
@@ -125,7 +122,7 @@ def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
     """rx200-eval of ``ckpt`` on the round's fixed seeds -> {success_rate, wilson95, mean_score, episodes}."""
     if not (out / "eval_info.json").is_file():
         shutil.rmtree(out, ignore_errors=True)
-        _run([*_tool("rx200_learn.eval.run"), "--policy.type=lerobot", f"--policy.path={ckpt}",
+        _run([*_tool("rx200_learn.scripts.rx200_eval"), "--policy.type=lerobot", f"--policy.path={ckpt}",
               f"--policy.device={cfg.policy.device}", f"--task={cfg.task}", f"--level={cfg.level}",
               f"--episodes={cfg.eval_episodes}", f"--seed={cfg.eval_seed}", f"--workers={cfg.workers}",
               *_chunk_flag("--policy", cfg), f"--output_dir={out}"])
@@ -184,7 +181,7 @@ def run(cfg: DaggerConfig) -> dict:
             continue
         if r > 0:
             lo = cfg.seed + (r - 1) * cfg.episodes
-            _run([*_tool("rx200_learn.data.record"), "--source.type=dagger", f"--source.path={ckpt}",
+            _run([*_tool("rx200_learn.scripts.rx200_record"), "--source.type=dagger", f"--source.path={ckpt}",
                   f"--source.device={cfg.policy.device}", f"--source.prefix_steps={cfg.prefix_steps}",
                   *_chunk_flag("--source", cfg),
                   f"--task={cfg.task}", f"--level={cfg.level}", f"--episodes={cfg.episodes}", f"--seed={lo}",
@@ -193,7 +190,7 @@ def run(cfg: DaggerConfig) -> dict:
             train_out = rdir / "train"
             shutil.rmtree(train_out, ignore_errors=True)
             shutil.rmtree(Path(f"{train_out}.lowdim_dataset"), ignore_errors=True)
-            _run([*_tool("rx200_learn.train_cli"), f"--policy.path={ckpt}", f"--dataset.root={data}",
+            _run([*_tool("rx200_learn.scripts.rx200_train"), f"--policy.path={ckpt}", f"--dataset.root={data}",
                   f"--dataset.repo_id=local/{data.name}", f"--steps={cfg.train_steps}",
                   f"--batch_size={cfg.batch_size or _train_batch(ckpt)}", f"--save_freq={cfg.train_steps}",
                   f"--inputs={cfg.inputs or checkpoint_inputs(ckpt, data)}", f"--output_dir={train_out}",
@@ -217,25 +214,3 @@ def table(report: dict) -> str:
         lines.append(f"| {r['round']} | {r['dataset_episodes']} | {r['success_rate']:.0%} | {lo:.0%}-{hi:.0%} | "
                      f"{r['mean_score']:.2f} |")
     return "\n".join(lines)
-
-
-def main(argv=None) -> int:
-    cfg = parse_config("rx200-dagger", DaggerConfig, argv)
-    try:
-        with stops_as_ctrl_c():
-            run(cfg)
-    except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: the running step is stopped, finished rounds stay
-        print(f"rx200-dagger: interrupted; finished rounds are kept in {cfg.output_dir}/dagger.json, run again to go "
-              f"on", file=sys.stderr)
-        return 130
-    except RX200Error as exc:
-        return fail("rx200-dagger", exc)
-    except RuntimeError as exc:
-        print(f"rx200-dagger: {exc}; finished rounds are kept in {cfg.output_dir}/dagger.json, run again to go on",
-              file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

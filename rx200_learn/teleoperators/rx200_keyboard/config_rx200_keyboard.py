@@ -2,7 +2,7 @@
 
 ``lerobot-record --robot.type=sim --robot.env.type=rx200 --robot.env.task=pick_and_sort --teleop.type=rx200_keyboard
 --display_data=true ...`` (or ``--robot.type=rx200_follower``): its action keys are the follower's
-(``waist.pos .. gripper.pos``). The keys: ``rx200_learn.hardware.keyboard``.
+(``waist.pos .. gripper.pos``). The keys: ``rx200_learn.teleoperators.rx200_keyboard.keyboard``.
 """
 
 from __future__ import annotations

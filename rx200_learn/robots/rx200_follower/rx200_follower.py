@@ -17,10 +17,10 @@ from lerobot.robots.robot import Robot
 
 from rx200_learn.hardware.bus import RX200Bus
 from rx200_learn.hardware.calibration import calibrate_arm
-from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopReport, move_to, stop_and_rest
 from rx200_learn.robot.model import JOINT_NAMES, default_model
+from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
 
 logger = logging.getLogger(__name__)
 

@@ -1,7 +1,7 @@
 """LeRobot config ``rx200_follower``: ``lerobot-record --robot.type=rx200_follower --robot.port=/dev/ttyDXL``.
 
 Imports only LeRobot's config classes, so discovery stays cheap; the robot class is RX200Follower in
-``rx200_learn.hardware.rx200_follower`` (LeRobot finds it by name).
+``rx200_learn.robots.rx200_follower.rx200_follower`` (LeRobot finds it by name).
 """
 
 from __future__ import annotations

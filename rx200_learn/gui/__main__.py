@@ -1,3 +1,0 @@
-from rx200_learn.gui.server import main
-
-raise SystemExit(main())
