@@ -1,7 +1,9 @@
 """The work of ``rx200-train`` (its command line: ``rx200_learn.scripts.rx200_train``): stock ``lerobot-train`` with
 offline-safe defaults and presets from configs/train/.
 
-Every other ``--flag=value`` goes to lerobot-train unchanged. Precedence: the command line > the preset >
+``build_command(argv)`` takes ``--key=value`` arguments: its own (``OWN``: --preset, --print_command,
+--num_processes, --inputs, --cosine_lr, --env_state) and every other flag, which goes to lerobot-train unchanged
+(hence a parser of its own rather than draccus). Precedence: the command line > the preset >
 the built-in defaults (no backbone download, no hub push, no trackio, PyAV video decoding, device auto).
 ``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
 the dataset without its videos (OUT.lowdim_dataset, rx200_learn.data.views), decodes no frames and holds the
