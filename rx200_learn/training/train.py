@@ -31,7 +31,7 @@ from rx200_learn.errors import ConfigError, check_writable
 from rx200_learn.policies.lerobot_policy import checkpoint_config
 from rx200_learn.stops import shielded, stops_as_ctrl_c
 
-PRESETS = Path(__file__).resolve().parents[1] / "configs" / "train"
+PRESETS = Path(__file__).resolve().parents[2] / "configs" / "train"
 DEFAULTS = {
     "policy.pretrained_backbone_weights": "null",  # the ImageNet weights would be downloaded
     "policy.push_to_hub": "false",
