@@ -22,9 +22,8 @@ LAYERS: list[tuple[str, ...]] = [
     ("scripted_experts",),
     ("rx200_learn.policies", "rx200_learn.data", "rx200_learn.hardware", "rx200_learn.motors", "rx200_learn.robots",
      "rx200_learn.teleoperators", "rx200_learn.cameras"),
-    ("rx200_learn.eval", "rx200_learn.training"),
-    ("rx200_learn.scripts", "rx200_learn.gui", "rx200_learn.demo", "rx200_learn.calibrate_cli",
-     "rx200_learn.train_cli", "rx200_learn.dagger"),
+    ("rx200_learn.eval", "rx200_learn.training", "rx200_learn.calibrate"),
+    ("rx200_learn.scripts", "rx200_learn.gui", "rx200_learn.demo"),
 ]
 
 

@@ -17,15 +17,16 @@ from lerobot.robots.robot import Robot
 
 from rx200_learn.hardware.bus import RX200Bus
 from rx200_learn.hardware.calibration import calibrate_arm
-from rx200_learn.hardware.config_rx200_follower import RX200FollowerConfig
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopReport, move_to, stop_and_rest
-from rx200_learn.robot.model import JOINT_NAMES, default_model
+from rx200_learn.robot.model import default_model
+from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
+from rx200_learn.schema import ACTION_NAMES, JOINT_FEATURES
 
 logger = logging.getLogger(__name__)
 
-JOINT_KEYS = tuple(f"{j}.pos" for j in JOINT_NAMES)
-ACTION_KEYS = (*JOINT_KEYS, "gripper.pos")  # == rx200_learn.envs.rx200_env.ACTION_NAMES
+JOINT_KEYS = JOINT_FEATURES  # waist.pos .. wrist_rotate.pos (rad), as the sim's
+ACTION_KEYS = ACTION_NAMES  # + gripper.pos (0 closed .. 1 open)
 STREAM_GAP_S = 0.5  # s: a longer pause between actions starts a new stream (from the present pose)
 
 
