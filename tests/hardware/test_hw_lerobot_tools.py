@@ -152,3 +152,26 @@ def test_lerobot_rollout_dagger_with_the_keyboard_as_the_human(real_time_arm, tm
     assert frames["intervention"].all() and len(frames) >= 30
     actions = np.stack(frames["action"].to_numpy())
     assert actions[0, 5] == 1.0 and actions[-1, 5] == 0.0  # the gripper closed during the correction
+
+
+@pytest.mark.slow
+def test_lerobot_record_a_leader_arm_driving_the_sim_arm(real_time_arm, tmp_path):
+    """``--teleop.type=rx200_leader`` (the fake chain, moved by hand) drives ``--robot.type=sim``: the recorded
+    actions are the leader's joints."""
+    import pandas as pd
+
+    arm, port = real_time_arm
+    arm.move_by_hand("waist", 0.4)  # the leader's torque is off: someone holds it turned 0.4 rad
+    root = tmp_path / "leader"
+    out = stock("lerobot_record", "--robot.type=sim", "--robot.env.type=rx200",
+                "--robot.env.task=rx200_testtasks:ReachTask", "--teleop.type=rx200_leader",
+                f"--teleop.port={tmp_path / 'ttyDXL'}", "--teleop.id=leader",
+                f"--teleop.calibration_dir={tmp_path / 'cal'}", "--teleop.calibration_mode=factory",
+                "--dataset.repo_id=local/leader", f"--dataset.root={root}", "--dataset.num_episodes=1",
+                "--dataset.episode_time_s=1", "--dataset.reset_time_s=0", "--dataset.push_to_hub=false",
+                "--dataset.single_task=reach", "--display_data=false", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    actions = np.stack(frames["action"].to_numpy())
+    assert len(frames) >= 20 and np.allclose(actions[:, 0], 0.4, atol=0.01)  # the leader's waist, every frame
+    assert not any(s.get("Torque_Enable") for s in arm.servos.values())  # a leader never takes torque
