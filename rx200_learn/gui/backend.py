@@ -158,7 +158,7 @@ class RealBackend:
             cls = getattr(importlib.import_module(module), cls_name)
         except (ImportError, AttributeError) as exc:
             raise BackendUnavailable(
-                f"the real-arm backend {REAL_BACKEND} cannot be loaded ({exc}); check the installation "
+                f"the real-arm backend {REAL_BACKEND} is not available ({exc}); check the installation "
                 f"(scripts/setup.sh installs the hardware extras), or use --backend=sim") from exc
         # the panel perceives the board itself (its own detections); the perceived object state, which calibrates
         # from the tags at every connect, only when asked for (a learned policy run on the arm needs it)
