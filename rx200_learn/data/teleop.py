@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from rx200_learn.data.source_base import Source
+from rx200_learn.schema import ACTION_NAMES, CAMERA
 from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog
 
 
@@ -31,14 +32,39 @@ def scene_note(env_state, tool_xyz, max_blocks: int, goal_size: int) -> str:
     return "  ".join(parts)
 
 
+class LiveView:
+    """The overhead camera, the joints and the commanded action, streamed to LeRobot's viewer (``mode`` rerun or
+    foxglove, as ``--display_data``) at every control step."""
+
+    def __init__(self, mode: str, ip: str | None = None, port: int | None = None):
+        from lerobot.utils.visualization_utils import init_visualization
+
+        self.mode = mode
+        init_visualization(mode, session_name="rx200_keyboard", ip=ip, port=port)
+
+    def show(self, obs: dict, action) -> None:
+        from lerobot.utils.visualization_utils import log_visualization_data
+
+        q = np.asarray(obs["agent_pos"], float)
+        observation = {**dict(zip(ACTION_NAMES, map(float, q), strict=True)), CAMERA: obs["pixels"][CAMERA]}
+        log_visualization_data(self.mode, observation=observation,
+                               action=dict(zip(ACTION_NAMES, map(float, action), strict=True)))
+
+    def close(self) -> None:
+        from lerobot.utils.visualization_utils import shutdown_visualization
+
+        shutdown_visualization(self.mode)
+
+
 class KeyboardTeleop:
     """Policy: a KeyboardJog driven by key presses, one command per control step (paced to ``fps`` when
     ``realtime``). With ``layout`` (max_blocks, goal_size) the readout also says where the nearest cube and the goal
     points are (``scene_note``)."""
 
     def __init__(self, keys, step_mm: float = 5.0, step_deg: float = 3.0, fps: float = 30.0,
-                 realtime: bool = True, score=None, out=None, layout: tuple[int, int] | None = None):
-        self.keys, self.fps, self.realtime, self.layout = keys, fps, realtime, layout
+                 realtime: bool = True, score=None, out=None, layout: tuple[int, int] | None = None,
+                 view: LiveView | None = None):
+        self.keys, self.fps, self.realtime, self.layout, self.view = keys, fps, realtime, layout, view
         self.score = score or (lambda: float("nan"))
         self.out = out if out is not None else sys.stderr
         self.jog = KeyboardJog(step_mm, step_deg)
@@ -72,14 +98,19 @@ class KeyboardTeleop:
             if self._t is not None:
                 time.sleep(max(0.0, self._t + 1.0 / self.fps - now))
             self._t = time.perf_counter()
-        return self.jog.command()
+        command = self.jog.command()
+        if self.view is not None:
+            self.view.show(obs, command)
+        return command
 
 
 class KeyboardSource(Source):
     name = "keyboard"
 
-    def __init__(self, keys, step_mm: float = 5.0, step_deg: float = 3.0, realtime: bool = True, out=None):
+    def __init__(self, keys, step_mm: float = 5.0, step_deg: float = 3.0, realtime: bool = True, out=None,
+                 view: LiveView | None = None):
         self.keys, self.step_mm, self.step_deg, self.realtime, self.out = keys, step_mm, step_deg, realtime, out
+        self.view = view
 
     def policy(self, backend, seed, index):
         u = backend.unwrapped
@@ -89,7 +120,10 @@ class KeyboardSource(Source):
         out = self.out if self.out is not None else sys.stderr
         print(f"\nepisode {index} (seed {seed}): {getattr(u, 'task_description', '')}\n{HELP}", file=out)
         layout = (u.max_blocks, u.goal_size) if hasattr(u, "max_blocks") and hasattr(u, "goal_size") else None
-        return KeyboardTeleop(self.keys, self.step_mm, self.step_deg, fps, self.realtime, score, out, layout)
+        return KeyboardTeleop(self.keys, self.step_mm, self.step_deg, fps, self.realtime, score, out, layout,
+                              self.view)
 
     def close(self) -> None:
         self.keys.close()
+        if self.view is not None:
+            self.view.close()

@@ -4,6 +4,7 @@ import io
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from data_helpers import load, small_config, table
 
 import rx200_learn  # noqa: F401
@@ -14,7 +15,9 @@ from rx200_learn.data.record import record
 from rx200_learn.data.sources import ClickSourceConfig, KeyboardSourceConfig
 from rx200_learn.data.teleop import KeyboardTeleop
 from rx200_learn.envs.registration import env_id
+from rx200_learn.errors import ConfigError
 from rx200_learn.robot import forward
+from rx200_learn.schema import ACTION_NAMES
 from rx200_learn.tasks.registry import make_task
 from rx200_learn.teleoperators.rx200_keyboard.keyboard import HOME, ScriptedKeys
 
@@ -34,6 +37,31 @@ def test_keyboard_teleop_jogs_the_tool_through_the_ik(tmp_path):
     assert actions[0, 5] == 1.0 and actions[-1, 5] == 0.0  # 'c' closed the gripper
     assert load(root, "local/test" + ("" if s["kept"] else "-failures")).meta.features[ACTION_KEY]["names"][5] \
         == "gripper.pos"
+
+
+def test_keyboard_live_view_streams_each_step_to_lerobots_viewer(tmp_path, monkeypatch):
+    import socket
+
+    import lerobot.utils.visualization_utils as viz
+
+    shown = []
+    real_log = viz.log_visualization_data
+    monkeypatch.setattr(viz, "log_visualization_data", lambda mode, **kw: (shown.append((mode, kw)),
+                                                                            real_log(mode, **kw)))
+    with socket.socket() as s:  # a free port for the Foxglove WebSocket
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    script = [""] * 5 + ["\n"]
+    s = record(small_config(tmp_path / "kb", episodes=1, keep_failures=True, source=KeyboardSourceConfig(
+        script=script, display="foxglove", display_port=port)))
+    assert s["attempted"] == 1
+    frames = len(table(tmp_path / ("kb" if s["kept"] else "kb-failures")))
+    assert len(shown) == frames == len(script) + 15 and {m for m, _ in shown} == {"foxglove"}  # one per step
+    observation, action = shown[0][1]["observation"], shown[0][1]["action"]
+    assert observation["overhead"].shape == (36, 64, 3) and list(action) == list(ACTION_NAMES)
+    bad = KeyboardSourceConfig(script=script, display="vnc")
+    with pytest.raises(ConfigError, match="rerun or foxglove"):
+        bad.check("sim")
 
 
 def test_keyboard_readout_names_the_nearest_cube_and_the_goal():
