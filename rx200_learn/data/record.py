@@ -144,6 +144,9 @@ def plan(cfg: RecordConfig) -> Plan:
         raise ConfigError("--keep_failures=true needs --backend=sim (failures are re-simulated from their actions)")
     if cfg.backend == "real" and (cfg.workers > 1 or cfg.ray_address):
         raise ConfigError("there is one real arm: --backend=real records with --workers=1 and no --ray_address")
+    if cfg.source.type == "keyboard" and (cfg.workers > 1 or cfg.ray_address):
+        raise ConfigError("there is one keyboard: --source.type=keyboard records with --workers=1 and no "
+                          "--ray_address")
     d = cfg.dataset
     if not isinstance(d.fps, int) or d.fps <= 0:
         raise ConfigError(f"--dataset.fps must be a positive integer (Hz), got {d.fps!r}")
