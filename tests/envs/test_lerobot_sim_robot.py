@@ -2,7 +2,6 @@
 the real follower's observation and action names, and stock ``lerobot-rollout`` runs a checkpoint on it."""
 
 import json
-import os
 import shutil
 import socket
 import subprocess
@@ -12,16 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from lerobot.robots.sim_robot import SimRobot, SimRobotConfig
+from stock_helpers import dataset_frames, testtasks_env
 
 from rx200_learn.envs.lerobot_config import RX200EnvConfig
 from rx200_learn.envs.rx200_env import ACTION_NAMES, ROBOT_TYPE
 
-HERE = Path(__file__).parent
 REACH = "rx200_testtasks:ReachTask"
-
-
-def subprocess_env() -> dict:
-    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
 
 
 def free_port() -> int:
@@ -64,7 +59,7 @@ def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path, tiny_act):
     exe = shutil.which("lerobot-rollout", path=str(Path(sys.executable).parent))
     cmd = [exe, "--strategy.type=base", f"--policy.path={ckpt}", "--policy.device=cpu", "--robot.type=sim",
            "--robot.env.type=rx200", f"--robot.env.task={REACH}", "--duration=1", "--fps=30"]
-    out = subprocess.run(cmd, capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
+    out = subprocess.run(cmd, capture_output=True, text=True, env=testtasks_env(), cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
 
 
@@ -96,8 +91,6 @@ def test_keyboard_teleoperator_jogs_the_tool_through_the_ik():
 @pytest.mark.slow
 def test_lerobot_record_keyboard_episodes_in_the_sim(tmp_path):
     """Stock lerobot-record: keyboard episodes on the sim arm, with the live view served to Foxglove."""
-    import pandas as pd
-
     exe = shutil.which("lerobot-record", path=str(Path(sys.executable).parent))
     root = tmp_path / "kb"
     cmd = [exe, "--robot.type=sim", "--robot.env.type=rx200", f"--robot.env.task={REACH}",
@@ -105,13 +98,13 @@ def test_lerobot_record_keyboard_episodes_in_the_sim(tmp_path):
            f"--dataset.root={root}", "--dataset.num_episodes=2", "--dataset.episode_time_s=1",
            "--dataset.reset_time_s=0", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
            "--display_data=true", "--display_mode=foxglove", "--display_ip=127.0.0.1", f"--display_port={free_port()}"]
-    out = subprocess.run(cmd, capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
+    out = subprocess.run(cmd, capture_output=True, text=True, env=testtasks_env(), cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     info = json.loads((root / "meta" / "info.json").read_text())
     assert info["robot_type"] == ROBOT_TYPE and info["total_episodes"] == 2
     assert info["features"]["action"]["names"] == list(ACTION_NAMES)
     assert info["features"]["observation.images.overhead"]["shape"] == [180, 320, 3]
-    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    frames = dataset_frames(root)
     assert len(frames) == info["total_frames"] >= 40
     actions = np.stack(frames["action"].to_numpy())
     assert actions[0, 5] == 1.0 and actions[3, 5] == 0.0  # the space bar closed the gripper on the 4th step
@@ -121,6 +114,6 @@ def test_an_unknown_task_under_the_sim_robot_is_named(tmp_path):
     exe = shutil.which("lerobot-rollout", path=str(Path(sys.executable).parent))
     out = subprocess.run([exe, "--strategy.type=base", "--policy.path=unused", "--robot.type=sim",
                           "--robot.env.type=rx200", "--robot.env.task=nope", "--duration=1"],
-                         capture_output=True, text=True, env=subprocess_env(), cwd=tmp_path, timeout=300)
+                         capture_output=True, text=True, env=testtasks_env(), cwd=tmp_path, timeout=300)
     assert out.returncode != 0
     assert "unknown rx200 task 'nope'; expected one of ['teach_and_repeat', 'click_to_grab'" in out.stderr

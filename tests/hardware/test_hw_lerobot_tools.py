@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fake_dynamixel import FakeRX200, PtyPort
+from stock_helpers import dataset_frames, testtasks_env
 
 from rx200_learn.envs.rx200_env import ACTION_NAMES
 
@@ -40,9 +41,8 @@ def real_time_arm(tmp_path):
 
 
 def stock(tool: str, *args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "envs"), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run([sys.executable, str(RUN_STOCK), tool, *args], capture_output=True, text=True, env=env,
-                          cwd=cwd, timeout=timeout)
+    return subprocess.run([sys.executable, str(RUN_STOCK), tool, *args], capture_output=True, text=True,
+                          env=testtasks_env(), cwd=cwd, timeout=timeout)
 
 
 def follower_args(tmp_path) -> list[str]:
@@ -66,8 +66,6 @@ def test_lerobot_rollout_runs_a_checkpoint_on_the_follower(real_time_arm, tmp_pa
 
 @pytest.mark.slow
 def test_lerobot_record_keyboard_episodes_on_the_follower(real_time_arm, tmp_path):
-    import pandas as pd
-
     arm, port = real_time_arm
     root = tmp_path / "kb"
     out = stock("lerobot_record", *follower_args(tmp_path), "--teleop.type=rx200_keyboard",
@@ -78,7 +76,7 @@ def test_lerobot_record_keyboard_episodes_on_the_follower(real_time_arm, tmp_pat
     info = json.loads((root / "meta" / "info.json").read_text())
     assert info["robot_type"] == "rx200_follower" and info["total_episodes"] == 1
     assert info["features"]["action"]["names"] == info["features"]["observation.state"]["names"] == list(ACTION_NAMES)
-    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    frames = dataset_frames(root)
     actions = np.stack(frames["action"].to_numpy())
     assert len(frames) >= 20 and actions[0, 5] == 1.0 and actions[3, 5] == 0.0  # space closed the gripper
 
@@ -111,21 +109,18 @@ class Log:
 def test_lerobot_rollout_dagger_with_the_keyboard_as_the_human(real_time_arm, tmp_path, tiny_act):
     """DAgger's controls on the command's terminal (space pauses, tab starts and ends a correction), the jog keys
     on a second terminal (``--teleop.terminal``): the correction is recorded as an episode of interventions."""
-    import pandas as pd
-
     arm, port = real_time_arm
     ckpt = tiny_act(tmp_path / "act")
     controls, controls_tty = os.openpty()  # the command's stdin: DAgger's key listener reads it
     jog, jog_tty = os.openpty()  # the keyboard teleoperator's terminal
     root = tmp_path / "dagger"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "envs"), os.environ.get("PYTHONPATH", "")])}
     cmd = [sys.executable, str(RUN_STOCK), "lerobot_rollout", "--strategy.type=dagger", f"--policy.path={ckpt}",
            "--policy.device=cpu", *follower_args(tmp_path), "--teleop.type=rx200_keyboard",
            f"--teleop.terminal={os.ttyname(jog_tty)}", "--dataset.repo_id=local/rollout_dagger",
            f"--dataset.root={root}", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
            "--strategy.num_episodes=1", "--duration=120"]
     proc = subprocess.Popen(cmd, stdin=controls_tty, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=env, cwd=tmp_path)
+                            env=testtasks_env(), cwd=tmp_path)
     log = Log(proc)
     try:
         assert log.wait_for("keep this terminal focused"), "".join(log.seen)[-3000:]
@@ -148,7 +143,7 @@ def test_lerobot_rollout_dagger_with_the_keyboard_as_the_human(real_time_arm, tm
             proc.kill()
         for fd in (controls, controls_tty, jog, jog_tty):
             os.close(fd)
-    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    frames = dataset_frames(root)
     assert frames["intervention"].all() and len(frames) >= 30
     actions = np.stack(frames["action"].to_numpy())
     assert actions[0, 5] == 1.0 and actions[-1, 5] == 0.0  # the gripper closed during the correction
@@ -158,8 +153,6 @@ def test_lerobot_rollout_dagger_with_the_keyboard_as_the_human(real_time_arm, tm
 def test_lerobot_record_a_leader_arm_driving_the_sim_arm(real_time_arm, tmp_path):
     """``--teleop.type=rx200_leader`` (the fake chain, moved by hand) drives ``--robot.type=sim``: the recorded
     actions are the leader's joints."""
-    import pandas as pd
-
     arm, port = real_time_arm
     arm.move_by_hand("waist", 0.4)  # the leader's torque is off: someone holds it turned 0.4 rad
     root = tmp_path / "leader"
@@ -171,7 +164,7 @@ def test_lerobot_record_a_leader_arm_driving_the_sim_arm(real_time_arm, tmp_path
                 "--dataset.episode_time_s=1", "--dataset.reset_time_s=0", "--dataset.push_to_hub=false",
                 "--dataset.single_task=reach", "--display_data=false", cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
-    frames = pd.concat(pd.read_parquet(p) for p in sorted((root / "data").rglob("*.parquet")))
+    frames = dataset_frames(root)
     actions = np.stack(frames["action"].to_numpy())
     assert len(frames) >= 20 and np.allclose(actions[:, 0], 0.4, atol=0.01)  # the leader's waist, every frame
     assert not any(s.get("Torque_Enable") for s in arm.servos.values())  # a leader never takes torque
