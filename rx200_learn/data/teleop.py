@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from rx200_learn.data.source_base import Source
+from rx200_learn.envs.rx200_env import BLOCK_FIELDS
 from rx200_learn.schema import ACTION_NAMES, CAMERA
 from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog
 
@@ -17,16 +18,15 @@ from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog
 def scene_note(env_state, tool_xyz, max_blocks: int, goal_size: int) -> str:
     """Where things are, from the observation's object state (perceived or truth layout): the present cube nearest
     the tool target (x, y, z mm and its distance) and each goal point (x, y mm and the xy distance)."""
-    state = np.asarray(env_state, float)
-    slots = state[:5 * max_blocks].reshape(max_blocks, 5)
-    tool = np.asarray(tool_xyz, float)
+    state, tool, width = np.asarray(env_state, float), np.asarray(tool_xyz, float), len(BLOCK_FIELDS)
+    slots = state[:width * max_blocks].reshape(max_blocks, width)
     parts = []
-    present = slots[slots[:, 4] > 0.5]
+    present = slots[slots[:, BLOCK_FIELDS.index("present")] > 0.5]
     if len(present):
         d = np.linalg.norm(present[:, :3] - tool, axis=1)
         x, y, z = present[int(np.argmin(d)), :3]
         parts.append(f"cube ({x:.0f}, {y:.0f}, {z:.0f}) {d.min():.0f} mm")
-    goal = state[5 * max_blocks:5 * max_blocks + goal_size]
+    goal = state[width * max_blocks:width * max_blocks + goal_size]
     for gx, gy in goal[:len(goal) // 2 * 2].reshape(-1, 2):
         parts.append(f"goal ({gx:.0f}, {gy:.0f}) {np.hypot(gx - tool[0], gy - tool[1]):.0f} mm")
     return "  ".join(parts)
