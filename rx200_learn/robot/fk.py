@@ -23,6 +23,11 @@ def forward(q: np.ndarray, model: RobotModel | None = None) -> np.ndarray:
     """Tool pose (4, 4) in the world frame (mm) for joint angles q (5,) in rad. Also accepts (..., 5)."""
     model = model or default_model()
     q = _check_q(q, model.n_joints)
+    if q.ndim == 1:
+        T = screw_exp(model.screw_axes[0], q[0])
+        for i in range(1, model.n_joints):
+            T = T @ screw_exp(model.screw_axes[i], q[i])
+        return T @ model.home_matrix
     T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4))
     for i in range(model.n_joints):
         T = T @ screw_exp(model.screw_axes[i], q[..., i])

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 
@@ -24,20 +27,38 @@ def screw_exp(screw: np.ndarray, theta: np.ndarray) -> np.ndarray:
 
     R = I + sin(t)[w] + (1 - cos(t))[w]^2,  p = (I t + (1 - cos t)[w] + (t - sin t)[w]^2) v.
     """
-    screw = np.asarray(screw, dtype=float)
+    W, W2, v, Wv, W2v = _screw_terms(np.asarray(screw, dtype=float).tobytes())
     theta = np.asarray(theta, dtype=float)
-    w, v = screw[:3], screw[3:]
-    W = skew(w)
-    W2 = W @ W
-    s = np.sin(theta)[..., None, None]
-    c = np.cos(theta)[..., None, None]
-    t = theta[..., None, None]
-    eye = np.eye(3)
+    if theta.ndim == 0:  # one angle: scalar sin / cos and fewer temporaries (FK runs twice per control step)
+        t = float(theta)
+        s, c1 = math.sin(t), 1.0 - math.cos(t)
+        out = np.empty((4, 4))
+        out[:3, :3] = _EYE3 + s * W + c1 * W2
+        out[:3, 3] = t * v + c1 * Wv + (t - s) * W2v
+        out[3] = (0.0, 0.0, 0.0, 1.0)
+        return out
+    s = np.sin(theta)[..., None]
+    c1 = 1.0 - np.cos(theta)[..., None]
+    t = theta[..., None]
     out = np.zeros(theta.shape + (4, 4))
-    out[..., :3, :3] = eye + s * W + (1 - c) * W2
-    out[..., :3, 3] = ((eye * t + (1 - c) * W + (t - s) * W2) @ v)
+    out[..., :3, :3] = _EYE3 + s[..., None] * W + c1[..., None] * W2
+    out[..., :3, 3] = t * v + c1 * Wv + (t - s) * W2v
     out[..., 3, 3] = 1.0
     return out
+
+
+_EYE3 = np.eye(3)
+
+
+@functools.lru_cache(maxsize=64)
+def _screw_terms(screw_bytes: bytes) -> tuple[np.ndarray, ...]:
+    """The parts of exp([S] theta) that do not depend on theta: [w], [w]^2, v, [w] v, [w]^2 v (a robot has a
+    handful of screws, so FK and the Jacobian look them up instead of rebuilding [w] at every call)."""
+    screw = np.frombuffer(screw_bytes, dtype=float)
+    w, v = screw[:3], screw[3:].copy()
+    W = skew(w)
+    W2 = W @ W
+    return W, W2, v, W @ v, W2 @ v
 
 
 def adjoint(T: np.ndarray) -> np.ndarray:
