@@ -1,6 +1,7 @@
 """EpisodeStore: a LeRobotDataset v3 on disk that changes only by whole, committed episodes.
 
-Each episode is written with LeRobot's own writer into a staging copy of the dataset (hard links to the finished
+Each episode is written with LeRobot's own writer (videos by ``rx200_learn.data.video``: no frame dropped, ever)
+into a staging copy of the dataset (hard links to the finished
 data, video and episode-metadata files; real copies of the small ``meta/*`` files that the writer rewrites),
 finalized there, and the staging copy then replaces the dataset by two renames recorded in a marker file. So at
 every moment ``root`` is a finalized dataset holding every committed episode: Ctrl-C, kill -9, an encoder or a
@@ -174,7 +175,7 @@ class EpisodeStore:
         return RGBEncoderConfig(vcodec=self.vcodec, preset=self.preset)
 
     def _open(self) -> None:
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from rx200_learn.data.video import RecordingDataset
 
         skip_empty_image_embedding()
         self.work.mkdir(parents=True, exist_ok=True)
@@ -182,7 +183,7 @@ class EpisodeStore:
         if is_dataset(self.root):
             link_tree(self.root, staging)
             try:
-                ds = LeRobotDataset.resume(self.repo_id, root=staging, rgb_encoder=self._encoder(),
+                ds = RecordingDataset.resume(self.repo_id, root=staging, rgb_encoder=self._encoder(),
                                            streaming_encoding=self.streaming, video_backend="pyav")
             except Exception:  # LeRobot's error on a damaged dataset becomes one naming the file (DatasetError)
                 from rx200_learn.data.integrity import check_dataset
@@ -191,7 +192,7 @@ class EpisodeStore:
                 check_dataset(self.root)
                 raise
         else:
-            ds = LeRobotDataset.create(self.repo_id, self.fps, self.features, root=staging,
+            ds = RecordingDataset.create(self.repo_id, self.fps, self.features, root=staging,
                                        robot_type=self.robot_type, use_videos=True, rgb_encoder=self._encoder(),
                                        streaming_encoding=self.streaming, video_backend="pyav")
         self._ds, self._staging = ds, staging

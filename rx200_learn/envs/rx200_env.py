@@ -15,7 +15,7 @@ Observation (LeRobot's env convention):
 info["truth_state"]: the truth layout (slots + goal) at every step, whatever env_state is (for analysis).
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
 [0, 1]. Reward: the increase of the task score since the last step (or the score itself, reward="score").
-obs_crop=True renders at obs_height with the camera's 16:9 aspect and centre-crops to obs_width (e.g. 320x240).
+obs_crop=True renders the centre crop of the camera's 16:9 view at obs_width x obs_height (e.g. 320x240).
 With render_pixels=False the overhead frame is all zeros (no render): for policies that do not look at it, e.g.
 the scripted expert, which renders its own calibrated camera; it saved 55 % of an expert episode's time here.
 The score and success are judged from the simulator's truth; scripted experts see only pixels and agent_pos.

@@ -10,6 +10,7 @@ from __future__ import annotations
 import atexit
 import math
 import weakref
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import cv2
@@ -65,7 +66,7 @@ class SimConfig:
 
     obs_width: int = 320  # dataset camera resolution (same optics as the 1280x720 colour stream, scaled)
     obs_height: int = 180
-    obs_crop: bool = False  # True: render at obs_height with the camera's aspect, centre-crop to obs_width (4:3)
+    obs_crop: bool = False  # True: the centre crop of the 16:9 view at obs_width x obs_height (e.g. 4:3)
     shadows: bool = False  # render quality: shadows cost ~10x in software rendering
     multisample: int = 0  # MSAA samples (0 = off)
     tag_family: str | None = None  # None: rx200_learn/configs/scene/board.yaml's family
@@ -402,9 +403,36 @@ class SimWorld:
         return np.ascontiguousarray(image[y0:y0 + c.obs_height, x0:x0 + c.obs_width])
 
     def render_observation(self) -> np.ndarray:
-        """The dataset camera image (obs_height, obs_width, 3) uint8 (centre-cropped with obs_crop)."""
+        """The dataset camera image (obs_height, obs_width, 3) uint8. With obs_crop the crop's own frustum is
+        rendered at obs_width x obs_height (the pixels of the centre crop of the 16:9 render, without rendering the
+        columns cut away: 25 % fewer pixels at 320x240)."""
+        c = self.config
+        if not c.obs_crop:
+            return self.render_rgb(c.obs_width, c.obs_height)
+        with self._camera_as(self.observation_intrinsics()):
+            return self.render_rgb(c.obs_width, c.obs_height)
+
+    def render_observation_cropped(self) -> np.ndarray:
+        """``render_observation`` made the long way (render the 16:9 size, crop): the reference it is tested
+        against."""
         w, h, _, _ = self._observation_window()
         return self._crop(self.render_rgb(w, h))
+
+    @contextmanager
+    def _camera_as(self, k: Intrinsics):
+        """The overhead camera with intrinsics ``k`` (its resolution, focal lengths and principal point, pixel
+        pitch kept) for the renders inside the block; the model's own are restored after."""
+        m, i = self.model, self._cam_id
+        saved = m.cam_resolution[i].copy(), m.cam_sensorsize[i].copy(), m.cam_intrinsic[i].copy()
+        pitch = saved[1] / saved[0]  # length per pixel (x, y)
+        m.cam_resolution[i] = (k.width, k.height)
+        m.cam_sensorsize[i] = (k.width * pitch[0], k.height * pitch[1])
+        m.cam_intrinsic[i] = (k.fx * pitch[0], k.fy * pitch[1], ((k.width - 1) / 2 - k.cx) * pitch[0],
+                              ((k.height - 1) / 2 - k.cy) * pitch[1])
+        try:
+            yield
+        finally:
+            m.cam_resolution[i], m.cam_sensorsize[i], m.cam_intrinsic[i] = saved
 
     def render_observation_depth(self) -> np.ndarray:
         """Depth (obs_height, obs_width) uint16 mm aligned with ``render_observation``."""

@@ -26,15 +26,31 @@ def test_intrinsics_of_a_centre_crop_match_the_scaled_camera():
         k.centre_cropped(500, 240)
 
 
-def test_cropped_observation_is_the_centre_of_the_aspect_correct_render():
+@pytest.mark.parametrize("width, height", [(320, 240), (128, 96)])
+def test_cropped_observation_is_the_centre_of_the_aspect_correct_render(width, height):
+    """The crop's own frustum rendered at the crop's size gives the centre crop of the 16:9 render: the same pixels
+    but for a few on object edges (rasterised from a frustum computed another way), and leaves the camera as it was."""
+    from rx200_learn.tasks.registry import make_task
+
+    w = SimWorld(SimConfig(obs_width=width, obs_height=height, obs_crop=True))
+    try:
+        w.reset(make_task("pick_and_sort", 1).sample_episode(np.random.default_rng(0)).layout, seed=0)
+        full = w.render_rgb()
+        img = w.render_observation()
+        assert img.shape == (height, width, 3) and img.flags["C_CONTIGUOUS"]
+        ref = w.render_observation_cropped()
+        diff = np.abs(img.astype(int) - ref).max(axis=-1)
+        assert (diff > 0).mean() < 0.01 and (diff > 8).mean() < 1e-3, f"{(diff > 0).sum()} pixels differ"
+        assert np.abs(np.roll(img, 1, axis=1).astype(int) - ref).mean() > 20 * np.abs(img.astype(int) - ref).mean()
+        np.testing.assert_array_equal(w.render_rgb(), full)  # the 1280x720 stream is unchanged
+        assert (w.model.cam_resolution[w._cam_id] == (1280, 720)).all()
+    finally:
+        w.close()
     w = SimWorld(SimConfig(obs_width=320, obs_height=240, obs_crop=True))
     try:
         from rx200_learn.sim.layout import Layout
 
         w.reset(Layout(), seed=0)
-        img = w.render_observation()
-        assert img.shape == (240, 320, 3) and img.flags["C_CONTIGUOUS"]
-        np.testing.assert_array_equal(img, w.render_rgb(427, 240)[:, 53:373])
         depth = w.render_observation_depth()
         assert depth.shape == (240, 320)
         # a world point lands on the same pixel through the crop's intrinsics as through the full render's, shifted

@@ -150,3 +150,43 @@ def test_a_one_frame_episode_merges_and_packs(tmp_path):
     ds = load(root, "local/s")
     assert ds.num_episodes == 3 and len(ds) == 8 and [r["seed"] for r in read_records(root)] == [1, 2, 3]
     assert float(ds[3]["observation.state"][0]) == 2.0  # the one-frame episode, in its place
+
+
+def test_a_slow_encoder_makes_the_recorder_wait_and_loses_no_frame(tmp_path, monkeypatch):
+    """Every episode's parquet rows equal its decoded video frames when the encoder is slower than the frames come
+    (LeRobot's default streaming encoder drops frames once its queue is full)."""
+    import time
+
+    import av
+    import pandas as pd
+
+    from rx200_learn.data import video
+
+    real = video.video_frame
+
+    def slow(*a):
+        time.sleep(0.12)  # longer than LeRobot's 0.1 s wait before it drops a frame
+        return real(*a)
+
+    monkeypatch.setattr(video, "QUEUE_FRAMES", 2)
+    monkeypatch.setattr(video, "video_frame", slow)
+    root = tmp_path / "ds"
+    s = _store(root)
+    for n in (12, 8):
+        for f in _frames(n, n):
+            s.add_frame(f)  # ~0.1 ms each: 1000x faster than the encoder
+        s.commit({"seed": n})
+    s.close()
+    rows = pd.concat(pd.read_parquet(p) for p in sorted(root.glob("data/*/*.parquet")))
+    episodes = pd.concat(pd.read_parquet(p) for p in sorted(root.glob("meta/episodes/*/*.parquet")))
+    key = "observation.images.overhead"
+    for _, ep in episodes.iterrows():
+        video_file = root / "videos" / key / f"chunk-{ep[f'videos/{key}/chunk_index']:03d}" / \
+            f"file-{ep[f'videos/{key}/file_index']:03d}.mp4"
+        t0, t1 = ep[f"videos/{key}/from_timestamp"], ep[f"videos/{key}/to_timestamp"]
+        with av.open(str(video_file)) as c:
+            stream = c.streams.video[0]
+            times = [float(f.pts * f.time_base) for f in c.decode(stream)]
+        decoded = sum(t0 - 1e-6 <= t < t1 - 1e-6 for t in times)
+        assert decoded == int((rows["episode_index"] == ep["episode_index"]).sum()) == ep["length"]
+    assert sorted(episodes["length"]) == [8, 12]
