@@ -275,7 +275,7 @@ class RX200Env(gym.Env):
         size = STREAM_SIZE
 
         def frames():
-            return w.render_rgb(*size), w.render_depth(*size, rng=self._perception_rng)
+            return w.render_rgbd(*size, rng=self._perception_rng)
         self.perception.observe(self._steps, w.joint_positions(), w.gripper_position(), frames)
 
     def truth_state(self) -> np.ndarray:

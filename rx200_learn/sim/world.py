@@ -451,6 +451,22 @@ class SimWorld:
         noisy = self.config.depth_noise if noise is None else noise
         return depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
 
+    def render_rgbd(self, width: int, height: int, rng: np.random.Generator | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(render_rgb(width, height), render_depth(width, height, rng=rng))`` from one render: the depth is read
+        from the colour pass's depth buffer (the same values as the depth pass, which renders the scene again)."""
+        r = self._renderer(width, height, depth=False)
+        r.update_scene(self.data, camera=self._cam_id)
+        rgb = r.render()
+        raw = np.empty((height, width), np.float32)
+        try:
+            mujoco.mjr_readPixels(None, raw, r._rect, r._mjr_context)  # the pass mujoco.Renderer just made
+        except AttributeError as exc:  # mujoco.Renderer's internals moved: render depth on its own
+            raise RuntimeError(f"this mujoco ({mujoco.__version__}) has no Renderer._rect/_mjr_context") from exc
+        z = _metric_depth(raw[::-1], self.model, r.scene.camera[0].orthographic).astype(np.float64) * 1000.0
+        noisy = self.config.depth_noise
+        return rgb, depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
+
     def block_states(self) -> list[BlockState]:
         """Ground-truth poses of the layout's blocks (success checks and tests only)."""
         out = []
@@ -481,13 +497,32 @@ class SimWorld:
         self.close()
 
 
+def _metric_depth(buffer: np.ndarray, model: mujoco.MjModel, orthographic: bool) -> np.ndarray:
+    """MuJoCo's depth buffer (reversed z, [0, 1]) as distance along the optical axis (m, float32), as
+    ``mujoco.Renderer`` converts it in depth mode."""
+    near = np.float32(model.vis.map.znear * model.stat.extent)
+    far = np.float32(model.vis.map.zfar * model.stat.extent)
+    z = buffer.astype(np.float64)
+    if orthographic:
+        return (far - z * (far - near)).astype(np.float32)
+    c = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
+    d = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
+    return (d / (z + c)).astype(np.float32)
+
+
 def depth_to_uint16(z_mm: np.ndarray, model: DepthNoise, rng: np.random.Generator | None) -> np.ndarray:
     """Apply the depth sensor model to true depth (mm): noise growing with z^2, dropouts on depth edges and at
-    random, out-of-range returns zeroed, rounded to uint16 mm. ``rng=None`` gives the noiseless depth."""
+    random, out-of-range returns zeroed, rounded to uint16 mm. ``rng=None`` gives the noiseless depth. (In place on
+    one float64 copy: fresh full-frame temporaries cost more than the arithmetic, 3x at 640x360.)"""
     z = np.array(z_mm, dtype=np.float64)
     valid = (z >= model.min_range) & (z <= model.max_range)
     if rng is not None:
-        z = z + rng.standard_normal(z.shape) * model.noise_at_1m * (z / 1000.0) ** 2
+        noise = rng.standard_normal(z.shape)
+        noise *= model.noise_at_1m
+        scale = np.divide(z, 1000.0)
+        scale *= scale
+        noise *= scale
+        z += noise
         jump = np.zeros(z.shape, bool)
         dzx = np.abs(np.diff(z_mm, axis=1)) > model.edge_jump
         dzy = np.abs(np.diff(z_mm, axis=0)) > model.edge_jump
@@ -497,5 +532,7 @@ def depth_to_uint16(z_mm: np.ndarray, model: DepthNoise, rng: np.random.Generato
         jump[:-1, :] |= dzy
         drop = (jump & (rng.random(z.shape) < model.edge_dropout)) | (rng.random(z.shape) < model.random_dropout)
         valid &= ~drop
-    out = np.where(valid, np.rint(z), 0.0)
-    return np.clip(out, 0, 65535).astype(np.uint16)
+    np.rint(z, out=z)
+    z[~valid] = 0.0
+    np.clip(z, 0.0, 65535.0, out=z)
+    return z.astype(np.uint16)
