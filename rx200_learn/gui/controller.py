@@ -559,11 +559,15 @@ class Controller:
         return {}
 
     # ------------------------------------------------------------------------------------------ page API
+    def keep_frames_coming(self) -> None:
+        """A page is looking: render camera frames for the next WATCH_SECONDS."""
+        self._watch_until = time.monotonic() + WATCH_SECONDS
+
     def state(self) -> dict:
         """Everything the page shows, as JSON-ready values (no arm access)."""
         rec = self.recorder.status()
+        self.keep_frames_coming()
         with self._lock:
-            self._watch_until = time.monotonic() + WATCH_SECONDS  # a page is looking: keep frames coming
             b = self.backend
             last = self._last_run.summary() if self._last_run is not None else None
             return {
@@ -596,8 +600,8 @@ class Controller:
         """Latest JPEG of a view (colour, depth, rectified) and its sequence number; None before the first."""
         if view not in VIEWS:
             raise GuiError(f"unknown view {view!r}; expected one of {list(VIEWS)}")
+        self.keep_frames_coming()
         with self._lock:
-            self._watch_until = time.monotonic() + WATCH_SECONDS
             return self._frames.get(view)
 
     def _calibrated(self) -> tuple[Calibration, np.ndarray]:

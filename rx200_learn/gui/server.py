@@ -1,9 +1,12 @@
 """The work of ``rx200-gui`` (its command line: ``rx200_learn.scripts.rx200_gui``): the Armlab paper's GUI as a web
 page, for the simulated and the real arm.
 
-Open the printed address in a browser. The HTTP server (stdlib ThreadingHTTPServer, one thread per request) only
+Open the printed address in a browser. The HTTP server (stdlib ThreadingHTTPServer, one thread per connection) only
 reads the controller's published state and queues work; the arm loop runs in its own thread. JSON API under /api
 (see ``Handler.routes``); errors come back as {"error": message} with a 4xx status.
+
+Load and bad clients: a listen backlog of ``BACKLOG`` connections; ``GET /api/state`` serves one encoded snapshot to
+every request for ``STATE_MAX_AGE_S`` (a POST's answer renews it).
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import threading
+import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -23,6 +27,8 @@ STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; 
           "style.css": "text/css; charset=utf-8"}
 MAX_BODY = 64 * 1024
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
+BACKLOG = 256  # connections waiting to be accepted (the stdlib's default, 5, refuses a busy page's polls)
+STATE_MAX_AGE_S = 0.05  # GET /api/state answers from a snapshot at most this old (the page polls every ~0.2 s)
 
 
 def _static(name: str) -> bytes:
@@ -37,6 +43,28 @@ def _number(q: dict, key: str) -> float:
     if not math.isfinite(v):
         raise GuiError(f"query parameter {key!r} must be finite")
     return v
+
+
+class StateSnapshot:
+    """GET /api/state's body, encoded once for every request within ``max_age_s`` (s); ``renew()`` after a POST
+    so that a GET answered after a POST's answer shows what the POST did."""
+
+    def __init__(self, max_age_s: float = STATE_MAX_AGE_S):
+        self.max_age_s = max_age_s
+        self._lock = threading.Lock()  # one request encodes; the others wait for its bytes instead of their own
+        self._body, self._t = b"", -math.inf
+
+    def body(self, controller: Controller) -> bytes:
+        controller.keep_frames_coming()  # a page is looking, even when it gets a snapshot
+        with self._lock:
+            if time.monotonic() - self._t >= self.max_age_s:
+                self._body = json.dumps(controller.state()).encode()
+                self._t = time.monotonic()
+            return self._body
+
+    def renew(self) -> None:
+        with self._lock:
+            self._t = -math.inf
 
 
 class Handler(BaseHTTPRequestHandler):
@@ -100,7 +128,7 @@ class Handler(BaseHTTPRequestHandler):
                 return self._error(404, f"no static file {name!r}")
             return self._send(200, _static(name), STATIC[name])
         if path == "/api/state":
-            return self._json(c.state())
+            return self._send(200, self.server.snapshot.body(c), "application/json")
         if path.startswith("/api/frame/") and path.endswith(".jpg"):
             view = path[len("/api/frame/"):-4]
             got = c.frame(view)
@@ -118,7 +146,10 @@ class Handler(BaseHTTPRequestHandler):
 
     # ------------------------------------------------------------------------------------------ POST
     def do_POST(self) -> None:  # noqa: N802
-        self._guarded(self._post)
+        try:
+            self._guarded(self._post)
+        finally:
+            self.server.snapshot.renew()
 
     def _check_host(self) -> None:
         """On a loopback address, only requests addressed to a loopback name (no DNS-rebinding site can post)."""
@@ -195,13 +226,22 @@ class Handler(BaseHTTPRequestHandler):
         return self._json(result if result is not None else {"ok": True})
 
 
-def make_server(controller: Controller | None, host: str, port: int) -> ThreadingHTTPServer:
+class PanelServer(ThreadingHTTPServer):
+    """The panel's HTTP server: a thread per connection, a deep listen backlog, the state snapshot."""
+
+    request_queue_size = BACKLOG
+    daemon_threads = True
+
+    def __init__(self, address: tuple[str, int], handler: type[Handler]):
+        super().__init__(address, handler)
+        self.snapshot = StateSnapshot()
+
+
+def make_server(controller: Controller | None, host: str, port: int) -> PanelServer:
     """An HTTP server bound to (host, port) serving the panel of ``controller`` (port 0: a free one; the controller
     may be set later as ``server.RequestHandlerClass.controller``)."""
     handler = type("PanelHandler", (Handler,), {"controller": controller})
-    server = ThreadingHTTPServer((host, port), handler)
-    server.daemon_threads = True
-    return server
+    return PanelServer((host, port), handler)
 
 
 class Panel:
