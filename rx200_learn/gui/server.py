@@ -6,7 +6,8 @@ reads the controller's published state and queues work; the arm loop runs in its
 (see ``Handler.routes``); errors come back as {"error": message} with a 4xx status.
 
 Load and bad clients: a listen backlog of ``BACKLOG`` connections; ``GET /api/state`` serves one encoded snapshot to
-every request for ``STATE_MAX_AGE_S`` (a POST's answer renews it).
+every request for ``STATE_MAX_AGE_S`` (a POST's answer renews it); a connection that sends nothing, or less body
+than its Content-Length, is dropped after ``REQUEST_TIMEOUT_S``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; 
 MAX_BODY = 64 * 1024
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 BACKLOG = 256  # connections waiting to be accepted (the stdlib's default, 5, refuses a busy page's polls)
+REQUEST_TIMEOUT_S = 10.0  # a connection silent this long (no request, or a body cut short) is dropped
 STATE_MAX_AGE_S = 0.05  # GET /api/state answers from a snapshot at most this old (the page polls every ~0.2 s)
 
 
@@ -75,6 +77,7 @@ class Handler(BaseHTTPRequestHandler):
     controller: Controller  # set on the subclass made by make_server
     server_version = "rx200-gui/0.1"
     protocol_version = "HTTP/1.1"
+    timeout = REQUEST_TIMEOUT_S  # s, on every read and write of the connection (StreamRequestHandler)
 
     def log_message(self, format, *args):  # noqa: A002  (quiet: the page polls several times a second)
         pass
@@ -102,8 +105,11 @@ class Handler(BaseHTTPRequestHandler):
             self._error(exc.status, str(exc))
         except (RX200Error, ValueError) as exc:
             self._error(HTTPStatus.BAD_REQUEST, str(exc))
+        except TimeoutError:  # the body stopped short of its Content-Length for REQUEST_TIMEOUT_S
+            self.close_connection = True
+            self._error(HTTPStatus.REQUEST_TIMEOUT, f"the request body did not arrive within {self.timeout:g} s")
         except (BrokenPipeError, ConnectionResetError):
-            pass
+            self.close_connection = True
         except Exception as exc:  # noqa: BLE001  (a bug must answer 500 with the reason, not drop the connection)
             import traceback
 
@@ -170,6 +176,8 @@ class Handler(BaseHTTPRequestHandler):
         if n > MAX_BODY:
             raise GuiError(f"request body too large ({n} bytes)")
         raw = self.rfile.read(n) if n else b""
+        if len(raw) < n:
+            raise GuiError(f"the request body ended after {len(raw)} of its {n} bytes")
         if not raw.strip():
             return {}
         try:
@@ -237,10 +245,12 @@ class PanelServer(ThreadingHTTPServer):
         self.snapshot = StateSnapshot()
 
 
-def make_server(controller: Controller | None, host: str, port: int) -> PanelServer:
+def make_server(controller: Controller | None, host: str, port: int,
+                timeout_s: float = REQUEST_TIMEOUT_S) -> PanelServer:
     """An HTTP server bound to (host, port) serving the panel of ``controller`` (port 0: a free one; the controller
-    may be set later as ``server.RequestHandlerClass.controller``)."""
-    handler = type("PanelHandler", (Handler,), {"controller": controller})
+    may be set later as ``server.RequestHandlerClass.controller``); ``timeout_s``: how long (s) a connection may
+    stay silent."""
+    handler = type("PanelHandler", (Handler,), {"controller": controller, "timeout": timeout_s})
     return PanelServer((host, port), handler)
 
 
