@@ -7,7 +7,8 @@ reads the controller's published state and queues work; the arm loop runs in its
 
 Load and bad clients: a listen backlog of ``BACKLOG`` connections; ``GET /api/state`` serves one encoded snapshot to
 every request for ``STATE_MAX_AGE_S`` (a POST's answer renews it); a connection that sends nothing, or less body
-than its Content-Length, is dropped after ``REQUEST_TIMEOUT_S``.
+than its Content-Length, is dropped after ``REQUEST_TIMEOUT_S``. POSTs are taken only from the panel's own page:
+a loopback Host on a loopback address, and the browser's Origin / Sec-Fetch-Site headers, when sent, naming it.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
-from urllib.parse import parse_qs, urlparse
+from urllib.parse import parse_qs, urlparse, urlsplit
 
 from rx200_learn.errors import RX200Error
 from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
@@ -31,6 +32,7 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 BACKLOG = 256  # connections waiting to be accepted (the stdlib's default, 5, refuses a busy page's polls)
 REQUEST_TIMEOUT_S = 10.0  # a connection silent this long (no request, or a body cut short) is dropped
 STATE_MAX_AGE_S = 0.05  # GET /api/state answers from a snapshot at most this old (the page polls every ~0.2 s)
+SAME_ORIGIN_FETCH = ("same-origin", "none")  # Sec-Fetch-Site values of the panel's own page (none: typed, bookmark)
 
 
 def _static(name: str) -> bytes:
@@ -45,6 +47,15 @@ def _number(q: dict, key: str) -> float:
     if not math.isfinite(v):
         raise GuiError(f"query parameter {key!r} must be finite")
     return v
+
+
+def _origin(url: str) -> tuple[str, str, int] | None:
+    """(scheme, host, port) of an origin ('http://[::1]:8000' -> ('http', '::1', 8000)); None if it is not one."""
+    try:
+        parts = urlsplit(url.strip())
+        return parts.scheme.lower(), parts.hostname or "", parts.port or 80
+    except ValueError:  # a port that is not a number in 0..65535
+        return None
 
 
 class StateSnapshot:
@@ -166,6 +177,23 @@ class Handler(BaseHTTPRequestHandler):
         if host not in LOOPBACK:
             raise GuiError(f"the panel on {bound} answers requests to localhost only, not to {host!r}", 403)
 
+    def _check_origin(self) -> None:
+        """A browser names the page a request comes from: Origin (scheme://host:port) and Sec-Fetch-Site. When
+        sent, they must name this panel's own page, so no other page or site (another port on localhost
+        included) can move the arm, whatever the request looks like."""
+        bound, port = self.server.server_address[:2]
+        host = self.headers.get("Host")
+        own = ("http", (urlsplit("//" + host).hostname or "") if host else bound, port)
+        origin = self.headers.get("Origin")
+        if origin is not None and _origin(origin) != own:
+            shown = f"[{own[1]}]" if ":" in own[1] else own[1]
+            raise GuiError(f"POSTs are taken from the panel's own page only (http://{shown}:{port}), not from "
+                           f"Origin {origin!r}", 403)
+        site = self.headers.get("Sec-Fetch-Site")
+        if site is not None and site.strip().lower() not in SAME_ORIGIN_FETCH:
+            raise GuiError(f"POSTs are taken from the panel's own page only, not from a {site!r} one "
+                           "(Sec-Fetch-Site)", 403)
+
     def _body(self) -> dict:
         ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
         if ctype != "application/json":
@@ -190,8 +218,12 @@ class Handler(BaseHTTPRequestHandler):
 
     def _post(self) -> None:
         path = urlparse(self.path).path
+        keep = self.close_connection
+        self.close_connection = True  # until the body is read: an error answered before would leave it unread
         self._check_host()
+        self._check_origin()
         body = self._body()
+        self.close_connection = keep
         c = self.controller
 
         def need(key):

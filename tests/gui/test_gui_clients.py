@@ -1,5 +1,5 @@
-"""The control panel under load and against careless clients: the state snapshot, the listen backlog, and
-connections that send nothing or less body than they announce."""
+"""The control panel against careless and hostile clients: the state snapshot and the listen backlog, connections
+that send nothing or less body than they announce, and POSTs from other origins."""
 
 from __future__ import annotations
 
@@ -73,3 +73,43 @@ def test_silent_and_short_bodied_clients_are_dropped(client, quick_server):
     finally:
         silent.close()
         short.close()
+
+
+# ------------------------------------------------------------------------------------------------ origins
+def _request(client, path: str, body: dict, **headers) -> tuple[int, dict]:
+    req = urllib.request.Request(client.url + path, json.dumps(body).encode(),
+                                 {"Content-Type": "application/json", **headers})
+    return client._do(req)
+
+
+
+def test_posts_from_another_origin_are_refused_and_the_arm_stays(client, panel):
+    client.wait_idle()
+    port = panel.server.server_address[1]
+    before = client.state()
+    foreign = [{"Origin": "http://evil.example"}, {"Origin": f"http://evil.example:{port}"},
+               {"Origin": "http://127.0.0.1:1"},  # another service on this machine
+               {"Origin": f"https://127.0.0.1:{port}"}, {"Origin": "null"}, {"Origin": "http://127.0.0.1:port"},
+               {"Sec-Fetch-Site": "cross-site"}, {"Sec-Fetch-Site": "same-site"},
+               {"Origin": f"http://127.0.0.1:{port}", "Sec-Fetch-Site": "cross-site"}]
+    for headers in foreign:
+        status, err = _request(client, "/api/joints", {"deg": [40, -10, 10, 30, 0]}, **headers)
+        assert status == 403 and "own page" in err["error"], (headers, status, err)
+        s = client.state()
+        assert s["busy"] is None and s["last_run"] == before["last_run"], headers  # nothing was queued
+    assert client.state()["arm"]["target_deg"] == before["arm"]["target_deg"]
+
+
+@pytest.mark.parametrize("headers", [{}, {"Origin": "http://127.0.0.1:{port}"},
+                                     {"Origin": "http://127.0.0.1:{port}", "Sec-Fetch-Site": "same-origin"},
+                                     {"Sec-Fetch-Site": "none"}],
+                         ids=["no-origin", "own-origin", "own-origin-same-origin", "typed"])
+def test_posts_from_the_panels_own_page_move_the_arm(client, panel, headers):
+    port = panel.server.server_address[1]
+    client.wait_idle()
+    goal = [20.0, -10.0, 10.0, 30.0, 0.0] if client.state()["arm"]["target_deg"][0] < 10 else [0.0] * 5
+    status, plan = _request(client, "/api/joints", {"deg": goal},
+                            **{k: v.format(port=port) for k, v in headers.items()})
+    assert status == 200, plan
+    s = client.wait_idle()
+    assert s["last_run"]["name"] == "move joints" and abs(s["arm"]["q_deg"][0] - goal[0]) < 1.5
