@@ -785,10 +785,12 @@ class Controller:
             raise GuiError(f"unknown task {task!r}; expected one of {task_names()}")
         try:
             level, seed = int(level), int(seed)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: int(Infinity)
             raise GuiError(f"level and seed must be integers, got {level!r}, {seed!r}") from exc
         if level not in LEVELS:
             raise GuiError(f"level must be one of {list(LEVELS)}, got {level}")
+        if seed < 0:
+            raise GuiError(f"seed must be 0 or more, got {seed}")
         return task, level, seed
 
     def reset_scene(self, task: str, level, seed) -> dict:

@@ -3,7 +3,7 @@ page, for the simulated and the real arm.
 
 Open the printed address in a browser. The HTTP server (stdlib ThreadingHTTPServer, one thread per connection) only
 reads the controller's published state and queues work; the arm loop runs in its own thread. JSON API under /api
-(see ``Handler.routes``); errors come back as {"error": message} with a 4xx status.
+(see ``Handler.routes``); errors come back as {"error": message} with a 4xx status, malformed requests included.
 
 Load and bad clients: a listen backlog of ``BACKLOG`` connections; ``GET /api/state`` serves one encoded snapshot to
 every request for ``STATE_MAX_AGE_S`` (a POST's answer renews it); a connection that sends nothing, or less body
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import threading
 import time
 from http import HTTPStatus
@@ -94,11 +95,15 @@ class Handler(BaseHTTPRequestHandler):
         pass
 
     # --------------------------------------------------------------------------------------- responses
-    def _send(self, status: int, body: bytes, ctype: str, cache: bool = False) -> None:
+    def _send(self, status: int, body: bytes, ctype: str, cache: bool = False, headers: tuple = ()) -> None:
         self.send_response(status)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
         self.send_header("Cache-Control", "max-age=60" if cache else "no-store")
+        for key, value in headers:
+            self.send_header(key, value)
+        if self.close_connection:
+            self.send_header("Connection", "close")
         self.end_headers()
         if self.command != "HEAD":
             self.wfile.write(body)
@@ -108,6 +113,26 @@ class Handler(BaseHTTPRequestHandler):
 
     def _error(self, status: int, message: str) -> None:
         self._json({"error": message}, status)
+
+    def send_error(self, code: int, message: str | None = None, explain: str | None = None) -> None:
+        """What the stdlib's request parser refuses (request line, headers, method), answered as our own errors:
+        JSON, a status line even when the request line looked like HTTP/0.9, and a 4xx (an unknown method is 405,
+        an HTTP/2+ request line 400), then the connection is closed."""
+        code = {HTTPStatus.NOT_IMPLEMENTED: HTTPStatus.METHOD_NOT_ALLOWED,
+                HTTPStatus.HTTP_VERSION_NOT_SUPPORTED: HTTPStatus.BAD_REQUEST}.get(code, code)
+        self.request_version = "HTTP/1.0" if self.request_version == "HTTP/0.9" else self.request_version
+        self.close_connection = True
+        text = message or HTTPStatus(code).phrase
+        body = json.dumps({"error": f"{text}: {explain}" if explain else text}).encode()
+        allow = (("Allow", "GET, HEAD, POST"),) if code == HTTPStatus.METHOD_NOT_ALLOWED else ()
+        self._send(code, body, "application/json", headers=allow)
+
+    def parse_request(self) -> bool:
+        if len(self.raw_requestline.split()) == 2:  # HTTP/0.9 ('GET /' alone): refused before headers are awaited
+            self.command, self.requestline, self.request_version = None, "", "HTTP/1.0"
+            self.send_error(HTTPStatus.BAD_REQUEST, "HTTP/0.9 requests are not served; send HTTP/1.0 or 1.1")
+            return False
+        return super().parse_request()
 
     def _guarded(self, fn) -> None:
         try:
@@ -129,6 +154,8 @@ class Handler(BaseHTTPRequestHandler):
 
     # ------------------------------------------------------------------------------------------- GET
     def do_GET(self) -> None:  # noqa: N802
+        if self.headers.get("Content-Length", "0") != "0" or "Transfer-Encoding" in self.headers:
+            self.close_connection = True  # a body we do not read must not be parsed as the next request
         self._guarded(self._get)
 
     do_HEAD = do_GET
@@ -194,15 +221,25 @@ class Handler(BaseHTTPRequestHandler):
             raise GuiError(f"POSTs are taken from the panel's own page only, not from a {site!r} one "
                            "(Sec-Fetch-Site)", 403)
 
+    def _length(self) -> int:
+        """The body's Content-Length (bytes): one plain decimal number, at most MAX_BODY; no chunked bodies."""
+        if "Transfer-Encoding" in self.headers:
+            raise GuiError("POST bodies need a Content-Length (Transfer-Encoding is not supported)", 411)
+        values = self.headers.get_all("Content-Length") or ["0"]
+        if len(values) > 1 or not re.fullmatch(r"[0-9]{1,12}", values[0].strip()):
+            raise GuiError(f"Content-Length must be one whole number of bytes, got {', '.join(values)!r}")
+        n = int(values[0])
+        if n > MAX_BODY:
+            raise GuiError(f"request body too large ({n} bytes)", 413)
+        return n
+
     def _body(self) -> dict:
         ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
         if ctype != "application/json":
             # a cross-site form post cannot send this type without a CORS preflight (which is never answered): no
             # other web page the browser has open can move the arm
             raise GuiError(f"POST bodies must be Content-Type: application/json, got {ctype or 'none'!r}", 415)
-        n = int(self.headers.get("Content-Length") or 0)
-        if n > MAX_BODY:
-            raise GuiError(f"request body too large ({n} bytes)")
+        n = self._length()
         raw = self.rfile.read(n) if n else b""
         if len(raw) < n:
             raise GuiError(f"the request body ended after {len(raw)} of its {n} bytes")
@@ -210,7 +247,7 @@ class Handler(BaseHTTPRequestHandler):
             return {}
         try:
             body = json.loads(raw)
-        except json.JSONDecodeError as exc:
+        except (ValueError, RecursionError) as exc:  # not JSON, not UTF-8, too deeply nested, a 5000-digit number
             raise GuiError(f"the request body is not JSON: {exc}") from exc
         if not isinstance(body, dict):
             raise GuiError("the request body must be a JSON object")
@@ -259,7 +296,7 @@ class Handler(BaseHTTPRequestHandler):
             return self._error(404, f"no such action {path!r}")
         try:
             result = fn()
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: float(10**400), int(Infinity)
             if isinstance(exc, RX200Error):
                 raise
             raise GuiError(f"{path}: bad value in the request: {exc}") from exc

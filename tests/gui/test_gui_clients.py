@@ -1,5 +1,6 @@
-"""The control panel against careless and hostile clients: the state snapshot and the listen backlog, connections
-that send nothing or less body than they announce, and POSTs from other origins."""
+"""The control panel against careless and hostile clients: POSTs from other origins, connections that send nothing
+or less body than they announce, and a table of malformed requests (every one answered with a 4xx and a JSON
+error, never a 500 or a traceback). The panel here is never calibrated."""
 
 from __future__ import annotations
 
@@ -113,3 +114,127 @@ def test_posts_from_the_panels_own_page_move_the_arm(client, panel, headers):
     assert status == 200, plan
     s = client.wait_idle()
     assert s["last_run"]["name"] == "move joints" and abs(s["arm"]["q_deg"][0] - goal[0]) < 1.5
+
+
+# ------------------------------------------------------------------------------------------ malformed requests
+def _exchange(url: str, raw: bytes) -> tuple[int, dict[str, str], bytes]:
+    """Send raw bytes on a fresh connection; the answer's status, headers (lower-case names) and body."""
+    host, port = url.removeprefix("http://").rsplit(":", 1)
+    with socket.create_connection((host, int(port)), timeout=SOCKET_TIMEOUT_S) as s:
+        s.sendall(raw)
+        data = b""
+        while b"\r\n\r\n" not in data:
+            chunk = s.recv(65536)
+            assert chunk, f"the connection closed without an answer: {data!r}"
+            data += chunk
+        head, _, body = data.partition(b"\r\n\r\n")
+        lines = head.decode("latin-1").split("\r\n")
+        headers = {k.strip().lower(): v.strip() for k, v in (x.split(":", 1) for x in lines[1:])}
+        while len(body) < int(headers.get("content-length", 0)):
+            chunk = s.recv(65536)
+            assert chunk, "the connection closed in the middle of the body"
+            body += chunk
+    return int(lines[0].split()[1]), headers, body
+
+
+def _post(path: str, body: bytes, extra: str = "", ctype: str = "application/json") -> bytes:
+    return (f"POST {path} HTTP/1.1\r\nHost: {{host}}\r\nContent-Type: {ctype}\r\nContent-Length: {len(body)}\r\n"
+            f"{extra}Connection: close\r\n\r\n").encode() + body
+
+
+def _post_json(path: str, obj) -> bytes:
+    return _post(path, obj if isinstance(obj, bytes) else json.dumps(obj).encode())
+
+
+def _get(target: str, extra: str = "") -> bytes:
+    return f"GET {target} HTTP/1.1\r\nHost: {{host}}\r\n{extra}Connection: close\r\n\r\n".encode()
+
+
+MALFORMED = {
+    # bodies that are not JSON objects
+    "not JSON": (_post_json("/api/joints", b"{not json"), 400),
+    "JSON array": (_post_json("/api/joints", b"[1, 2]"), 400),
+    "JSON string": (_post_json("/api/gripper", b'"open"'), 400),
+    "not UTF-8": (_post_json("/api/joints", b"\xff\xfe\xfd{"), 400),
+    "nested 20000 deep": (_post_json("/api/joints", b"[" * 20000 + b"]" * 20000), 400),
+    "5000-digit number": (_post_json("/api/joints", b'{"deg": ' + b"1" * 5000 + b"}"), 400),
+    # wrong types and values
+    "joints a string": (_post_json("/api/joints", {"deg": "x"}), 400),
+    "joints an object": (_post_json("/api/joints", {"deg": {"a": 1}}), 400),
+    "joints nested": (_post_json("/api/joints", {"deg": [[1, 2, 3, 4, 5]]}), 400),
+    "joints too large for a float": (_post_json("/api/joints", {"deg": [10**400] * 5}), 400),
+    "joints NaN": (_post_json("/api/joints", b'{"deg": [NaN, 0, 0, 0, 0]}'), 400),
+    "click u a string": (_post_json("/api/click", {"u": "a", "v": 1}), 400),
+    "click u null": (_post_json("/api/click", {"u": None, "v": 1}), 400),
+    "click u too large for a float": (_post_json("/api/click", {"u": 10**400, "v": 1}), 400),
+    "gripper open a string": (_post_json("/api/gripper", {"open": "yes"}), 400),
+    "torque on a number": (_post_json("/api/torque", {"on": 1}), 400),
+    "backend name a number": (_post_json("/api/backend", {"name": 5}), 400),
+    "task a list": (_post_json("/api/task", {"task": ["click_to_grab"]}), 400),
+    "task an object": (_post_json("/api/scene", {"task": {"a": 1}}), 400),
+    "level a word": (_post_json("/api/scene", {"task": "click_to_grab", "level": "two"}), 400),
+    "level infinite": (_post_json("/api/scene", b'{"task": "click_to_grab", "level": Infinity}'), 400),
+    "seed a list": (_post_json("/api/task", {"task": "click_to_grab", "seed": [1]}), 400),
+    "seed negative": (_post_json("/api/scene", {"task": "click_to_grab", "level": 1, "seed": -1}), 400),
+    "episodes a word": (_post_json("/api/record", {"task": "click_to_grab", "episodes": "x"}), 400),
+    # missing fields
+    **{f"{path} without {key}": (_post_json(path, {}), 400) for path, key in (
+        ("/api/joints", "deg"), ("/api/gripper", "open"), ("/api/torque", "on"), ("/api/backend", "name"),
+        ("/api/task", "task"), ("/api/scene", "task"), ("/api/record", "task"), ("/api/click", "u"))},
+    # paths
+    "POST to no action": (_post_json("/api/nope", {}), 404),
+    "GET no page": (_get("/api/nope"), 404),
+    "static file outside": (_get("/static/../server.py"), 404),
+    "NUL in the path": (_get("/%00"), 404),
+    "asterisk": (_get("*"), 404),
+    "absolute URL to no page": (_get("http://127.0.0.1/api/nope"), 404),
+    "unknown view": (_get("/api/frame/side.jpg"), 400),
+    "empty view": (_get("/api/frame/.jpg"), 400),
+    "unknown plot": (_get("/api/plot/pie.png"), 400),
+    "request line too long": (_get("/" + "a" * 70000), 414),
+    # query strings
+    "world u a word": (_get("/api/world?u=abc&v=1"), 400),
+    "world u infinite": (_get("/api/world?u=1e999&v=1"), 400),
+    "world u not UTF-8": (_get("/api/world?u=%ff&v=1"), 400),
+    "world query of punctuation": (_get("/api/world?%%%&&=="), 400),
+    "world v missing": (_get("/api/world?u=1"), 400),
+    "world bad view, uncalibrated": (_get("/api/world?u=1&v=1&view=%00"), 409),
+    # Content-Length and Content-Type
+    "Content-Length a word": (_post("/api/sleep", b"{}").replace(b"Content-Length: 2", b"Content-Length: abc"), 400),
+    "Content-Length -1": (_post("/api/sleep", b"{}").replace(b"Content-Length: 2", b"Content-Length: -1"), 400),
+    "Content-Length -5": (_post("/api/sleep", b"{}").replace(b"Content-Length: 2", b"Content-Length: -5"), 400),
+    "Content-Length 1e3": (_post("/api/sleep", b"{}").replace(b"Content-Length: 2", b"Content-Length: 1e3"), 400),
+    "Content-Length twice": (_post("/api/sleep", b"{}", "Content-Length: 2\r\n"), 400),
+    "Content-Length too large": (_post("/api/sleep", b"{}").replace(b"Content-Length: 2",
+                                                                    b"Content-Length: 1000000"), 413),
+    "chunked body": (b"POST /api/sleep HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/json\r\n"
+                     b"Transfer-Encoding: chunked\r\n\r\n2\r\n{}\r\n0\r\n\r\n", 411),
+    "no Content-Type": (_post("/api/sleep", b"{}", ctype=""), 415),
+    "form post": (_post("/api/sleep", b"a=1", ctype="application/x-www-form-urlencoded"), 415),
+    # request lines and headers that are not HTTP/1.x
+    "HTTP/0.9 GET": (b"GET /\r\n", 400),
+    "HTTP/0.9 POST": (b"POST /api/sleep\r\n", 400),
+    "one word": (b"HELLO\r\n\r\n", 400),
+    "four words": (b"GET / HTTP/1.1 extra\r\n\r\n", 400),
+    "HTTP/2.0 as text": (b"GET / HTTP/2.0\r\n\r\n", 400),
+    "not a version": (b"GET / FOO/1.1\r\n\r\n", 400),
+    "TLS hello": (b"\x16\x03\x01\x00\xa5\x01\x00\x00\xa1\x03\x03" + bytes(range(32)) + b"\r\n\r\n", 400),
+    "binary line": (bytes(range(1, 10)) + b"\xff\xfe\r\n\r\n", 400),
+    "PUT": (b"PUT /api/state HTTP/1.1\r\nHost: {host}\r\nContent-Length: 0\r\n\r\n", 405),
+    "DELETE": (b"DELETE /api/teach HTTP/1.1\r\nHost: {host}\r\n\r\n", 405),
+    "OPTIONS preflight": (b"OPTIONS /api/joints HTTP/1.1\r\nHost: {host}\r\nOrigin: http://evil.example\r\n"
+                          b"Access-Control-Request-Method: POST\r\n\r\n", 405),
+    "made-up method": (b"BREW /pot HTTP/1.1\r\nHost: {host}\r\n\r\n", 405),
+    "header line too long": (_get("/api/state", "X-Long: " + "a" * 70000 + "\r\n"), 431),
+    "too many headers": (_get("/api/state", "".join(f"X-{i}: 1\r\n" for i in range(120))), 431),
+}
+
+
+@pytest.mark.parametrize("name", list(MALFORMED))
+def test_malformed_requests_get_a_4xx_json_error(panel, capfd, name):
+    raw, expected = MALFORMED[name]
+    host, port = panel.server.server_address[:2]
+    status, headers, body = _exchange(panel.url, raw.replace(b"{host}", f"{host}:{port}".encode()))
+    assert status == expected, (status, body[:300])
+    assert headers["content-type"] == "application/json" and "error" in json.loads(body)
+    assert "Traceback" not in capfd.readouterr().err
