@@ -1,0 +1,158 @@
+"""Control-panel load benchmark -> JSON: ``--clients`` simultaneous ``GET /api/state`` on loopback while the arm
+moves (rx200-gui on the sim, in its own process, calibrated): how many were answered, latency percentiles (ms),
+errors, and the machine's load average before and after.
+
+    python benchmarks/panel_load.py --output=benchmarks/results/panel/panel_load.json
+
+Each of ``--rounds`` rounds waits for the arm to be still, sends it to the other of two poses (``POST /api/joints``),
+then opens ``--clients`` connections at once (asyncio in one thread, so the client costs little CPU) and sends one
+GET on each. A request's latency runs from its connect to the last byte of the answer, so time spent waiting in
+the listen backlog counts. Bounded: every request has ``--timeout_s``, so a run takes at most the panel's start,
+the calibration and ``rounds x (timeout_s + 60 s for the arm to come to rest)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import platform
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import urllib.request
+
+from _results import write_result
+
+POSES_DEG = ([60.0, -20.0, 10.0, 30.0, 0.0], [-60.0, -10.0, 20.0, 40.0, 30.0])  # the arm swings between these
+
+
+def start_panel(args, out_dir: str) -> tuple[subprocess.Popen, str]:
+    """rx200-gui on the sim on a free loopback port; returns the process and its URL."""
+    cmd = [sys.executable, "-m", "rx200_learn.scripts.rx200_gui", "--host=127.0.0.1", "--port=0",
+           f"--camera_width={args.width}", f"--camera_height={args.height}", f"--output_dir={out_dir}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    line = [""]
+    reader = threading.Thread(target=lambda: line.__setitem__(0, proc.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(args.start_timeout_s)
+    m = re.search(r"open (http://127\.0\.0\.1:\d+)/", line[0])
+    if not m:
+        proc.kill()
+        raise SystemExit(f"rx200-gui did not start within {args.start_timeout_s:.0f} s: {line[0]!r}")
+    return proc, m.group(1)
+
+
+def post(url: str, path: str, body: dict, timeout_s: float) -> dict:
+    req = urllib.request.Request(url + path, json.dumps(body).encode(), {"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=timeout_s) as r:
+        return json.loads(r.read())
+
+
+def wait_idle(url: str, timeout_s: float) -> None:
+    """Poll the panel until the arm has finished its move (bounded by ``timeout_s``)."""
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        with urllib.request.urlopen(url + "/api/state", timeout=timeout_s) as r:
+            if json.loads(r.read())["busy"] is None:
+                return
+        time.sleep(0.1)
+    raise SystemExit(f"the arm was still moving after {timeout_s:.0f} s")
+
+
+async def one_get(host: str, port: int, timeout_s: float) -> dict:
+    """One GET /api/state on its own connection: latency (ms), status, whether the arm was busy, or the error."""
+    t0 = time.perf_counter()
+    try:
+        async with asyncio.timeout(timeout_s):
+            reader, writer = await asyncio.open_connection(host, port)
+            writer.write(f"GET /api/state HTTP/1.1\r\nHost: {host}:{port}\r\nConnection: close\r\n\r\n".encode())
+            await writer.drain()
+            raw = await reader.read()
+            writer.close()
+    except (TimeoutError, OSError) as exc:
+        return {"ms": 1000 * (time.perf_counter() - t0), "error": type(exc).__name__}
+    ms = 1000 * (time.perf_counter() - t0)
+    head, _, body = raw.partition(b"\r\n\r\n")
+    status = int(head.split(b" ", 2)[1]) if head.startswith(b"HTTP/") else 0
+    if status != 200:
+        return {"ms": ms, "error": f"status {status}"}
+    return {"ms": ms, "busy": json.loads(body)["busy"] is not None}
+
+
+async def one_round(host: str, port: int, clients: int, timeout_s: float) -> list[dict]:
+    return await asyncio.gather(*(one_get(host, port, timeout_s) for _ in range(clients)))
+
+
+def percentile(xs: list[float], p: float) -> float:
+    """The p-th percentile (0..100) by nearest rank."""
+    xs = sorted(xs)
+    return xs[max(0, min(len(xs) - 1, round(p / 100 * len(xs) + 0.5) - 1))]
+
+
+def summary(results: list[dict]) -> dict:
+    """Answered count, errors by kind, latency percentiles (ms) of the answered requests."""
+    ok = [r["ms"] for r in results if "error" not in r]
+    errors: dict[str, int] = {}
+    for r in results:
+        if "error" in r:
+            errors[r["error"]] = errors.get(r["error"], 0) + 1
+    out = {"requests": len(results), "answered": len(ok), "errors": errors,
+           "answered_while_the_arm_moved": sum(bool(r.get("busy")) for r in results)}
+    if ok:
+        out["latency_ms"] = {f"p{p}": round(percentile(ok, p), 1) for p in (50, 90, 99)} | \
+            {"max": round(max(ok), 1)}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--output", default="outputs/benchmarks/panel_load.json")
+    ap.add_argument("--clients", type=int, default=200, help="simultaneous connections per round")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--timeout_s", type=float, default=30.0, help="per request (connect to last byte)")
+    ap.add_argument("--width", type=int, default=1280, help="the panel's camera frames (px), rx200-gui's default")
+    ap.add_argument("--height", type=int, default=720)
+    ap.add_argument("--start_timeout_s", type=float, default=180.0)
+    args = ap.parse_args(argv)
+    if not (1 <= args.clients <= 1000 and 1 <= args.rounds <= 20 and 0 < args.timeout_s <= 120):
+        ap.error("--clients must be in 1..1000, --rounds in 1..20 and --timeout_s in (0, 120]")
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix="rx200-panel-load-") as tmp:
+        proc, url = start_panel(args, tmp)
+        host, port = url.removeprefix("http://").rsplit(":", 1)
+        try:
+            post(url, "/api/calibrate", {}, 60)
+            results, t0 = [], time.perf_counter()
+            for i in range(args.rounds):
+                wait_idle(url, 60)
+                post(url, "/api/joints", {"deg": POSES_DEG[i % 2]}, 30)
+                results += asyncio.run(one_round(host, int(port), args.clients, args.timeout_s))
+            wall = time.perf_counter() - t0
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    result = {
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+                    "load_average_before": [round(x, 2) for x in load0],
+                    "load_average_after": [round(x, 2) for x in os.getloadavg()]},
+        "setup": {"clients": args.clients, "rounds": args.rounds, "timeout_s": args.timeout_s,
+                  "camera": [args.width, args.height], "backend": "sim", "calibrated": True,
+                  "client": "asyncio, one connection per request (Connection: close), same machine"},
+        "wall_seconds": round(wall, 2),
+        **summary(results),
+    }
+    write_result(result, args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
