@@ -190,10 +190,7 @@ class Handler(BaseHTTPRequestHandler):
 
     # ------------------------------------------------------------------------------------------ POST
     def do_POST(self) -> None:  # noqa: N802
-        try:
-            self._guarded(self._post)
-        finally:
-            self.server.snapshot.renew()
+        self._guarded(self._post)
 
     def _check_host(self) -> None:
         """On a loopback address, only requests addressed to a loopback name (no DNS-rebinding site can post)."""
@@ -300,6 +297,8 @@ class Handler(BaseHTTPRequestHandler):
             if isinstance(exc, RX200Error):
                 raise
             raise GuiError(f"{path}: bad value in the request: {exc}") from exc
+        finally:
+            self.server.snapshot.renew()  # before the answer, so a GET sent after it sees what this POST did
         return self._json(result if result is not None else {"ok": True})
 
 
