@@ -203,16 +203,15 @@ class Handler(BaseHTTPRequestHandler):
 
     def _check_origin(self) -> None:
         """A browser names the page a request comes from: Origin (scheme://host:port) and Sec-Fetch-Site. When
-        sent, they must name this panel's own page, so no other page or site (another port on localhost
-        included) can move the arm, whatever the request looks like."""
+        sent, they must name this panel's page as the browser addressed it (http:// + Host, so an SSH tunnel's
+        port works), so no other page or site (another port on localhost included) can move the arm, whatever
+        the request looks like."""
         bound, port = self.server.server_address[:2]
-        host = self.headers.get("Host")
-        own = ("http", (urlsplit("//" + host).hostname or "") if host else bound, port)
-        origin = self.headers.get("Origin")
-        if origin is not None and _origin(origin) != own:
-            shown = f"[{own[1]}]" if ":" in own[1] else own[1]
-            raise GuiError(f"POSTs are taken from the panel's own page only (http://{shown}:{port}), not from "
-                           f"Origin {origin!r}", 403)
+        host = self.headers.get("Host") or (f"[{bound}]:{port}" if ":" in bound else f"{bound}:{port}")
+        own, origin = _origin(f"http://{host}"), self.headers.get("Origin")
+        if origin is not None and (own is None or _origin(origin) != own):
+            raise GuiError(f"POSTs are taken from the panel's own page only (http://{host}), not from Origin "
+                           f"{origin!r}", 403)
         site = self.headers.get("Sec-Fetch-Site")
         if site is not None and site.strip().lower() not in SAME_ORIGIN_FETCH:
             raise GuiError(f"POSTs are taken from the panel's own page only, not from a {site!r} one "
@@ -230,16 +229,24 @@ class Handler(BaseHTTPRequestHandler):
             raise GuiError(f"request body too large ({n} bytes)", 413)
         return n
 
-    def _body(self) -> dict:
+    def _raw_body(self) -> bytes:
+        """The whole body, read before anything is judged, so an error answer leaves nothing of it unread in the
+        connection (one whose length cannot be read is closed after the answer)."""
+        keep = self.close_connection
+        self.close_connection = True
+        n = self._length()
+        raw = self.rfile.read(n) if n else b""
+        if len(raw) < n:
+            raise GuiError(f"the request body ended after {len(raw)} of its {n} bytes")
+        self.close_connection = keep
+        return raw
+
+    def _body(self, raw: bytes) -> dict:
         ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
         if ctype != "application/json":
             # a cross-site form post cannot send this type without a CORS preflight (which is never answered): no
             # other web page the browser has open can move the arm
             raise GuiError(f"POST bodies must be Content-Type: application/json, got {ctype or 'none'!r}", 415)
-        n = self._length()
-        raw = self.rfile.read(n) if n else b""
-        if len(raw) < n:
-            raise GuiError(f"the request body ended after {len(raw)} of its {n} bytes")
         if not raw.strip():
             return {}
         try:
@@ -252,12 +259,10 @@ class Handler(BaseHTTPRequestHandler):
 
     def _post(self) -> None:
         path = urlparse(self.path).path
-        keep = self.close_connection
-        self.close_connection = True  # until the body is read: an error answered before would leave it unread
+        raw = self._raw_body()
         self._check_host()
         self._check_origin()
-        body = self._body()
-        self.close_connection = keep
+        body = self._body(raw)
         c = self.controller
 
         def need(key):

@@ -4,6 +4,7 @@ error, never a 500 or a traceback). The panel here is never calibrated."""
 
 from __future__ import annotations
 
+import http.client
 import json
 import math
 import socket
@@ -90,6 +91,8 @@ def test_posts_from_another_origin_are_refused_and_the_arm_stays(client, panel):
     before = client.state()
     foreign = [{"Origin": "http://evil.example"}, {"Origin": f"http://evil.example:{port}"},
                {"Origin": "http://127.0.0.1:1"},  # another service on this machine
+               {"Origin": f"http://localhost:{port}"},  # another origin to the browser than 127.0.0.1
+               {"Host": "localhost:9000", "Origin": f"http://localhost:{port}"},
                {"Origin": f"https://127.0.0.1:{port}"}, {"Origin": "null"}, {"Origin": "http://127.0.0.1:port"},
                {"Sec-Fetch-Site": "cross-site"}, {"Sec-Fetch-Site": "same-site"},
                {"Origin": f"http://127.0.0.1:{port}", "Sec-Fetch-Site": "cross-site"}]
@@ -101,10 +104,27 @@ def test_posts_from_another_origin_are_refused_and_the_arm_stays(client, panel):
     assert client.state()["arm"]["target_deg"] == before["arm"]["target_deg"]
 
 
+def test_a_refused_post_leaves_the_connection_clean(client, panel):
+    """The refused POST's body is read, not left to be taken for the next request on the kept-alive connection."""
+    conn = http.client.HTTPConnection(*panel.server.server_address[:2], timeout=SOCKET_TIMEOUT_S)
+    try:
+        conn.request("POST", "/api/joints", json.dumps({"deg": [40, -10, 10, 30, 0]}),
+                     {"Content-Type": "application/json", "Origin": "http://evil.example"})
+        r = conn.getresponse()
+        assert r.status == 403 and "own page" in json.loads(r.read())["error"] and not r.will_close
+        sock = conn.sock
+        conn.request("GET", "/api/state")
+        r = conn.getresponse()
+        assert r.status == 200 and json.loads(r.read())["busy"] is None and conn.sock is sock
+    finally:
+        conn.close()
+
+
 @pytest.mark.parametrize("headers", [{}, {"Origin": "http://127.0.0.1:{port}"},
                                      {"Origin": "http://127.0.0.1:{port}", "Sec-Fetch-Site": "same-origin"},
-                                     {"Sec-Fetch-Site": "none"}],
-                         ids=["no-origin", "own-origin", "own-origin-same-origin", "typed"])
+                                     {"Sec-Fetch-Site": "none"},
+                                     {"Host": "localhost:9000", "Origin": "http://localhost:9000"}],
+                         ids=["no-origin", "own-origin", "own-origin-same-origin", "typed", "through-a-tunnel"])
 def test_posts_from_the_panels_own_page_move_the_arm(client, panel, headers):
     port = panel.server.server_address[1]
     client.wait_idle()
