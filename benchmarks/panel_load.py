@@ -7,8 +7,9 @@ errors, and the machine's load average before and after.
 Each of ``--rounds`` rounds waits for the arm to be still, sends it to the other of two poses (``POST /api/joints``),
 then opens ``--clients`` connections at once (asyncio in one thread, so the client costs little CPU) and sends one
 GET on each. A request's latency runs from its connect to the last byte of the answer, so time spent waiting in
-the listen backlog counts. Bounded: every request has ``--timeout_s``, so a run takes at most the panel's start,
-the calibration and ``rounds x (timeout_s + 60 s for the arm to come to rest)``.
+the listen backlog counts; answers are parsed after the round, so the client's own work does not delay its reads.
+Bounded: every request has ``--timeout_s``, so a run takes at most the panel's start, the calibration and
+``rounds x (timeout_s + 60 s for the arm to come to rest)``.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def wait_idle(url: str, timeout_s: float) -> None:
 
 
 async def one_get(host: str, port: int, timeout_s: float) -> dict:
-    """One GET /api/state on its own connection: latency (ms), status, whether the arm was busy, or the error."""
+    """One GET /api/state on its own connection: latency (ms) and the raw answer, or the error."""
     t0 = time.perf_counter()
     try:
         async with asyncio.timeout(timeout_s):
@@ -77,12 +78,19 @@ async def one_get(host: str, port: int, timeout_s: float) -> dict:
             writer.close()
     except (TimeoutError, OSError) as exc:
         return {"ms": 1000 * (time.perf_counter() - t0), "error": type(exc).__name__}
-    ms = 1000 * (time.perf_counter() - t0)
-    head, _, body = raw.partition(b"\r\n\r\n")
+    return {"ms": 1000 * (time.perf_counter() - t0), "raw": raw}
+
+
+def judged(r: dict) -> dict:
+    """A finished request: its status checked and the state parsed (after the round, so parsing one answer does
+    not delay reading the others)."""
+    if "raw" not in r:
+        return r
+    head, _, body = r.pop("raw").partition(b"\r\n\r\n")
     status = int(head.split(b" ", 2)[1]) if head.startswith(b"HTTP/") else 0
     if status != 200:
-        return {"ms": ms, "error": f"status {status}"}
-    return {"ms": ms, "busy": json.loads(body)["busy"] is not None}
+        return {**r, "error": f"status {status}"}
+    return {**r, "busy": json.loads(body)["busy"] is not None, "bytes": len(body)}
 
 
 async def one_round(host: str, port: int, clients: int, timeout_s: float) -> list[dict]:
@@ -103,7 +111,8 @@ def summary(results: list[dict]) -> dict:
         if "error" in r:
             errors[r["error"]] = errors.get(r["error"], 0) + 1
     out = {"requests": len(results), "answered": len(ok), "errors": errors,
-           "answered_while_the_arm_moved": sum(bool(r.get("busy")) for r in results)}
+           "answered_while_the_arm_moved": sum(bool(r.get("busy")) for r in results),
+           "state_kb": round(max((r.get("bytes", 0) for r in results), default=0) / 1024, 1)}
     if ok:
         out["latency_ms"] = {f"p{p}": round(percentile(ok, p), 1) for p in (50, 90, 99)} | \
             {"max": round(max(ok), 1)}
@@ -132,7 +141,7 @@ def main(argv=None) -> int:
             for i in range(args.rounds):
                 wait_idle(url, 60)
                 post(url, "/api/joints", {"deg": POSES_DEG[i % 2]}, 30)
-                results += asyncio.run(one_round(host, int(port), args.clients, args.timeout_s))
+                results += [judged(r) for r in asyncio.run(one_round(host, int(port), args.clients, args.timeout_s))]
             wall = time.perf_counter() - t0
         finally:
             proc.send_signal(signal.SIGINT)
