@@ -1,20 +1,27 @@
 """The work of ``rx200-gui`` (its command line: ``rx200_learn.scripts.rx200_gui``): the Armlab paper's GUI as a web
 page, for the simulated and the real arm.
 
-Open the printed address in a browser. The HTTP server (stdlib ThreadingHTTPServer, one thread per request) only
+Open the printed address in a browser. The HTTP server (stdlib ThreadingHTTPServer, one thread per connection) only
 reads the controller's published state and queues work; the arm loop runs in its own thread. JSON API under /api
-(see ``Handler.routes``); errors come back as {"error": message} with a 4xx status.
+(see ``Handler.routes``); errors come back as {"error": message} with a 4xx status, malformed requests included.
+
+Load and bad clients: a listen backlog of ``BACKLOG`` connections; ``GET /api/state`` serves one encoded snapshot to
+every request for ``STATE_MAX_AGE_S`` (a POST's answer renews it); a connection that sends nothing, or less body
+than its Content-Length, is dropped after ``REQUEST_TIMEOUT_S``. POSTs are taken only from the panel's own page:
+a loopback Host on a loopback address, and the browser's Origin / Sec-Fetch-Site headers, when sent, naming it.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import threading
+import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
-from urllib.parse import parse_qs, urlparse
+from urllib.parse import parse_qs, urlparse, urlsplit
 
 from rx200_learn.errors import RX200Error
 from rx200_learn.gui.controller import Controller, GuiConfig, GuiError
@@ -23,6 +30,10 @@ STATIC = {"index.html": "text/html; charset=utf-8", "app.js": "text/javascript; 
           "style.css": "text/css; charset=utf-8"}
 MAX_BODY = 64 * 1024
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
+BACKLOG = 256  # connections waiting to be accepted (the stdlib's default, 5, refuses a busy page's polls)
+REQUEST_TIMEOUT_S = 10.0  # a connection silent this long (no request, or a body cut short) is dropped
+STATE_MAX_AGE_S = 0.05  # GET /api/state answers from a snapshot at most this old (the page polls every ~0.2 s)
+SAME_ORIGIN_FETCH = ("same-origin", "none")  # Sec-Fetch-Site values of the panel's own page (none: typed, bookmark)
 
 
 def _static(name: str) -> bytes:
@@ -39,6 +50,37 @@ def _number(q: dict, key: str) -> float:
     return v
 
 
+def _origin(url: str) -> tuple[str, str, int] | None:
+    """(scheme, host, port) of an origin ('http://[::1]:8000' -> ('http', '::1', 8000)); None if it is not one."""
+    try:
+        parts = urlsplit(url.strip())
+        return parts.scheme.lower(), parts.hostname or "", parts.port or 80
+    except ValueError:  # a port that is not a number in 0..65535
+        return None
+
+
+class StateSnapshot:
+    """GET /api/state's body, encoded once for every request within ``max_age_s`` (s); ``renew()`` after a POST
+    so that a GET answered after a POST's answer shows what the POST did."""
+
+    def __init__(self, max_age_s: float = STATE_MAX_AGE_S):
+        self.max_age_s = max_age_s
+        self._lock = threading.Lock()  # one request encodes; the others wait for its bytes instead of their own
+        self._body, self._t = b"", -math.inf
+
+    def body(self, controller: Controller) -> bytes:
+        controller.keep_frames_coming()  # a page is looking, even when it gets a snapshot
+        with self._lock:
+            if time.monotonic() - self._t >= self.max_age_s:
+                self._body = json.dumps(controller.state()).encode()
+                self._t = time.monotonic()
+            return self._body
+
+    def renew(self) -> None:
+        with self._lock:
+            self._t = -math.inf
+
+
 class Handler(BaseHTTPRequestHandler):
     """Routes: GET /, /static/*, /api/state, /api/frame/<view>.jpg, /api/world?view=&u=&v=,
     /api/plot/<joints|path>.png; POST /api/<calibrate|click|teach|repeat|clear|joints|gripper|sleep|stop|scene|
@@ -47,16 +89,21 @@ class Handler(BaseHTTPRequestHandler):
     controller: Controller  # set on the subclass made by make_server
     server_version = "rx200-gui/0.1"
     protocol_version = "HTTP/1.1"
+    timeout = REQUEST_TIMEOUT_S  # s, on every read and write of the connection (StreamRequestHandler)
 
     def log_message(self, format, *args):  # noqa: A002  (quiet: the page polls several times a second)
         pass
 
     # --------------------------------------------------------------------------------------- responses
-    def _send(self, status: int, body: bytes, ctype: str, cache: bool = False) -> None:
+    def _send(self, status: int, body: bytes, ctype: str, cache: bool = False, headers: tuple = ()) -> None:
         self.send_response(status)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
         self.send_header("Cache-Control", "max-age=60" if cache else "no-store")
+        for key, value in headers:
+            self.send_header(key, value)
+        if self.close_connection:
+            self.send_header("Connection", "close")
         self.end_headers()
         if self.command != "HEAD":
             self.wfile.write(body)
@@ -67,6 +114,26 @@ class Handler(BaseHTTPRequestHandler):
     def _error(self, status: int, message: str) -> None:
         self._json({"error": message}, status)
 
+    def send_error(self, code: int, message: str | None = None, explain: str | None = None) -> None:
+        """What the stdlib's request parser refuses (request line, headers, method), answered as our own errors:
+        JSON, a status line even when the request line looked like HTTP/0.9, and a 4xx (an unknown method is 405,
+        an HTTP/2+ request line 400), then the connection is closed."""
+        code = {HTTPStatus.NOT_IMPLEMENTED: HTTPStatus.METHOD_NOT_ALLOWED,
+                HTTPStatus.HTTP_VERSION_NOT_SUPPORTED: HTTPStatus.BAD_REQUEST}.get(code, code)
+        self.request_version = "HTTP/1.0" if self.request_version == "HTTP/0.9" else self.request_version
+        self.close_connection = True
+        text = message or HTTPStatus(code).phrase
+        body = json.dumps({"error": f"{text}: {explain}" if explain else text}).encode()
+        allow = (("Allow", "GET, HEAD, POST"),) if code == HTTPStatus.METHOD_NOT_ALLOWED else ()
+        self._send(code, body, "application/json", headers=allow)
+
+    def parse_request(self) -> bool:
+        if len(self.raw_requestline.split()) == 2:  # HTTP/0.9 ('GET /' alone): refused before headers are awaited
+            self.command, self.requestline, self.request_version = None, "", "HTTP/1.0"
+            self.send_error(HTTPStatus.BAD_REQUEST, "HTTP/0.9 requests are not served; send HTTP/1.0 or 1.1")
+            return False
+        return super().parse_request()
+
     def _guarded(self, fn) -> None:
         try:
             fn()
@@ -74,8 +141,11 @@ class Handler(BaseHTTPRequestHandler):
             self._error(exc.status, str(exc))
         except (RX200Error, ValueError) as exc:
             self._error(HTTPStatus.BAD_REQUEST, str(exc))
+        except TimeoutError:  # the body stopped short of its Content-Length for REQUEST_TIMEOUT_S
+            self.close_connection = True
+            self._error(HTTPStatus.REQUEST_TIMEOUT, f"the request body did not arrive within {self.timeout:g} s")
         except (BrokenPipeError, ConnectionResetError):
-            pass
+            self.close_connection = True
         except Exception as exc:  # noqa: BLE001  (a bug must answer 500 with the reason, not drop the connection)
             import traceback
 
@@ -84,6 +154,8 @@ class Handler(BaseHTTPRequestHandler):
 
     # ------------------------------------------------------------------------------------------- GET
     def do_GET(self) -> None:  # noqa: N802
+        if self.headers.get("Content-Length", "0") != "0" or "Transfer-Encoding" in self.headers:
+            self.close_connection = True  # a body we do not read must not be parsed as the next request
         self._guarded(self._get)
 
     do_HEAD = do_GET
@@ -100,7 +172,7 @@ class Handler(BaseHTTPRequestHandler):
                 return self._error(404, f"no static file {name!r}")
             return self._send(200, _static(name), STATIC[name])
         if path == "/api/state":
-            return self._json(c.state())
+            return self._send(200, self.server.snapshot.body(c), "application/json")
         if path.startswith("/api/frame/") and path.endswith(".jpg"):
             view = path[len("/api/frame/"):-4]
             got = c.frame(view)
@@ -129,21 +201,57 @@ class Handler(BaseHTTPRequestHandler):
         if host not in LOOPBACK:
             raise GuiError(f"the panel on {bound} answers requests to localhost only, not to {host!r}", 403)
 
-    def _body(self) -> dict:
+    def _check_origin(self) -> None:
+        """A browser names the page a request comes from: Origin (scheme://host:port) and Sec-Fetch-Site. When
+        sent, they must name this panel's page as the browser addressed it (http:// + Host, so an SSH tunnel's
+        port works), so no other page or site (another port on localhost included) can move the arm, whatever
+        the request looks like."""
+        bound, port = self.server.server_address[:2]
+        host = self.headers.get("Host") or (f"[{bound}]:{port}" if ":" in bound else f"{bound}:{port}")
+        own, origin = _origin(f"http://{host}"), self.headers.get("Origin")
+        if origin is not None and (own is None or _origin(origin) != own):
+            raise GuiError(f"POSTs are taken from the panel's own page only (http://{host}), not from Origin "
+                           f"{origin!r}", 403)
+        site = self.headers.get("Sec-Fetch-Site")
+        if site is not None and site.strip().lower() not in SAME_ORIGIN_FETCH:
+            raise GuiError(f"POSTs are taken from the panel's own page only, not from a {site!r} one "
+                           "(Sec-Fetch-Site)", 403)
+
+    def _length(self) -> int:
+        """The body's Content-Length (bytes): one plain decimal number, at most MAX_BODY; no chunked bodies."""
+        if "Transfer-Encoding" in self.headers:
+            raise GuiError("POST bodies need a Content-Length (Transfer-Encoding is not supported)", 411)
+        values = self.headers.get_all("Content-Length") or ["0"]
+        if len(values) > 1 or not re.fullmatch(r"[0-9]{1,12}", values[0].strip()):
+            raise GuiError(f"Content-Length must be one whole number of bytes, got {', '.join(values)!r}")
+        n = int(values[0])
+        if n > MAX_BODY:
+            raise GuiError(f"request body too large ({n} bytes)", 413)
+        return n
+
+    def _raw_body(self) -> bytes:
+        """The whole body, read before anything is judged, so an error answer leaves nothing of it unread in the
+        connection (one whose length cannot be read is closed after the answer)."""
+        keep = self.close_connection
+        self.close_connection = True
+        n = self._length()
+        raw = self.rfile.read(n) if n else b""
+        if len(raw) < n:
+            raise GuiError(f"the request body ended after {len(raw)} of its {n} bytes")
+        self.close_connection = keep
+        return raw
+
+    def _body(self, raw: bytes) -> dict:
         ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
         if ctype != "application/json":
             # a cross-site form post cannot send this type without a CORS preflight (which is never answered): no
             # other web page the browser has open can move the arm
             raise GuiError(f"POST bodies must be Content-Type: application/json, got {ctype or 'none'!r}", 415)
-        n = int(self.headers.get("Content-Length") or 0)
-        if n > MAX_BODY:
-            raise GuiError(f"request body too large ({n} bytes)")
-        raw = self.rfile.read(n) if n else b""
         if not raw.strip():
             return {}
         try:
             body = json.loads(raw)
-        except json.JSONDecodeError as exc:
+        except (ValueError, RecursionError) as exc:  # not JSON, not UTF-8, too deeply nested, a 5000-digit number
             raise GuiError(f"the request body is not JSON: {exc}") from exc
         if not isinstance(body, dict):
             raise GuiError("the request body must be a JSON object")
@@ -151,8 +259,10 @@ class Handler(BaseHTTPRequestHandler):
 
     def _post(self) -> None:
         path = urlparse(self.path).path
+        raw = self._raw_body()
         self._check_host()
-        body = self._body()
+        self._check_origin()
+        body = self._body(raw)
         c = self.controller
 
         def need(key):
@@ -188,20 +298,33 @@ class Handler(BaseHTTPRequestHandler):
             return self._error(404, f"no such action {path!r}")
         try:
             result = fn()
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: float(10**400), int(Infinity)
             if isinstance(exc, RX200Error):
                 raise
             raise GuiError(f"{path}: bad value in the request: {exc}") from exc
+        finally:
+            self.server.snapshot.renew()  # before the answer, so a GET sent after it sees what this POST did
         return self._json(result if result is not None else {"ok": True})
 
 
-def make_server(controller: Controller | None, host: str, port: int) -> ThreadingHTTPServer:
+class PanelServer(ThreadingHTTPServer):
+    """The panel's HTTP server: a thread per connection, a deep listen backlog, the state snapshot."""
+
+    request_queue_size = BACKLOG
+    daemon_threads = True
+
+    def __init__(self, address: tuple[str, int], handler: type[Handler]):
+        super().__init__(address, handler)
+        self.snapshot = StateSnapshot()
+
+
+def make_server(controller: Controller | None, host: str, port: int,
+                timeout_s: float = REQUEST_TIMEOUT_S) -> PanelServer:
     """An HTTP server bound to (host, port) serving the panel of ``controller`` (port 0: a free one; the controller
-    may be set later as ``server.RequestHandlerClass.controller``)."""
-    handler = type("PanelHandler", (Handler,), {"controller": controller})
-    server = ThreadingHTTPServer((host, port), handler)
-    server.daemon_threads = True
-    return server
+    may be set later as ``server.RequestHandlerClass.controller``); ``timeout_s``: how long (s) a connection may
+    stay silent."""
+    handler = type("PanelHandler", (Handler,), {"controller": controller, "timeout": timeout_s})
+    return PanelServer((host, port), handler)
 
 
 class Panel:
