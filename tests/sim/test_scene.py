@@ -64,3 +64,17 @@ def test_same_seed_same_episode(world):
     a, b = run(), run()
     for x, y in zip(a, b, strict=True):
         assert np.array_equal(x, y)
+
+
+def test_one_rgbd_render_gives_the_colour_and_depth_renders(world):
+    """render_rgbd (the perceived state's frames) reads the depth of its colour pass: the same pixels and, with the
+    same noise stream, the same uint16 depth as the two separate renders; noiseless depth too."""
+    world.reset(Layout.of([PlacedBlock(BlockSpec("cube", "large", "red"), 100, 200),
+                           PlacedBlock(BlockSpec("cube", "small", "blue"), -120, 260, yaw=0.3)]), seed=3)
+    world.step(0.2)
+    rgb, depth = world.render_rgbd(640, 360, rng=np.random.default_rng(7))
+    np.testing.assert_array_equal(rgb, world.render_rgb(640, 360))
+    np.testing.assert_array_equal(depth, world.render_depth(640, 360, rng=np.random.default_rng(7)))
+    assert depth.dtype == np.uint16 and 0.9 < (depth > 0).mean() < 1.0  # dropouts, and returns everywhere else
+    clean = world.render_depth(640, 360, noise=False)
+    assert np.abs(depth.astype(int) - clean)[(depth > 0) & (clean > 0)].mean() > 0.1  # the noise is there
