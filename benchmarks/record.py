@@ -1,13 +1,14 @@
-"""Recording benchmark -> JSON: episodes per minute, frames per second and simulated seconds per wall second (and
-per CPU second) of the whole rx200-record pipeline (sim + render + expert + video encoding + dataset commits), for
-1 and 2 workers, with a breakdown of where the time goes (instrumented 1-worker run) and the same episodes without
-a dataset writer.
+"""Recording benchmark -> JSON: simulated seconds per CPU second (per core) of the whole rx200-record pipeline (sim +
+perceived state + renders + expert + video encoding + dataset commits) with LeRobot's default AV1 and with h264, the
+limit (the same episodes with no dataset writer), their ratio, 1 vs 2 workers (start-up and merge included), frames
+dropped (video frames vs parquet rows), and a per-frame CPU breakdown of each stage measured alone.
 
     MUJOCO_GL=egl python benchmarks/record.py --output=outputs/benchmarks/record.json
+    MUJOCO_GL=egl python benchmarks/record.py --height=96 --width=128 --output=outputs/benchmarks/record_96.json
 
-Defaults: pick_and_sort level 1, 4 expert episodes (seeds 0..3), 240x320 images (centre-cropped from 16:9),
-LeRobot's default AV1 encoder. CPU seconds include worker processes and encoder threads, so "per CPU second" is
-the speed per core.
+Defaults: pick_and_sort level 1, 4 expert episodes (seeds 0..3), 240x320 images (the 4:3 centre of the 16:9
+camera). CPU seconds include worker processes and encoder / renderer threads. ``--breakdown`` adds an instrumented
+1-worker run (wall time per stage).
 """
 
 from __future__ import annotations
@@ -32,11 +33,11 @@ def _cpu() -> float:
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
-def _config(args, root: Path, workers: int) -> RecordConfig:
+def _config(args, root: Path, workers: int, vcodec: str | None = None) -> RecordConfig:
     return RecordConfig(task=args.task, level=args.level, episodes=args.episodes, seed=args.seed,
                         obs_height=args.height, obs_width=args.width, workers=workers, progress=False,
-                        dataset=DatasetConfig(repo_id="local/bench", root=str(root), vcodec=args.vcodec,
-                                              preset=args.preset))
+                        dataset=DatasetConfig(repo_id="local/bench", root=str(root), vcodec=vcodec or args.vcodec,
+                                              preset=args.preset if vcodec is None else None))
 
 
 def _rates(frames: int, sim_s: float, wall: float, cpu: float, episodes: int) -> dict:
@@ -46,18 +47,32 @@ def _rates(frames: int, sim_s: float, wall: float, cpu: float, episodes: int) ->
             "sim_seconds_per_cpu_second": round(sim_s / cpu, 2)}
 
 
-def pipeline(args, workers: int, tmp: Path) -> dict:
-    """The full rx200-record run (process start-up of workers included)."""
-    root = tmp / f"w{workers}"
+def frames_dropped(root: Path) -> int:
+    """Parquet rows minus video frames (each video file's frame count from its container), over the dataset."""
+    import av
+    import pyarrow.parquet as pq
+
+    rows = sum(pq.ParquetFile(p).metadata.num_rows for p in root.glob("data/*/*.parquet"))
+    frames = 0
+    for video in root.glob("videos/*/*/*.mp4"):
+        with av.open(str(video)) as c:
+            frames += c.streams.video[0].frames
+    return rows - frames
+
+
+def pipeline(args, workers: int, tmp: Path, vcodec: str | None = None) -> dict:
+    """The full rx200-record run (process start-up of workers and the merge included)."""
+    root = tmp / f"w{workers}-{vcodec or args.vcodec}"
     c0, t0 = _cpu(), time.perf_counter()
-    s = record(_config(args, root, workers))
+    s = record(_config(args, root, workers, vcodec))
     wall, cpu = time.perf_counter() - t0, _cpu() - c0
     recs = s["records"]
     out = _rates(sum(r["frames"] for r in recs), sum(r["sim_seconds"] for r in recs), wall, cpu, len(recs))
     episode_wall = sum(r["wall_seconds"] + r["timing"]["commit_s"] for r in recs)
-    out.update(workers=workers, successes=s["successes"], episode_wall_seconds=round(episode_wall, 2),
-               sim_seconds_per_episode_wall_second=round(out["sim_seconds"] / episode_wall, 2),
+    out.update(workers=workers, vcodec=vcodec or args.vcodec, successes=s["successes"],
+               episode_wall_seconds=round(episode_wall, 2),
                startup_and_merge_seconds=round(wall - episode_wall / workers, 2),
+               frames_dropped=frames_dropped(root),
                dataset_mb=round(sum(f.stat().st_size for f in root.rglob("*") if f.is_file()) / 2**20, 2))
     shutil.rmtree(root, ignore_errors=True)
     return out
@@ -158,22 +173,46 @@ def no_writer(args) -> dict:
     return _rates(frames, sim_s, wall, cpu, args.episodes)
 
 
+def _encode_cpu_ms(frames: list, vcodec: str, preset) -> float:
+    """CPU ms per frame to encode ``frames`` as the recorder's encoder thread does (its settings, no statistics)."""
+    import av
+    from lerobot.configs import RGBEncoderConfig
+
+    from rx200_learn.data.video import video_frame
+
+    enc = RGBEncoderConfig(vcodec=vcodec, **({} if preset is None else {"preset": preset}))
+    path = Path(tempfile.mkdtemp()) / "bench.mp4"
+    c0 = _cpu()
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream(enc.vcodec, 30, options=enc.get_codec_options(as_strings=True))
+        stream.height, stream.width = frames[0].shape[:2]
+        stream.pix_fmt = enc.pix_fmt
+        for i, f in enumerate(frames):
+            for packet in stream.encode(video_frame(f, i, 30)):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    shutil.rmtree(path.parent, ignore_errors=True)
+    return 1000 * (_cpu() - c0) / len(frames)
+
+
 def per_frame_cpu(args, n: int = 300) -> dict:
     """CPU milliseconds per 1/30 s frame of each stage measured alone (process CPU time, so the renderer's and the
-    encoder's own threads count): robust to other jobs on the machine, unlike the wall-time breakdown."""
-    import av
+    encoder's own threads count): the env's step with the simulator's truth as environment_state and no image
+    (physics + judging), with the perceived state (+ its 640x360 RGB-D frames every 6th step and tracking), with the
+    observation image too; then the video encoders on those images."""
     import gymnasium as gym
     import numpy as np
-    from lerobot.configs import RGBEncoderConfig
 
     from rx200_learn.envs.registration import env_id
 
-    out = {}
-    frames = []
-    for pixels in (False, True):
+    out, frames = {}, []
+    crop = plan(_config(args, Path(tempfile.mkdtemp()) / "x", 1)).backend.obs_crop
+    for name, env_state, pixels in (("env_step_truth_no_image", "truth", False),
+                                    ("env_step_perceived_no_image", "perceived", False),
+                                    ("env_step_perceived_with_image", "perceived", True)):
         env = gym.make(env_id(args.task), level=args.level, obs_width=args.width, obs_height=args.height,
-                       obs_crop=plan(_config(args, Path(tempfile.mkdtemp()) / "x", 1)).backend.obs_crop,
-                       render_pixels=pixels)
+                       obs_crop=crop, render_pixels=pixels, env_state=env_state)
         obs, _ = env.reset(seed=args.seed)
         q0 = obs["agent_pos"].copy()
         c0 = _cpu()
@@ -181,23 +220,52 @@ def per_frame_cpu(args, n: int = 300) -> dict:
             obs, *_ = env.step(np.append(q0[:5] + [0.002 * i, 0, 0, 0, 0], 1.0).astype(np.float32))
             if pixels:
                 frames.append(obs["pixels"]["overhead"])
-        out["env_step_without_render" if not pixels else "env_step_with_render"] = 1000 * (_cpu() - c0) / n
+        out[name] = 1000 * (_cpu() - c0) / n
         env.close()
-    out["observation_render"] = out["env_step_with_render"] - out["env_step_without_render"]
+    out["perceived_state"] = out["env_step_perceived_no_image"] - out["env_step_truth_no_image"]
+    out["observation_image"] = out["env_step_perceived_with_image"] - out["env_step_perceived_no_image"]
     preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
-    enc = RGBEncoderConfig(vcodec=args.vcodec, **({} if preset is None else {"preset": preset}))
-    path = Path(tempfile.mkdtemp()) / "bench.mp4"
-    c0 = _cpu()
-    with av.open(str(path), "w") as container:
-        stream = container.add_stream(enc.vcodec, 30, options=enc.get_codec_options(as_strings=True))
-        stream.width, stream.height, stream.pix_fmt = args.width, args.height, enc.pix_fmt
-        for f in frames:
-            for packet in stream.encode(av.VideoFrame.from_ndarray(f, format="rgb24")):
-                container.mux(packet)
-        for packet in stream.encode():
-            container.mux(packet)
-    out["video_encode"] = 1000 * (_cpu() - c0) / n
+    out[f"video_encode_{args.vcodec}"] = _encode_cpu_ms(frames, args.vcodec, preset)
+    out["video_encode_h264"] = _encode_cpu_ms(frames, "h264", None)
     return {k: round(v, 2) for k, v in out.items()}
+
+
+def render_cpu(args, n: int = 200) -> dict:
+    """CPU ms per render, after a reset of the task (arm and blocks in view): the observation image rendered
+    directly at its 4:3 size, the same by a 16:9 render cropped, a raw mujoco.Renderer of the same model and size,
+    and the perceived state's 640x360 RGB-D frame from one render vs a colour and a depth render."""
+    import mujoco
+    import numpy as np
+
+    from rx200_learn.sim.world import SimConfig, SimWorld
+    from rx200_learn.tasks.registry import make_task
+    from rx200_learn.vision.object_state import STREAM_SIZE
+
+    crop = plan(_config(args, Path(tempfile.mkdtemp()) / "x", 1)).backend.obs_crop
+    w = SimWorld(SimConfig(obs_width=args.width, obs_height=args.height, obs_crop=crop))
+    w.reset(make_task(args.task, args.level).sample_episode(np.random.default_rng(args.seed)).layout, seed=args.seed)
+    raw = mujoco.Renderer(w.model, args.height, args.width)
+
+    def raw_render():
+        raw.update_scene(w.data, camera=w._cam_id)
+        return raw.render()
+
+    rng = np.random.default_rng(0)
+    cases = {"observation_direct": w.render_observation, "observation_render_and_crop": w.render_observation_cropped,
+             "raw_mujoco_renderer_same_size": raw_render,
+             "perceived_rgbd_one_render": lambda: w.render_rgbd(*STREAM_SIZE, rng=rng),
+             "perceived_rgb_then_depth_render": lambda: (w.render_rgb(*STREAM_SIZE),
+                                                         w.render_depth(*STREAM_SIZE, rng=rng))}
+    out = {}
+    for name, fn in cases.items():
+        fn()
+        c0 = _cpu()
+        for _ in range(n):
+            fn()
+        out[name] = round(1000 * (_cpu() - c0) / n, 2)
+    raw.close()
+    w.close()
+    return out
 
 
 def main(argv=None) -> int:
@@ -209,9 +277,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--width", type=int, default=320)
-    ap.add_argument("--vcodec", default="libsvtav1")
+    ap.add_argument("--vcodec", default="libsvtav1", help="the default codec's figures (LeRobot's: libsvtav1)")
     ap.add_argument("--preset", default=None, help="encoder preset (libsvtav1 0..13, h264 ultrafast..)")
-    ap.add_argument("--workers", default="1,2", help="comma-separated worker counts")
+    ap.add_argument("--breakdown", action="store_true", help="add an instrumented 1-worker run (wall per stage)")
     args = ap.parse_args(argv)
     quiet()
     import lerobot.datasets.lerobot_dataset  # noqa: F401  (imports are not part of the measured runs)
@@ -221,31 +289,43 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="rx200-bench-"))
     load0 = os.getloadavg()
     try:
-        runs = [pipeline(args, int(w), tmp) for w in args.workers.split(",")]
+        one = pipeline(args, 1, tmp)
+        h264 = pipeline(args, 1, tmp, "h264")
+        two = pipeline(args, 2, tmp)
+        limit = no_writer(args)
+        alone = per_frame_cpu(args)
         result = {
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                         "load_average_before": [round(x, 2) for x in load0]},
             "setup": {"task": args.task, "level": args.level, "episodes": args.episodes, "seed": args.seed,
-                      "image_hw": [args.height, args.width], "vcodec": args.vcodec, "preset": args.preset,
-                      "fps": 30, "source": "expert"},
-            "pipeline": runs,
-            "speedup_2_vs_1_workers": (round(runs[1]["sim_seconds_per_wall_second"]
-                                             / runs[0]["sim_seconds_per_wall_second"], 2) if len(runs) > 1 else None),
-            "no_writer_1_worker": no_writer(args),
-            "breakdown_1_worker": breakdown(args, tmp),
-            "cpu_ms_per_frame_alone": per_frame_cpu(args),
+                      "vcodec": args.vcodec, "preset": args.preset, "fps": 30, "source": "expert",
+                      "env_state": "perceived"},
+            "height": args.height, "width": args.width,
+            "sim_s_per_cpu_s": one["sim_seconds_per_cpu_second"],
+            "sim_s_per_cpu_s_h264": h264["sim_seconds_per_cpu_second"],
+            "limit_sim_s_per_cpu_s": limit["sim_seconds_per_cpu_second"],
+            "ratio_to_limit": round(one["sim_seconds_per_cpu_second"] / limit["sim_seconds_per_cpu_second"], 3),
+            "ratio_to_limit_h264": round(h264["sim_seconds_per_cpu_second"] / limit["sim_seconds_per_cpu_second"], 3),
+            "workers_speedup": round(two["sim_seconds_per_wall_second"] / one["sim_seconds_per_wall_second"], 2),
+            "frames_dropped": one["frames_dropped"] + h264["frames_dropped"] + two["frames_dropped"],
+            "pipeline": [one, h264, two],
+            "no_writer_1_worker": limit,
+            "cpu_ms_per_frame": {
+                "recording_1_worker": round(1000 * one["cpu_seconds"] / one["frames"], 2),
+                "recording_1_worker_h264": round(1000 * h264["cpu_seconds"] / h264["frames"], 2),
+                "no_writer (sim, perceived state, image, expert)": round(1000 * limit["cpu_seconds"]
+                                                                         / limit["frames"], 2),
+                "writer, by difference": round(1000 * (one["cpu_seconds"] / one["frames"]
+                                                       - limit["cpu_seconds"] / limit["frames"]), 2),
+                "writer h264, by difference": round(1000 * (h264["cpu_seconds"] / h264["frames"]
+                                                            - limit["cpu_seconds"] / limit["frames"]), 2),
+                "stages_alone": alone,
+                "budget for 4 sim s per CPU s": round(1000 / 30 / 4, 2),
+            },
+            "render_cpu_ms": render_cpu(args),
         }
-        frames = runs[0]["frames"]
-        nw = result["no_writer_1_worker"]
-        alone = result["cpu_ms_per_frame_alone"]
-        result["cpu_ms_per_frame_1_worker"] = {
-            "total": round(1000 * runs[0]["cpu_seconds"] / frames, 2),
-            "sim_render_expert (no writer)": round(1000 * nw["cpu_seconds"] / nw["frames"], 2),
-            "recording (writer + encoder), by difference": round(
-                1000 * (runs[0]["cpu_seconds"] - nw["cpu_seconds"]) / frames, 2),
-            "of which video encoding alone": alone["video_encode"],
-            "budget for 10x real time": round(1000 / 30 / 10, 2),
-        }
+        if args.breakdown:
+            result["breakdown_1_worker"] = breakdown(args, tmp)
         result["machine"]["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -7,12 +7,16 @@ import time
 from tqdm import tqdm
 
 
+class _Bar(tqdm):
+    monitor_interval = 0  # no monitor thread: the recorder forks its workers only from a single-threaded process
+
+
 class Progress:
     """``update(record)`` after each episode; shows successes, episodes per minute, frames per second and
     simulated seconds per wall second since the start."""
 
     def __init__(self, total: int, enabled: bool = True):
-        self.bar = tqdm(total=total, desc="episodes", unit="ep", disable=not enabled, mininterval=0.5)
+        self.bar = _Bar(total=total, desc="episodes", unit="ep", disable=not enabled, mininterval=0.5)
         self.t0 = time.perf_counter()
         self.n = self.successes = self.frames = 0
         self.sim_seconds = 0.0

@@ -21,6 +21,7 @@ import multiprocessing as mp
 import os
 import shutil
 import sys
+import threading
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor, wait
@@ -474,7 +475,7 @@ def _merge_shards(cfg: RecordConfig, p: Plan, shards: Path) -> None:
 
 def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[dict]) -> None:
     """Run the jobs in worker processes; ``records`` fills as episodes end (in the order they end)."""
-    ctx = mp.get_context("spawn")
+    ctx = mp.get_context(_start_method())
     sink = _Callback(bar, records)
     with ctx.Manager() as manager:
         queue = manager.Queue()
@@ -498,6 +499,18 @@ def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[d
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
+
+
+def _start_method() -> str:
+    """How worker processes start: ``fork`` from this process, which has imported LeRobot and the expert already
+    (a spawned worker spends ~5 s of CPU importing them again), unless forking is unsafe here: a GL display was
+    opened in this process (a forked child would share the driver's state) or other threads run. Then ``spawn``."""
+    egl = sys.modules.get("mujoco.egl")
+    gl_used = (egl is not None and getattr(egl, "EGL_DISPLAY", None) is not None) or any(
+        f"mujoco.{gl}" in sys.modules for gl in ("osmesa", "glfw"))
+    if gl_used or threading.active_count() > 1 or "fork" not in mp.get_all_start_methods():
+        return "spawn"
+    return "fork"
 
 
 def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[dict]) -> None:

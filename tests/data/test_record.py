@@ -236,3 +236,20 @@ def test_a_recording_keeps_the_truth_beside_the_perceived_state(recorded, record
     assert seen.mean() > 0.3
     assert np.abs(env[seen, :3] - tru[seen, :3]).max() < 3.0  # the one cube, seen by the camera (mm)
     np.testing.assert_allclose(env[:, 80:84], tru[:, 80:84], atol=3.0)  # the goal, located through the camera
+
+
+def test_workers_fork_only_from_a_process_without_a_gl_display_or_other_threads():
+    import subprocess
+    import sys
+
+    code = ("import os, threading; os.environ['MUJOCO_GL'] = 'egl'\n"
+            "from rx200_learn.data.record import _start_method\n"
+            "print(_start_method())\n"
+            "t = threading.Thread(target=threading.Event().wait, args=(2,), daemon=True); t.start()\n"
+            "print(_start_method())\n"
+            "t.join()\n"
+            "from rx200_learn.sim.world import SimWorld\n"
+            "w = SimWorld(); w.render_rgb(64, 36); w.close()\n"
+            "print(_start_method())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert out.stdout.split() == ["fork", "spawn", "spawn"]
