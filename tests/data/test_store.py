@@ -190,3 +190,37 @@ def test_a_slow_encoder_makes_the_recorder_wait_and_loses_no_frame(tmp_path, mon
         decoded = sum(t0 - 1e-6 <= t < t1 - 1e-6 for t in times)
         assert decoded == int((rows["episode_index"] == ep["episode_index"]).sum()) == ep["length"]
     assert sorted(episodes["length"]) == [8, 12]
+
+
+def _packets(videos: list[Path]) -> list[bytes]:
+    import av
+
+    out = []
+    for v in videos:
+        with av.open(str(v)) as c:
+            out += [bytes(p) for p in c.demux(c.streams.video[0]) if p.size]
+    return out
+
+
+def test_merging_and_packing_copy_the_encoded_video_without_re_encoding(tmp_path):
+    """The merged and the packed dataset's video holds the shards' compressed packets, byte for byte, in order."""
+    from rx200_learn.data.merge import compact, merge_into
+
+    parts = []
+    for k, seeds in enumerate(([1, 2], [3])):
+        part = tmp_path / f"part{k}"
+        s = _store(part)
+        for seed in seeds:
+            for f in _frames(6, seed):
+                s.add_frame(f)
+            s.commit({"seed": seed, "task": "t", "level": 1})
+        s.close()
+        parts.append(part)
+    shards = [_packets(sorted(p.glob("videos/*/*/*.mp4"))) for p in parts]
+    assert all(len(x) >= 6 for x in shards)
+    root, work = tmp_path / "ds", tmp_path / "ds.work"
+    merge_into(root, "local/s", parts, work)
+    assert _packets(sorted(root.glob("videos/*/*/*.mp4"))) == shards[0] + shards[1]
+    compact(root, "local/s", work)
+    assert len(list(root.glob("videos/*/*/*.mp4"))) == 1
+    assert _packets(sorted(root.glob("videos/*/*/*.mp4"))) == shards[0] + shards[1]
