@@ -35,6 +35,8 @@ from rx200_learn.vision.board import BoardSpec, load_board
 from rx200_learn.vision.camera import CameraModel, Intrinsics, load_camera
 
 _LIVE_WORLDS: weakref.WeakSet = weakref.WeakSet()
+PARKED_GROUP = 5  # geom group of the parked pool bodies, which MuJoCo's default visual options do not draw
+STATIC_GROUP = 2  # geom group of the table and the board (drawn by default; the composited renders split on it)
 
 
 @atexit.register
@@ -151,6 +153,13 @@ class SimWorld:
         self._gripper_cmd = 1.0
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._depth_renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        m.geom_group[m.geom_bodyid == 0] = STATIC_GROUP  # the world body's geoms: table and board
+        self._moving_only, self._static_only = mujoco.MjvOption(), mujoco.MjvOption()
+        self._moving_only.geomgroup[STATIC_GROUP] = 0
+        self._static_only.geomgroup[:] = 0
+        self._static_only.geomgroup[STATIC_GROUP] = 1
+        self._static_only.sitegroup[:] = 0
+        self._backgrounds: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # static passes of this episode
         self._layout = Layout()
         self._active: list[int] = []  # pool slot of each layout block
         self._rng = np.random.default_rng(0)
@@ -181,6 +190,7 @@ class SimWorld:
         d.ctrl[self._grip_act] = finger
         self._assign_slots(layout)
         self._randomize()
+        self._backgrounds.clear()
         mujoco.mj_forward(m, d)
 
     def _assign_slots(self, layout: Layout) -> None:
@@ -204,6 +214,7 @@ class SimWorld:
             m.geom_contype[geoms] = 1 if on else 0
             m.geom_conaffinity[geoms] = 3 if on else 0
             m.body_gravcomp[self._slot_bodies[i]] = 0.0 if on else 1.0
+            m.geom_group[geoms] = 0 if on else PARKED_GROUP  # not drawn: each geom drawn costs CPU in software GL
             if not on:
                 self._set_free_pose(i, np.array(mjcf.park_position(i)), 0.0)
         for k, (b, i) in enumerate(zip(layout.blocks, active, strict=True)):
@@ -408,9 +419,9 @@ class SimWorld:
         columns cut away: 25 % fewer pixels at 320x240)."""
         c = self.config
         if not c.obs_crop:
-            return self.render_rgb(c.obs_width, c.obs_height)
+            return self._render_composited(c.obs_width, c.obs_height)[0]
         with self._camera_as(self.observation_intrinsics()):
-            return self.render_rgb(c.obs_width, c.obs_height)
+            return self._render_composited(c.obs_width, c.obs_height)[0]
 
     def render_observation_cropped(self) -> np.ndarray:
         """``render_observation`` made the long way (render the 16:9 size, crop): the reference it is tested
@@ -453,19 +464,43 @@ class SimWorld:
 
     def render_rgbd(self, width: int, height: int, rng: np.random.Generator | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(render_rgb(width, height), render_depth(width, height, rng=rng))`` from one render: the depth is read
-        from the colour pass's depth buffer (the same values as the depth pass, which renders the scene again)."""
+        """``(render_rgb(width, height), render_depth(width, height, rng=rng))`` from one composited render (the
+        depth read from the colour pass's depth buffer: the same values as the depth pass)."""
+        rgb, raw = self._render_composited(width, height)
+        z = _metric_depth(raw, self.model, False).astype(np.float64) * 1000.0
+        noisy = self.config.depth_noise
+        return rgb, depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
+
+    def _render_composited(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """The overhead camera's colour (H, W, 3) uint8 and raw depth buffer (H, W) float32 (reversed z: larger is
+        nearer), made as the moving geoms (arm, blocks) over the static table and board rendered once per episode
+        and size. The same pixels as one render of everything (no shadows and no multisampling, so each pixel is
+        its nearest geom's colour): the table and the board cover the image and cost half of a render in software
+        OpenGL. With shadows or multisampling on it is one render."""
+        c = self.config
+        if c.shadows or c.multisample:
+            return self._render_pass(width, height, None)
+        m, i = self.model, self._cam_id
+        key = (width, height, *m.cam_resolution[i], *m.cam_intrinsic[i])
+        background = self._backgrounds.get(key)
+        if background is None:
+            background = self._backgrounds[key] = self._render_pass(width, height, self._static_only)
+        rgb, raw = self._render_pass(width, height, self._moving_only)
+        nearer = raw > background[1]
+        return np.where(nearer[..., None], rgb, background[0]), np.where(nearer, raw, background[1])
+
+    def _render_pass(self, width: int, height: int, option: mujoco.MjvOption | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """One render of the geoms ``option`` shows (None: MuJoCo's defaults): colour and raw depth buffer."""
         r = self._renderer(width, height, depth=False)
-        r.update_scene(self.data, camera=self._cam_id)
+        r.update_scene(self.data, camera=self._cam_id, scene_option=option)
         rgb = r.render()
         raw = np.empty((height, width), np.float32)
         try:
             mujoco.mjr_readPixels(None, raw, r._rect, r._mjr_context)  # the pass mujoco.Renderer just made
-        except AttributeError as exc:  # mujoco.Renderer's internals moved: render depth on its own
+        except AttributeError as exc:
             raise RuntimeError(f"this mujoco ({mujoco.__version__}) has no Renderer._rect/_mjr_context") from exc
-        z = _metric_depth(raw[::-1], self.model, r.scene.camera[0].orthographic).astype(np.float64) * 1000.0
-        noisy = self.config.depth_noise
-        return rgb, depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
+        return rgb, raw[::-1]
 
     def block_states(self) -> list[BlockState]:
         """Ground-truth poses of the layout's blocks (success checks and tests only)."""
