@@ -78,3 +78,27 @@ def test_one_rgbd_render_gives_the_colour_and_depth_renders(world):
     assert depth.dtype == np.uint16 and 0.9 < (depth > 0).mean() < 1.0  # dropouts, and returns everywhere else
     clean = world.render_depth(640, 360, noise=False)
     assert np.abs(depth.astype(int) - clean)[(depth > 0) & (clean > 0)].mean() > 0.1  # the noise is there
+
+
+def test_composited_renders_follow_the_arm_and_each_episodes_camera_and_lights():
+    """The static table and board are rendered once per episode: after the arm moves, and after a reset that moves
+    the camera and changes the lights (domain randomisation), the composite equals one render of everything."""
+    from rx200_learn.sim import SimConfig, SimWorld
+    from rx200_learn.sim.world import Randomization
+
+    w = SimWorld(SimConfig(randomization=Randomization(lighting=0.3, camera_position_mm=5, camera_rotation_deg=1,
+                                                       board_tint=0.1)))
+    try:
+        layout = Layout.of([PlacedBlock(BlockSpec("cube", "large", "green"), 60, 230)])
+        images = []
+        for seed in (1, 2):
+            w.reset(layout, seed=seed)
+            for q in (w.robot.sleep_pose, np.array([0.3, -0.2, 0.3, 0.6, 0.0])):
+                w.set_joint_targets(q)
+                w.step(1.0)
+                rgb, _ = w.render_rgbd(320, 180)
+                np.testing.assert_array_equal(rgb, w.render_rgb(320, 180))
+            images.append(rgb)
+        assert not np.array_equal(*images)  # the second episode's camera and lights differ
+    finally:
+        w.close()
