@@ -30,12 +30,22 @@ def fail(prog: str, message: object) -> int:
     return USAGE_EXIT
 
 
-def parse_config(prog: str, config_class, args=None):
+def parse_config(prog: str, config_class, args=None, positional: str | None = None):
     """``draccus.parse`` whose type errors (``--episodes=abc``) and unreadable ``--config_path`` end the process
-    with one line naming the flag and exit status 2, as argparse does for an unknown flag."""
+    with one line naming the flag and exit status 2, as argparse does for an unknown flag. ``positional`` names the
+    flag that takes what a bare argument (``DIR`` rather than ``--flag=DIR``) was meant to be: it is named in the
+    refusal."""
+    import sys
+
     import draccus
     from draccus.utils import DecodingError, DraccusException
 
+    args = sys.argv[1:] if args is None else list(args)
+    bare = [a for i, a in enumerate(args)
+            if not a.startswith("-") and (i == 0 or not args[i - 1].startswith("-") or "=" in args[i - 1])]
+    if bare and positional:
+        raise SystemExit(fail(prog, f"{' '.join(bare)}: arguments are flags only (--flag=value); give "
+                                    f"{positional}={','.join(bare)}; see {prog} --help"))
     try:
         return draccus.parse(config_class, args=args, prog=prog)
     except DecodingError as exc:

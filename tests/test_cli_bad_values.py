@@ -69,8 +69,11 @@ CASES: list[tuple[str, list[str]]] = [
     ("rx200-dagger", ["--policy.path={IN}/ckpt_no_weights", "--dataset.root={IN}/ds", "--output_dir={OUT}/dg"]),
     ("rx200-dagger", ["--policy.path={IN}/ckpt", "--dataset.root={IN}/ds_broken_info", "--output_dir={OUT}/dg"]),
     ("rx200-dagger", ["--policy.path={IN}/ckpt", "--dataset.root={IN}/ds", "--output_dir={IN}/blocker/dg"]),
-    ("rx200-compare", ["{IN}/missing", "{IN}/missing2", "--output_dir={OUT}/cmp"]),
-    ("rx200-compare", ["{IN}/eval_broken", "{IN}/eval_broken", "--output_dir={OUT}/cmp"]),
+    ("rx200-compare", ["--folders={IN}/missing,{IN}/missing2", "--output_dir={OUT}/cmp"]),
+    ("rx200-compare", ["--folders={IN}/eval_broken,{IN}/eval_broken", "--output_dir={OUT}/cmp"]),
+    ("rx200-compare", ["--output_dir={OUT}/cmp"]),
+    ("rx200-compare", ["--folders={IN}/eval_a", "--output_dir={IN}/blocker/cmp"]),
+    ("rx200-compare", ["{IN}/eval_a", "--output_dir={OUT}/cmp"]),
     ("rx200-replay", ["--episode=abc"]),
     ("rx200-replay", ["--velocity_scale=abc"]),
     ("rx200-replay", ["--backend=sim", "--dataset.root={IN}/missing"]),
@@ -109,7 +112,7 @@ CASES: list[tuple[str, list[str]]] = [
 
 
 def _inputs(path: Path) -> Path:
-    """The prepared bad inputs (and two good ones: ds, ckpt)."""
+    """The prepared bad inputs (and three good ones: ds, ckpt, eval_a)."""
     path.mkdir()
     (path / "blocker").write_text("a file, not a folder\n")
     (path / "broken.yaml").write_text("cells: [{task: click_to_grab\n")
@@ -131,6 +134,11 @@ def _inputs(path: Path) -> Path:
     (path / "ckpt_no_weights" / "model.safetensors").unlink()
     (path / "eval_broken").mkdir()
     (path / "eval_broken" / "eval_info.json").write_text('{"overall": ')
+    (path / "eval_a").mkdir()
+    (path / "eval_a" / "eval_info.json").write_text(json.dumps({"policy": "expert"}))
+    (path / "eval_a" / "episodes.jsonl").write_text(json.dumps(
+        {"task": "click_to_grab", "level": 1, "seed": 0, "success": True, "reason": "", "score": 1.0,
+         "sim_seconds": 5.0}) + "\n")
     return path
 
 

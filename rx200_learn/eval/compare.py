@@ -11,12 +11,23 @@ from __future__ import annotations
 import json
 import re
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
+from rx200_learn.errors import RX200Error
 from rx200_learn.eval.metrics import paired, wilson_interval
 
 
-class CompareError(ValueError):
+@dataclass
+class CompareConfig:
+    folders: str = ""  # rx200-eval output folders, comma-separated (A,B,...); the first is the reference
+    output_dir: str = "outputs/compare"  # where compare.json, compare.md and compare.png go
+
+    def folder_list(self) -> list[str]:
+        return [f.strip() for f in self.folders.split(",") if f.strip()]
+
+
+class CompareError(RX200Error, ValueError):
     """A folder that is not an rx200-eval output, or folders with nothing in common."""
 
 
@@ -38,7 +49,7 @@ def _reason(text: str) -> str:
 
 def compare(folders: list[str | Path]) -> dict:
     if len(folders) < 1:
-        raise CompareError("give at least one rx200-eval output folder")
+        raise CompareError("give at least one rx200-eval output folder (--folders=A,B)")
     runs = []
     for f in folders:
         label, eps = load_result(f)
@@ -89,6 +100,16 @@ def markdown(result: dict) -> str:
                          f"{len(d['only_a'])} {_seeds(d['only_a'])} | {len(d['only_b'])} {_seeds(d['only_b'])} | "
                          f"{d['difference_pc']:+.1f} | {d['mcnemar_p']:.3g} |")
     return "\n".join(lines)
+
+
+def write_report(result: dict, out: Path) -> str:
+    """compare.json, compare.md and compare.png in ``out`` (created); returns the Markdown table."""
+    out.mkdir(parents=True, exist_ok=True)
+    md = markdown(result)
+    (out / "compare.json").write_text(json.dumps(result, indent=2))
+    (out / "compare.md").write_text(md + "\n")
+    plot(result, out / "compare.png")
+    return md
 
 
 def _seeds(seeds: list[int], k: int = 5) -> str:

@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     if "learned" in main_job:
         e = main_job["learned"]
         print(f"  the learned policy {e['checkpoint']} (perceived object state) beside the expert on the same seeds "
-              f"(rx200-compare {' '.join(e['folders'])}):")
+              f"(rx200-compare --folders={','.join(e['folders'])}):")
         print("    " + e["table"].replace("\n", "\n    "))
     print(f"wrote {path}")
     ok = result.get("sim", {}).get("swapped", True) and result.get("expert", {}).get("success", True)

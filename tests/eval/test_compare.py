@@ -46,7 +46,7 @@ def test_compare_report_plot_and_errors(tmp_path):
     assert cell["policies"][1]["failures"][0] == ("the block is # mm from its target", 5)
     md = markdown(r)
     assert "lerobot:act:x" in md and "McNemar" in md
-    assert main([str(a), str(b), f"--output_dir={tmp_path / 'cmp'}"]) == 0
+    assert main([f"--folders={a},{b}", f"--output_dir={tmp_path / 'cmp'}"]) == 0
     assert (tmp_path / "cmp" / "compare.png").stat().st_size > 1000
     with pytest.raises(CompareError, match="not an rx200-eval output"):
         compare([tmp_path / "nothing"])
