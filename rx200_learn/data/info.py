@@ -5,10 +5,23 @@ dataset holds (LeRobot info + rx200 episode records).
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from rx200_learn.data.integrity import RECOVER, DatasetError, read_info
 from rx200_learn.data.store import DROPPED_FILE, read_records
+
+
+@dataclass
+class InfoDataset:
+    root: str = ""  # the dataset folder (required)
+
+
+@dataclass
+class DatasetInfoConfig:
+    dataset: InfoDataset = field(default_factory=InfoDataset)
+    json: bool = False  # print JSON instead of a table
+    verify: bool = False  # also read every file and check each episode's rows and video frames (exit 2 if damaged)
 
 
 def dataset_info(root: str | Path) -> dict:

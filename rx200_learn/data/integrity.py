@@ -2,7 +2,7 @@
 rows where its metadata says, and each video holding one frame per row of its episode.
 
 ``verify(root)`` returns the problems found (empty: whole); ``check_dataset(root)`` raises DatasetError with the
-first one, the file it is in and how to recover. rx200-dataset-info --verify and rx200-record --resume=true run it.
+first one, the file it is in and how to recover. rx200-dataset-info --verify=true and rx200-record --resume=true run it.
 """
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ def check_dataset(root: str | Path) -> None:
     """DatasetError naming the first damaged file of the dataset at ``root`` and how to recover."""
     problems = verify(root)
     if problems:
-        more = f" (and {len(problems) - 1} more problems: rx200-dataset-info {root} --verify lists them)" \
-            if len(problems) > 1 else ""
+        more = (f" (and {len(problems) - 1} more problems: rx200-dataset-info --dataset.root={root} --verify=true "
+                "lists them)") if len(problems) > 1 else ""
         first = problems[0] if RECOVER in problems[0] else f"{problems[0]}; {RECOVER}"
         raise DatasetError(f"dataset {root} is damaged: {first}{more}")

@@ -1,39 +1,38 @@
-"""rx200-dataset-info DIR [--json] [--verify]: what a recorded dataset holds (LeRobot info + rx200 episode records).
+"""rx200-dataset-info: what a recorded dataset holds (LeRobot info + rx200 episode records).
 
-    rx200-dataset-info datasets/rx200_sample
-    rx200-dataset-info datasets/rx200_sample --verify   # also read every file: exit 2 naming what is damaged
+    rx200-dataset-info --dataset.root=datasets/rx200_sample [--json=true]
+    rx200-dataset-info --dataset.root=datasets/rx200_sample --verify=true   # read every file: exit 2 naming damage
+
+The work is done in ``rx200_learn.data.info`` and ``rx200_learn.data.integrity``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
-from rx200_learn.data.info import dataset_info, format_info
+from rx200_learn.data.info import DatasetInfoConfig, dataset_info, format_info
 from rx200_learn.data.integrity import RECOVER, verify
-from rx200_learn.errors import RX200Error, fail
+from rx200_learn.errors import RX200Error, fail, parse_config
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="rx200-dataset-info", description=__doc__)
-    ap.add_argument("root", help="the dataset folder")
-    ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    ap.add_argument("--verify", action="store_true", help="read every file and check each episode's rows and "
-                    "video frames (exit 2 naming the damaged file)")
-    a = ap.parse_args(argv)
+    cfg = parse_config("rx200-dataset-info", DatasetInfoConfig, argv, positional="--dataset.root")
+    root = cfg.dataset.root
+    if not root:
+        return fail("rx200-dataset-info", "--dataset.root: give the dataset folder (--dataset.root=DIR)")
     try:
-        d = dataset_info(a.root)
-        problems = verify(a.root) if a.verify else []
+        d = dataset_info(root)
+        problems = verify(root) if cfg.verify else []
     except RX200Error as exc:
         return fail("rx200-dataset-info", exc)
-    if a.verify:
+    if cfg.verify:
         d["verified"] = {"ok": not problems, "problems": problems}
-    print(json.dumps(d, indent=2) if a.json else format_info(d))
+    print(json.dumps(d, indent=2) if cfg.json else format_info(d))
     if problems:
         for p in problems:
             print(f"rx200-dataset-info: damaged: {p}", file=sys.stderr)
-        return fail("rx200-dataset-info", f"{a.root} is damaged ({len(problems)} problems above); {RECOVER}")
+        return fail("rx200-dataset-info", f"{root} is damaged ({len(problems)} problems above); {RECOVER}")
     return 0
 
 

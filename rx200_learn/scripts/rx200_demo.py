@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     path.write_text(json.dumps(result, indent=2))
     if "dataset" in main_job:
         d = main_job["dataset"]
-        print(f"  dataset: {d['summary']}\n  inspect it: rx200-dataset-info {d['root']}")
+        print(f"  dataset: {d['summary']}\n  inspect it: rx200-dataset-info --dataset.root={d['root']}")
     if "eval" in main_job:
         e = main_job["eval"]
         print(f"  evaluation of the expert on {e['n']} other seeds ({e['dir']}/eval_info.json):")

@@ -1,5 +1,5 @@
-"""Damaged datasets are named by file (rx200-dataset-info --verify, rx200-record --resume=true, EpisodeStore), and
-dataset files get the mode the umask gives, packed videos included."""
+"""Damaged datasets are named by file (rx200-dataset-info --verify=true, rx200-record --resume=true,
+EpisodeStore), and dataset files get the mode the umask gives, packed videos included."""
 
 import os
 import shutil
@@ -45,7 +45,7 @@ def sample(tmp_path):
 
 def test_the_committed_sample_is_whole(sample, capsys):
     assert verify(sample) == []
-    assert info_main([str(sample), "--verify"]) == 0
+    assert info_main([f"--dataset.root={sample}", "--verify=true"]) == 0
     assert "every file whole" in capsys.readouterr().out
 
 
@@ -57,7 +57,7 @@ def test_verify_names_the_damaged_file_and_how_to_recover(case, sample, capsys):
     assert problems and str(sample / name) in problems[0], problems
     with pytest.raises(DatasetError, match="restore the dataset"):
         check_dataset(sample)
-    assert info_main([str(sample), "--verify"]) == 2
+    assert info_main([f"--dataset.root={sample}", "--verify=true"]) == 2
     err = capsys.readouterr().err
     assert str(sample / name) in err and "Traceback" not in err
     assert err.strip().splitlines()[-1].startswith("rx200-dataset-info: ")

@@ -59,12 +59,12 @@ def test_dataset_loads_with_lerobot_and_has_the_issue_features(recorded):
 
 def test_dataset_info_cli(recorded, capsys):
     root, _ = recorded
-    assert info_main([str(root)]) == 0
+    assert info_main([f"--dataset.root={root}"]) == 0
     out = capsys.readouterr().out
     assert "2 episodes" in out and "| 1 | 1 | click_to_grab | 1 | expert | True |" in out
-    assert info_main([str(root), "--json"]) == 0
+    assert info_main([f"--dataset.root={root}", "--json=true"]) == 0
     assert json.loads(capsys.readouterr().out)["episodes"][1]["seed"] == 1
-    assert info_main([str(root / "nope")]) == 2
+    assert info_main([f"--dataset.root={root / 'nope'}"]) == 2
 
 
 def test_same_seed_gives_identical_actions_states_and_images(recorded, tmp_path):
