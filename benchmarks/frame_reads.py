@@ -1,10 +1,10 @@
 """Training-sample read benchmark -> JSON: milliseconds per LeRobot sample of a dataset without videos, read the
-stock way (Arrow, one query per key per sample) and from rx200_learn.data.memory.FrameTable, with an ACT-style
+stock way (Arrow, one query per key per sample) and from rx200_learn.training.memory.FrameTable, with an ACT-style
 30-step action chunk (the delta timestamps lerobot-train asks for with chunk_size 30).
 
     python benchmarks/frame_reads.py --dataset=../datasets/rx200_sample --output=outputs/benchmarks/frame_reads.json
 
-The dataset is copied without its videos first (rx200_learn.data.views.lowdim_view), as rx200-train does.
+The dataset is copied without its videos first (rx200_learn.training.views.lowdim_view), as rx200-train does.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ def main() -> None:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from rx200_learn.data import memory
-    from rx200_learn.data.views import lowdim_view
+    from rx200_learn.training import memory
+    from rx200_learn.training.views import lowdim_view
 
     with tempfile.TemporaryDirectory() as tmp:
         view = lowdim_view(args.dataset, Path(tmp) / "view")

@@ -136,8 +136,8 @@ def checkpoint_inputs(ckpt: Path, data: Path) -> str:
     fine-tunes on the dataset's no-video view), plus ``tool`` when its environment_state is longer than the
     dataset's (it was trained with the tool features) and ``near`` when it is as long as the tool features with
     their near-field group make it."""
-    from rx200_learn.data.views import dataset_goal_size, dataset_max_blocks
     from rx200_learn.envs.tool_state import tool_state_size
+    from rx200_learn.training.views import dataset_goal_size, dataset_max_blocks
 
     feats = json.loads((ckpt / "config.json").read_text())["input_features"]
     keys = list(feats)

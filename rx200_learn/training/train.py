@@ -6,8 +6,8 @@ offline-safe defaults and presets from configs/train/.
 (hence a parser of its own rather than draccus). Precedence: the command line > the preset >
 the built-in defaults (no backbone download, no hub push, no trackio, PyAV video decoding, device auto).
 ``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
-the dataset without its videos (OUT.lowdim_dataset, rx200_learn.data.views), decodes no frames and holds the
-frame table in memory (rx200_learn.data.memory: the same samples, ~10x faster than LeRobot's Arrow reads). ``tool``
+the dataset without its videos (OUT.lowdim_dataset, rx200_learn.training.views), decodes no frames and holds the
+frame table in memory (rx200_learn.training.memory: the same samples, ~10x faster than LeRobot's Arrow reads). ``tool``
 appends the tool features (rx200_learn.envs.tool_state) to environment_state in that copy; evaluation computes the
 same features live (rx200-eval: automatically from the checkpoint's input size; lerobot-eval: --env.tool_state=true).
 ``near`` (with ``tool``) appends their near-field group too (lerobot-eval: also --env.near_field=true).
@@ -105,7 +105,7 @@ def input_features(root: str | Path, inputs: str, truth: bool = False) -> str:
 
     info = read_info(root)
     if truth:
-        from rx200_learn.data.views import with_truth
+        from rx200_learn.training.views import with_truth
 
         info = with_truth(info, root)
     names = _groups(inputs)
@@ -137,8 +137,8 @@ def _with_tool_feature(root: str | Path, info: dict, names: list[str], near_fiel
     """``info`` with environment_state as long as the training view makes it (``--inputs`` with ``tool``, and
     ``near`` when ``near_field``)."""
     from rx200_learn.data.features import ENV_STATE_KEY
-    from rx200_learn.data.views import dataset_goal_size, dataset_max_blocks
     from rx200_learn.envs.tool_state import tool_state_size
+    from rx200_learn.training.views import dataset_goal_size, dataset_max_blocks
 
     if not {"environment_state", ENV_STATE_KEY} & set(names):
         raise ConfigError("--inputs: 'tool' is appended to environment_state; add environment_state "
@@ -232,9 +232,9 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
         if truth and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--env_state=truth is for policies without images (its training view drops the videos)")
         if "observation.images." not in flags["policy.input_features"]:
-            trainer = "rx200_learn.data.memory"  # lerobot-train, the frame table in memory (~10x faster reads)
+            trainer = "rx200_learn.training.memory"  # lerobot-train, the frame table in memory (~10x faster reads)
             if own.get("print_command") != "true":
-                from rx200_learn.data.views import lowdim_view
+                from rx200_learn.training.views import lowdim_view
 
                 view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
                 groups = _groups(inputs)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from rx200_learn.data import memory
-from rx200_learn.data.views import lowdim_view
+from rx200_learn.training import memory
+from rx200_learn.training.views import lowdim_view
 
 SAMPLE = Path(__file__).resolve().parents[2] / "datasets" / "rx200_sample"
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rx200_learn.data.views import lowdim_view
 from rx200_learn.errors import ConfigError
+from rx200_learn.training.views import lowdim_view
 
 SAMPLE = Path(__file__).resolve().parents[2] / "datasets" / "rx200_sample"
 

@@ -265,7 +265,7 @@ def test_tool_inputs_widen_environment_state_and_are_checked(tmp_path):
 
 
 def test_inputs_choose_what_the_policy_sees(tmp_path):
-    from rx200_learn.data.views import lowdim_view
+    from rx200_learn.training.views import lowdim_view
 
     sample = lowdim_view(ROOT / "datasets" / "rx200_sample", tmp_path / "sample")  # a copy to add a feature to
     info = json.loads((sample / "meta" / "info.json").read_text())
@@ -287,10 +287,10 @@ def test_inputs_choose_what_the_policy_sees(tmp_path):
     assert cmd[1:3] == ["-m", "lerobot.scripts.lerobot_train"]
     cmd, _ = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state",
                             f"--output_dir={out}", "--print_command=true"])
-    assert cmd[1:3] == ["-m", "rx200_learn.data.memory"]  # the printed command is the one that would run
+    assert cmd[1:3] == ["-m", "rx200_learn.training.memory"]  # the printed command is the one that would run
     cmd, flags = build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state",
                                 f"--output_dir={out}"])
-    assert cmd[1:3] == ["-m", "rx200_learn.data.memory"]  # no images: lerobot-train with the frames in memory
+    assert cmd[1:3] == ["-m", "rx200_learn.training.memory"]  # no images: lerobot-train with the frames in memory
     view = Path(flags["dataset.root"])
     assert view == Path(f"{out}.lowdim_dataset") and (view / "meta" / "info.json").is_file()
     assert "observation.images.overhead" not in json.loads((view / "meta" / "info.json").read_text())["features"]
@@ -302,8 +302,8 @@ def test_inputs_choose_what_the_policy_sees(tmp_path):
 def test_env_state_truth_trains_on_the_truth_a_perceived_recording_keeps(tmp_path):
     """--env_state=truth: the input shapes of the truth layout; refused without the truth or with images; a
     truth-state recording trains as it is."""
-    from rx200_learn.data.views import lowdim_view
     from rx200_learn.envs.state_layout import TRUTH_KEY, environment_state_names
+    from rx200_learn.training.views import lowdim_view
 
     perceived = lowdim_view(ROOT / "datasets" / "rx200_sample", tmp_path / "p")  # a copy to add features to
     info = json.loads((perceived / "meta" / "info.json").read_text())

@@ -14,7 +14,7 @@ columns are held (LeRobot's frame tables have no others once videos are excluded
 Arrow path, which tests/data/test_memory.py checks sample by sample through ``LeRobotDataset``.
 
 ``install()`` makes LeRobot's ``DatasetReader`` load its frames into a ``FrameTable``;
-``python -m rx200_learn.data.memory ARGS`` runs ``lerobot-train ARGS`` with it installed (rx200-train does so for
+``python -m rx200_learn.training.memory ARGS`` runs ``lerobot-train ARGS`` with it installed (rx200-train does so for
 policies without image inputs).
 """
 
