@@ -289,9 +289,9 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="rx200-bench-"))
     load0 = os.getloadavg()
     try:
+        two = pipeline(args, 2, tmp)  # first: workers fork only from a process that has not rendered (as the CLI)
         one = pipeline(args, 1, tmp)
         h264 = pipeline(args, 1, tmp, "h264")
-        two = pipeline(args, 2, tmp)
         limit = no_writer(args)
         alone = per_frame_cpu(args)
         result = {
