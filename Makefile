@@ -2,6 +2,10 @@
 PY := .venv/bin/python
 export HF_HUB_OFFLINE := 1
 export MUJOCO_GL ?= egl
+# The suite runs on pytest-xdist workers (CI has 2 cores); a test file stays on one worker, so the module fixtures
+# (a panel, a Ray head, a trained policy) are built once. `make test PYTEST_WORKERS=0` runs it in one process.
+PYTEST_WORKERS ?= 2
+XDIST := -n $(PYTEST_WORKERS) --dist loadfile
 
 .PHONY: setup demo test test-fast lint bench clean
 
@@ -15,10 +19,10 @@ lint: setup
 	.venv/bin/ruff check .
 
 test: setup lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(XDIST)
 
 test-fast: setup
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q $(XDIST) -m "not slow"
 
 bench: setup
 	$(PY) benchmarks/kinematics.py --output=outputs/benchmarks/kinematics.json
