@@ -12,11 +12,13 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from cli_zygote import Zygote
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
 SAMPLE = ROOT / "datasets" / "rx200_sample"
 MODEL = ROOT / "models" / "click_to_grab_act"
+TIMEOUT_S = 120
 
 # {IN} is the folder of prepared inputs (read-only to the CLIs), {OUT} a fresh folder that must stay empty.
 # ``{IN}/blocker`` is a regular file, so ``{IN}/blocker/x`` cannot be created (root can write anywhere else).
@@ -108,6 +110,18 @@ CASES: list[tuple[str, list[str]]] = [
 ]
 
 
+# Cases of CASES also run in a fresh interpreter (test_bad_value_in_a_fresh_interpreter): a parse error, checkpoints
+# without weights (read after the heavy imports), a refusal of a combination of flags, a server's port
+FRESH_CASES: list[tuple[str, list[str]]] = [
+    ("rx200-demo", ["--seed=abc"]),
+    ("rx200-train", ["--policy.path={IN}/ckpt_no_weights", "--dataset.root={IN}/ds", "--output_dir={OUT}/tr"]),
+    ("rx200-eval", ["--policy.type=lerobot", "--policy.path={IN}/ckpt_no_weights", "--task=click_to_grab",
+                    "--episodes=1", "--output_dir={OUT}/ev"]),
+    ("rx200-record", ["--source.type=keyboard", "--source.script=[w]", "--workers=2", "--dataset.root={OUT}/ds"]),
+    ("rx200-gui", ["--port=70000"]),
+]
+
+
 def _inputs(path: Path) -> Path:
     """The prepared bad inputs (and two good ones: ds, ckpt)."""
     path.mkdir()
@@ -143,34 +157,109 @@ def inputs(tmp_path_factory):
     return _inputs(tmp_path_factory.mktemp("bad_values") / "in")
 
 
-def test_the_table_covers_every_entry_point():
-    assert {name for name, _ in CASES} == set(SCRIPTS)
+def _env(inputs: Path, home: Path) -> dict[str, str]:
+    return {**os.environ, "HOME": str(home), "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl",
+            "HF_LEROBOT_HOME": str(home / "lerobot"), "RX200_PORT": str(inputs / "no_such_tty")}
 
 
-@pytest.mark.parametrize("name,args", CASES, ids=[f"{n} {' '.join(a)}" for n, a in CASES])
-def test_bad_value_is_one_clear_line_and_exit_2(name, args, inputs, tmp_path):
-    out, home = tmp_path / "out", tmp_path / "home"
-    out.mkdir()
-    home.mkdir()
-    before = _tree(inputs)
-    argv = [a.replace("{IN}", str(inputs)).replace("{OUT}", str(out)) for a in args]
-    module, func = SCRIPTS[name].split(":")
-    env = {**os.environ, "HOME": str(home), "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl",
-           "HF_LEROBOT_HOME": str(home / "lerobot"), "RX200_PORT": str(inputs / "no_such_tty")}
-    try:
-        r = subprocess.run([sys.executable, "-c", f"import sys; from {module} import {func}; sys.exit({func}())",
-                            *argv], capture_output=True, text=True, cwd=out, env=env, timeout=120)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"{name} {' '.join(argv)} still ran after 120 s: the bad value was not refused up front")
-    err = r.stderr.strip()
-    assert "Traceback" not in r.stderr, f"{name} {' '.join(argv)}:\n{r.stderr[-3000:]}"
-    assert r.returncode == 2, f"{name} {' '.join(argv)}: exit {r.returncode}\n{r.stderr[-2000:]}"
+@pytest.fixture(scope="module")
+def zygotes(inputs, tmp_path_factory):
+    """zygotes(name) -> (Zygote, its $HOME): one per entry point, started on first use (see cli_zygote)."""
+    started: dict[str, tuple[Zygote, Path]] = {}
+
+    def get(name: str) -> tuple[Zygote, Path]:
+        if name not in started:
+            base = tmp_path_factory.mktemp(f"zygote-{name}")
+            home = base / "home"
+            home.mkdir()
+            started[name] = Zygote(SCRIPTS[name], _env(inputs, home), base / "zygote.log"), home
+        return started[name]
+
+    yield get
+    for z, _ in started.values():
+        z.close()
+
+
+def _wrote(home: Path) -> set[Path]:
+    # LeRobot reads parquet through the datasets library, which keeps a cache in ~/.cache/huggingface: not output
+    return {p for p in home.rglob("*") if p.is_file() and ".cache" not in p.relative_to(home).parts}
+
+
+def _check(name: str, argv: list[str], returncode: int | None, stderr: str, out: Path) -> None:
+    """One clear line on stderr (no traceback), exit status 2, nothing left in ``out``."""
+    if returncode is None:
+        pytest.fail(f"{name} {' '.join(argv)} still ran after {TIMEOUT_S} s: the bad value was not refused up front")
+    err = stderr.strip()
+    assert "Traceback" not in stderr, f"{name} {' '.join(argv)}:\n{stderr[-3000:]}"
+    assert returncode == 2, f"{name} {' '.join(argv)}: exit {returncode}\n{stderr[-2000:]}"
     assert err, f"{name} {' '.join(argv)}: exit 2 with nothing on stderr"
     last = err.splitlines()[-1]
     assert last.startswith(f"{name}:") or "error:" in last, f"{name}: the reason is not named: {last!r}"
     left = _tree(out)
     assert not left, f"{name} {' '.join(argv)} left {sorted(left)} behind"
+
+
+def _argv(args: list[str], inputs: Path, out: Path) -> list[str]:
+    return [a.replace("{IN}", str(inputs)).replace("{OUT}", str(out)) for a in args]
+
+
+def test_the_zygote_ends_a_run_as_the_interpreter_does(tmp_path):
+    z = Zygote("cli_zygote:probe", dict(os.environ), tmp_path / "zygote.log")
+    try:
+        r = z.run(["raise"], tmp_path, 30)
+        assert r["returncode"] == 1 and "Traceback" in r["stderr"] and "ValueError: probe raised" in r["stderr"]
+        r = z.run(["exit", "bad value"], tmp_path, 30)
+        assert r["returncode"] == 1 and r["stderr"] == "bad value\n"
+        r = z.run(["fd2", "from C"], tmp_path, 30)
+        assert (r["returncode"], r["stderr"], r["stdout"]) == (2, "from C", "atexit ran\n")
+        assert z.run(["stdin"], tmp_path, 30)["stdout"] == "''\natexit ran\n"  # /dev/null, not the zygote's pipe
+        assert z.run(["cwd"], tmp_path, 30)["stdout"].splitlines()[0] == str(tmp_path)
+        assert z.run(["sleep"], tmp_path, 1)["returncode"] is None
+    finally:
+        z.close()
+
+
+def test_the_table_covers_every_entry_point():
+    assert {name for name, _ in CASES} == set(SCRIPTS)
+    assert all(case in CASES for case in FRESH_CASES)
+
+
+@pytest.mark.parametrize("name,args", CASES, ids=[f"{n} {' '.join(a)}" for n, a in CASES])
+def test_bad_value_is_one_clear_line_and_exit_2(name, args, inputs, zygotes, tmp_path):
+    """Each case in a process of its own, forked from an interpreter that has imported the entry point once."""
+    out = tmp_path / "out"
+    out.mkdir()
+    zygote, home = zygotes(name)
+    before, home_before = _tree(inputs), _wrote(home)
+    argv = _argv(args, inputs, out)
+    r = zygote.run(argv, out, TIMEOUT_S)
+    _check(name, argv, r["returncode"], r["stderr"], out)
     assert _tree(inputs) == before, f"{name} {' '.join(argv)} changed its inputs"
-    # LeRobot reads parquet through the datasets library, which keeps a cache in ~/.cache/huggingface: not output
-    wrote = [p for p in home.rglob("*") if p.is_file() and ".cache" not in p.relative_to(home).parts]
-    assert not wrote, f"{name} {' '.join(argv)} wrote under $HOME: {wrote}"
+    wrote = _wrote(home) - home_before
+    assert not wrote, f"{name} {' '.join(argv)} wrote under $HOME: {sorted(wrote)}"
+
+
+@pytest.mark.parametrize("name,args", FRESH_CASES, ids=[f"{n} {' '.join(a)}" for n, a in FRESH_CASES])
+def test_bad_value_in_a_fresh_interpreter(name, args, inputs, zygotes, tmp_path):
+    """A few cases exactly as a user runs them (a new interpreter, imports and all), and the zygote's run of the
+    same case ends the same way: the same exit status and the same last line on stderr."""
+    out, home = tmp_path / "out", tmp_path / "home"
+    out.mkdir()
+    home.mkdir()
+    before = _tree(inputs)
+    argv = _argv(args, inputs, out)
+    module, func = SCRIPTS[name].split(":")
+    try:
+        r = subprocess.run([sys.executable, "-c", f"import sys; from {module} import {func}; sys.exit({func}())",
+                            *argv], capture_output=True, text=True, cwd=out, env=_env(inputs, home),
+                           timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        r = subprocess.CompletedProcess(argv, None, "", "")
+    _check(name, argv, r.returncode, r.stderr, out)
+    assert _tree(inputs) == before, f"{name} {' '.join(argv)} changed its inputs"
+    wrote = _wrote(home)
+    assert not wrote, f"{name} {' '.join(argv)} wrote under $HOME: {sorted(wrote)}"
+    zygote, zygote_home = zygotes(name)
+    forked = zygote.run(argv, out, TIMEOUT_S)
+    last = forked["stderr"].strip().splitlines()[-1].replace(str(zygote_home), "$HOME")
+    assert (forked["returncode"], last) == (r.returncode, r.stderr.strip().splitlines()[-1].replace(str(home), "$HOME"))
