@@ -2,10 +2,11 @@
 PY := .venv/bin/python
 export HF_HUB_OFFLINE := 1
 export MUJOCO_GL ?= egl
-# The suite runs on pytest-xdist workers (CI has 2 cores); a test file stays on one worker, so the module fixtures
-# (a panel, a Ray head, a trained policy) are built once. `make test PYTEST_WORKERS=0` runs it in one process.
-PYTEST_WORKERS ?= 2
-XDIST := -n $(PYTEST_WORKERS) --dist loadfile
+# One process by default: on a 2-core machine a second pytest-xdist worker starves the real-time tests (the fake
+# arm's LeRobot recordings missed their frame counts). `make test PYTEST_WORKERS=2` runs the suite on 2 workers, a
+# test file per worker (its module fixtures, e.g. a panel, a Ray head or a trained policy, built once).
+PYTEST_WORKERS ?= 0
+XDIST := $(if $(filter 0,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 
 .PHONY: setup demo test test-fast lint bench clean
 
