@@ -28,6 +28,21 @@ def _store(root: Path) -> EpisodeStore:
     return EpisodeStore(root, "local/s", dataset_features(H, W, None), 30, Path(f"{root}.work"))
 
 
+def _shards(tmp_path: Path, frames: int) -> list[Path]:
+    """Two recorded shards: seeds 1 and 2, then seed 3, ``frames`` frames per episode."""
+    parts = []
+    for k, seeds in enumerate(([1, 2], [3])):
+        part = tmp_path / f"part{k}"
+        s = _store(part)
+        for seed in seeds:
+            for f in _frames(frames, seed):
+                s.add_frame(f)
+            s.commit({"seed": seed, "task": "t", "level": 1})
+        s.close()
+        parts.append(part)
+    return parts
+
+
 def _digests(root: Path) -> dict:
     return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in root.rglob("*") if p.is_file() and p.parent.name != "meta"}
@@ -104,16 +119,7 @@ def test_commit_failure_leaves_the_dataset_as_it_was(tmp_path, monkeypatch):
 def test_merge_appends_shards_in_order_once(tmp_path):
     from rx200_learn.data.merge import merge_into
 
-    parts = []
-    for k, seeds in enumerate(([1, 2], [3])):
-        part = tmp_path / f"part{k}"
-        s = _store(part)
-        for seed in seeds:
-            for f in _frames(3, seed):
-                s.add_frame(f)
-            s.commit({"seed": seed, "task": "t", "level": 1})
-        s.close()
-        parts.append(part)
+    parts = _shards(tmp_path, 3)
     backup = tmp_path / "backup"
     shutil.copytree(parts[1], backup / "part1")
     root, work = tmp_path / "ds", tmp_path / "ds.work"
@@ -206,16 +212,7 @@ def test_merging_and_packing_copy_the_encoded_video_without_re_encoding(tmp_path
     """The merged and the packed dataset's video holds the shards' compressed packets, byte for byte, in order."""
     from rx200_learn.data.merge import compact, merge_into
 
-    parts = []
-    for k, seeds in enumerate(([1, 2], [3])):
-        part = tmp_path / f"part{k}"
-        s = _store(part)
-        for seed in seeds:
-            for f in _frames(6, seed):
-                s.add_frame(f)
-            s.commit({"seed": seed, "task": "t", "level": 1})
-        s.close()
-        parts.append(part)
+    parts = _shards(tmp_path, 6)
     shards = [_packets(sorted(p.glob("videos/*/*/*.mp4"))) for p in parts]
     assert all(len(x) >= 6 for x in shards)
     root, work = tmp_path / "ds", tmp_path / "ds.work"
