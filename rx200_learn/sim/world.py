@@ -159,7 +159,8 @@ class SimWorld:
         self._static_only.geomgroup[:] = 0
         self._static_only.geomgroup[STATIC_GROUP] = 1
         self._static_only.sitegroup[:] = 0
-        self._backgrounds: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # static passes of this episode
+        self._backgrounds: dict[tuple, tuple[np.ndarray, np.ndarray]] | None = None  # static passes; None: no
+        # episode yet (the table and board are placed by the first reset's mj_forward)
         self._layout = Layout()
         self._active: list[int] = []  # pool slot of each layout block
         self._rng = np.random.default_rng(0)
@@ -190,7 +191,7 @@ class SimWorld:
         d.ctrl[self._grip_act] = finger
         self._assign_slots(layout)
         self._randomize()
-        self._backgrounds.clear()
+        self._backgrounds = {}
         mujoco.mj_forward(m, d)
 
     def _assign_slots(self, layout: Layout) -> None:
@@ -476,9 +477,9 @@ class SimWorld:
         nearer), made as the moving geoms (arm, blocks) over the static table and board rendered once per episode
         and size. The same pixels as one render of everything (no shadows and no multisampling, so each pixel is
         its nearest geom's colour): the table and the board cover the image and cost half of a render in software
-        OpenGL. With shadows or multisampling on it is one render."""
+        OpenGL. With shadows or multisampling on, or before the first reset, it is one render."""
         c = self.config
-        if c.shadows or c.multisample:
+        if c.shadows or c.multisample or self._backgrounds is None:
             return self._render_pass(width, height, None)
         m, i = self.model, self._cam_id
         key = (width, height, *m.cam_resolution[i], *m.cam_intrinsic[i])
