@@ -89,7 +89,9 @@ def test_composited_renders_follow_the_arm_and_each_episodes_camera_and_lights()
     w = SimWorld(SimConfig(randomization=Randomization(lighting=0.3, camera_position_mm=5, camera_rotation_deg=1,
                                                        board_tint=0.1)))
     try:
-        np.testing.assert_array_equal(w.render_rgbd(320, 180)[0], w.render_rgb(320, 180))  # before any reset
+        w.render_rgbd(320, 180)  # before any reset nothing is placed yet: no background is kept from it
+        w.step(0.1)
+        np.testing.assert_array_equal(w.render_rgbd(320, 180)[0], w.render_rgb(320, 180))
         layout = Layout.of([PlacedBlock(BlockSpec("cube", "large", "green"), 60, 230)])
         images = []
         for seed in (1, 2):
