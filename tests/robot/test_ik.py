@@ -179,6 +179,29 @@ def test_batch_equals_single_pitch_search():
     _compare_batch_to_single(P, None, 0.0)
 
 
+_coordinate = st.one_of(st.sampled_from([0.0, -0.0, 1e-12, -1e-12, 1e-9]),
+                        st.floats(-700.0, 700.0, allow_nan=False, allow_infinity=False))
+_angle = st.one_of(st.sampled_from([0.0, math.pi, -math.pi, math.pi / 2, -math.pi / 2]),
+                   st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False, allow_infinity=False))
+
+
+@given(st.tuples(_coordinate, _coordinate, _coordinate), st.one_of(st.none(), _angle), _angle)
+@settings(max_examples=400, deadline=None)
+def test_batch_and_single_agree_on_any_target(p, pitch, roll):
+    """On the base axis, at full stretch, at pitch +-pi, anywhere: the same solutions or the same refusal."""
+    _compare_batch_to_single(np.array([p]), pitch, roll)
+
+
+@pytest.mark.parametrize("p, pitch, roll", [([np.nan, 300, 0], -1.0, 0.0), ([0, np.inf, 0], -1.0, 0.0),
+                                            ([0, 300, 0], np.nan, 0.0), ([0, 300, 0], -1.0, np.nan),
+                                            ([0, 300, 0], None, np.inf), ([0, 300, 0], -np.inf, 0.0)])
+def test_batch_and_single_refuse_the_same_non_finite_input(p, pitch, roll):
+    with pytest.raises(ValueError, match="finite"):
+        inverse(p, pitch, roll)
+    with pytest.raises(ValueError, match="finite"):
+        inverse_batch(np.array([p], dtype=float), pitch, roll)
+
+
 def test_batch_rejects_bad_shapes():
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         inverse_batch(np.zeros(3))
