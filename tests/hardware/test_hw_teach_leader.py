@@ -117,3 +117,45 @@ def test_ctrl_c_while_teaching_keeps_the_waypoints(factory, vclock, tmp_path):
     assert main([f"--port={PORT}", f"--output={out}"], robot_factory=factory, clock=Clock(vclock.now, vclock.sleep),
                 prompt=prompt) == 0
     assert len(json.loads(out.read_text())["waypoints"]) == 1
+
+
+@pytest.mark.parametrize("signals", [("SIGTERM",), ("SIGHUP",), ("SIGINT", "SIGINT"), ("SIGINT", "SIGTERM")],
+                         ids=["term", "hup", "int-int", "int-term"])
+def test_stop_signals_mid_repeat_hold_rest_and_torque_off_at_rest(signals, factory, fake_arm, vclock, tmp_path,
+                                                                  capsys):
+    """rx200-teach --repeat told to stop mid-motion by a service manager, a closed terminal or a second Ctrl-C:
+    the arm holds, goes to the sleep pose, torque goes off only once it rests; exit 130."""
+    import os
+    import signal
+
+    from rx200_learn.hardware.motion import Clock
+    from rx200_learn.hardware.teach import save_waypoints
+
+    path = save_waypoints(tmp_path / "w.json", [np.array([*q, g]) for q, g in POSES])
+    sent = []
+
+    def sleep(dt):
+        vclock.sleep(dt)
+        if not sent and any(abs(j) > 0.15 for j in joints_of(fake_arm)[:1]):  # on its way to the first waypoint
+            sent.append(fake_arm.clock.now())
+            for name in signals:
+                os.kill(os.getpid(), getattr(signal, name))
+
+    def signalling(cfg, clock):
+        robot = factory(cfg, clock)
+        robot.clock = clock  # the arm's own waits go through sleep()
+        return robot
+
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    code = main([f"--port={PORT}", f"--repeat={path}"], robot_factory=signalling, clock=Clock(vclock.now, sleep))
+    out, err = capsys.readouterr()
+    report = report_of(out)
+    assert code == 130 and report["status"] == "interrupted" and report["waypoints_reached"] == 0
+    assert report["resting"] and report["torque_off"]
+    np.testing.assert_allclose(joints_of(fake_arm), [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+    assert ("already stopping" in err) == (len(signals) > 1)
+    assert {s: signal.getsignal(s) for s in handlers} == handlers
+    after = [e for e in fake_arm.log if e[0] >= sent[0]]
+    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
+    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
+    assert goals and offs and min(offs) >= max(goals)  # moved to rest first; torque off only once there
