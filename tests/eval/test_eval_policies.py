@@ -136,3 +136,28 @@ def test_merge_combines_disjoint_runs_and_refuses_overlaps(tmp_path):
     assert info["policy"] == "hold" and info["overall"]["n_episodes"] == 2
     bad = eval_cli(f"--merge={tmp_path / 'a'},{tmp_path / 'a'}", f"--output_dir={tmp_path / 'aa'}", check=False)
     assert bad.returncode == 2 and "more than one folder" in bad.stderr
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
+def test_a_stop_signal_ends_rx200_eval_as_ctrl_c_does(tmp_path, sig):
+    """A service manager's SIGTERM or a closed terminal's SIGHUP: exit 130, no eval_info.json (no partial result
+    presented as one), the finished episodes kept in the journal."""
+    import signal
+    import time
+
+    out = tmp_path / "eval"
+    proc = subprocess.Popen([sys.executable, "-m", "rx200_learn.scripts.rx200_eval", "--policy.type=expert",
+                             "--task=click_to_grab", "--level=1", "--episodes=40", "--seed=0", f"--output_dir={out}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = out / "episodes.partial.jsonl"
+    deadline = time.monotonic() + 240
+    while not (journal.is_file() and journal.read_text().count("\n") >= 1):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.2)
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not (out / "eval_info.json").exists()
+    episodes = [json.loads(line) for line in journal.read_text().splitlines()]
+    assert 1 <= len(episodes) < 40
