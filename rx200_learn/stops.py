@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import subprocess
 import sys
 import threading
+import time
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -62,3 +64,37 @@ def shielded(prog: str, what: str = "stopping"):
         yield
     finally:
         restore(previous)
+
+
+def run_child(cmd: list[str], prog: str, env: dict | None = None, grace_s: float = 30.0) -> int | None:
+    """Run ``cmd`` to its end; its exit code, or None when Ctrl-C, SIGTERM or SIGHUP stopped this process. The stop
+    is passed on to the child as SIGINT at once, so it ends as after a Ctrl-C (its own clean-up: an episode's
+    commit, a checkpoint); further signals are noted, and the child is killed only if it has not ended ``grace_s``
+    (s) after the first. (The handler only sets a flag: no moment is left where a second signal could end this
+    process before its child.)"""
+    child = subprocess.Popen(cmd, env=env)
+    stopped_at: list[float] = []
+
+    def on_stop(signum, frame):
+        if stopped_at:
+            print(f"{prog}: already stopping (signal {signal.Signals(signum).name} noted; hold on)", file=sys.stderr,
+                  flush=True)
+            return
+        stopped_at.append(time.monotonic())
+        if child.poll() is None:
+            child.send_signal(signal.SIGINT)
+
+    previous = install(on_stop, STOP_SIGNALS)
+    try:
+        while True:
+            try:
+                rc = child.wait(timeout=0.2)
+                break
+            except subprocess.TimeoutExpired:
+                if stopped_at and time.monotonic() - stopped_at[0] > grace_s:
+                    child.kill()
+                    rc = child.wait()
+                    break
+    finally:
+        restore(previous)
+    return None if stopped_at else rc

@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import shlex
 import shutil
-import subprocess
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ from rx200_learn.data.features import ENV_STATE_KEY
 from rx200_learn.data.integrity import check_dataset
 from rx200_learn.data.sources import DaggerSourceConfig
 from rx200_learn.errors import ConfigError, check_writable
+from rx200_learn.stops import run_child
 from rx200_learn.tasks.registry import task_names
 from rx200_learn.training.train import NEAR_GROUP, TOOL_GROUP
 
@@ -66,8 +66,11 @@ class DaggerConfig:
 
 
 def _run(cmd: list[str]) -> None:
+    """Run one step; a stop signal is passed on to it (it ends as after a Ctrl-C) and then raised here."""
     print("rx200-dagger: $", shlex.join(cmd), flush=True)
-    rc = subprocess.run(cmd).returncode
+    rc = run_child(cmd, "rx200-dagger")
+    if rc is None:
+        raise KeyboardInterrupt
     if rc != 0:
         raise RuntimeError(f"step failed with exit code {rc}: {shlex.join(cmd)}")
 

@@ -19,8 +19,6 @@ diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pret
 
 from __future__ import annotations
 
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
@@ -29,7 +27,7 @@ import yaml
 from rx200_learn.data.integrity import read_info
 from rx200_learn.errors import ConfigError, check_writable
 from rx200_learn.policies.lerobot_policy import checkpoint_config
-from rx200_learn.stops import shielded, stops_as_ctrl_c
+from rx200_learn.stops import run_child
 
 PRESETS = Path(__file__).resolve().parents[2] / "configs" / "train"
 DEFAULTS = {
@@ -267,22 +265,8 @@ def _check_ints(flags: dict[str, str]) -> None:
 
 
 def run_trainer(cmd: list[str], env: dict) -> int | None:
-    """Run the trainer; its exit code, or None when Ctrl-C, SIGTERM or SIGHUP stopped it (passed on as SIGINT, so
-    it ends as after a Ctrl-C; killed if it has not ended 30 s later)."""
-    child = subprocess.Popen(cmd, env=env)
-    try:
-        with stops_as_ctrl_c():
-            return child.wait()
-    except KeyboardInterrupt:
-        with shielded("rx200-train"):
-            if child.poll() is None:
-                child.send_signal(signal.SIGINT)
-            try:
-                child.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                child.kill()
-                child.wait()
-        return None
+    """Run the trainer; its exit code, or None when Ctrl-C, SIGTERM or SIGHUP stopped it (``stops.run_child``)."""
+    return run_child(cmd, "rx200-train", env)
 
 
 def write_summary(out: Path, flags: dict[str, str], wall_s: float) -> None:

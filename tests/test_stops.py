@@ -1,0 +1,61 @@
+"""Stop signals reach a child process as the Ctrl-C it knows how to handle (rx200-train's trainer, rx200-dagger's
+steps): the parent told to stop by SIGTERM, SIGHUP or Ctrl-C passes SIGINT on and waits for the child's clean-up."""
+
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+CHILD = textwrap.dedent("""
+    import pathlib, signal, sys, time
+    marker = pathlib.Path(sys.argv[1])
+    def on_int(signum, frame):
+        if sys.argv[2] == "cleans-up":
+            time.sleep(0.3)  # e.g. committing an episode
+            marker.write_text("cleaned up after SIGINT")
+            sys.exit(3)
+    signal.signal(signal.SIGINT, on_int)
+    marker.with_suffix(".ready").write_text("")
+    time.sleep(60)
+""")
+
+PARENT = textwrap.dedent("""
+    import sys
+    from rx200_learn.stops import run_child
+    rc = run_child([sys.executable, "-c", sys.argv[1], sys.argv[2], sys.argv[3]], "probe", grace_s=2.0)
+    print("child:", rc, flush=True)
+""")
+
+
+def _run(tmp_path, signals, behaviour):
+    marker = tmp_path / "child.txt"
+    parent = subprocess.Popen([sys.executable, "-c", PARENT, CHILD, str(marker), behaviour],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not marker.with_suffix(".ready").exists():
+        assert parent.poll() is None and time.monotonic() < deadline, parent.communicate()
+        time.sleep(0.05)
+    for sig in signals:
+        parent.send_signal(sig)
+        time.sleep(0.05)
+    out, err = parent.communicate(timeout=60)
+    return parent.returncode, out, err, marker
+
+
+@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGHUP,), (signal.SIGINT,),
+                                     (signal.SIGINT, signal.SIGTERM)], ids=["term", "hup", "int", "int-term"])
+def test_a_stopped_parent_passes_sigint_on_and_waits_for_the_childs_clean_up(tmp_path, signals):
+    code, out, err, marker = _run(tmp_path, signals, "cleans-up")
+    assert code == 0 and "child: None" in out, err
+    assert marker.read_text() == "cleaned up after SIGINT"
+    assert ("already stopping" in err) == (len(signals) > 1)  # a second signal does not cut the wait short
+
+
+def test_a_child_that_ignores_the_stop_is_killed_after_the_grace_time(tmp_path):
+    t0 = time.monotonic()
+    code, out, err, marker = _run(tmp_path, (signal.SIGTERM,), "ignores")
+    assert code == 0 and "child: None" in out, err
+    assert not marker.exists() and time.monotonic() - t0 < 30
