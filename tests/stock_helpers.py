@@ -7,7 +7,7 @@ from pathlib import Path
 TESTTASKS = Path(__file__).parent / "envs"  # rx200_testtasks (the ReachTask the stock commands run)
 
 
-def testtasks_env() -> dict:
+def stock_tasks_env() -> dict:
     """The environment for a subprocess that must import rx200_testtasks."""
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTTASKS), os.environ.get("PYTHONPATH", "")])}
 

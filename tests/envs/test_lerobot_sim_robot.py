@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from lerobot.robots.sim_robot import SimRobot, SimRobotConfig
-from stock_helpers import dataset_frames, testtasks_env
+from stock_helpers import dataset_frames, stock_tasks_env
 
 from rx200_learn.envs.lerobot_config import RX200EnvConfig
 from rx200_learn.envs.rx200_env import ACTION_NAMES, ROBOT_TYPE
@@ -59,7 +59,7 @@ def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path, tiny_act):
     exe = shutil.which("lerobot-rollout", path=str(Path(sys.executable).parent))
     cmd = [exe, "--strategy.type=base", f"--policy.path={ckpt}", "--policy.device=cpu", "--robot.type=sim",
            "--robot.env.type=rx200", f"--robot.env.task={REACH}", "--duration=1", "--fps=30"]
-    out = subprocess.run(cmd, capture_output=True, text=True, env=testtasks_env(), cwd=tmp_path, timeout=300)
+    out = subprocess.run(cmd, capture_output=True, text=True, env=stock_tasks_env(), cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
 
 
@@ -98,7 +98,7 @@ def test_lerobot_record_keyboard_episodes_in_the_sim(tmp_path):
            f"--dataset.root={root}", "--dataset.num_episodes=2", "--dataset.episode_time_s=1",
            "--dataset.reset_time_s=0", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
            "--display_data=true", "--display_mode=foxglove", "--display_ip=127.0.0.1", f"--display_port={free_port()}"]
-    out = subprocess.run(cmd, capture_output=True, text=True, env=testtasks_env(), cwd=tmp_path, timeout=300)
+    out = subprocess.run(cmd, capture_output=True, text=True, env=stock_tasks_env(), cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     info = json.loads((root / "meta" / "info.json").read_text())
     assert info["robot_type"] == ROBOT_TYPE and info["total_episodes"] == 2
@@ -114,6 +114,6 @@ def test_an_unknown_task_under_the_sim_robot_is_named(tmp_path):
     exe = shutil.which("lerobot-rollout", path=str(Path(sys.executable).parent))
     out = subprocess.run([exe, "--strategy.type=base", "--policy.path=unused", "--robot.type=sim",
                           "--robot.env.type=rx200", "--robot.env.task=nope", "--duration=1"],
-                         capture_output=True, text=True, env=testtasks_env(), cwd=tmp_path, timeout=300)
+                         capture_output=True, text=True, env=stock_tasks_env(), cwd=tmp_path, timeout=300)
     assert out.returncode != 0
     assert "unknown rx200 task 'nope'; expected one of ['teach_and_repeat', 'click_to_grab'" in out.stderr

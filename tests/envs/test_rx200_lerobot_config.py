@@ -12,7 +12,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.envs.factory import make_env
 from lerobot.envs.utils import env_to_policy_features, prepare_canonical_observation
-from stock_helpers import testtasks_env
+from stock_helpers import stock_tasks_env
 
 from rx200_learn.envs.lerobot_config import RX200EnvConfig
 from rx200_learn.envs.rx200_env import ACTION_NAMES, MAX_BLOCKS
@@ -106,7 +106,7 @@ main()
     args = ["--env.discover_packages_path=rx200_learn.envs", "--env.type=rx200", f"--env.task={REACH}",
             "--env.level=2", "--env.fps=10", "--env.randomization.lighting=0.2", "--output_dir=unused"]
     out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
-                         env=testtasks_env(), cwd=HERE)
+                         env=stock_tasks_env(), cwd=HERE)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.split()[-6:] == ["RX200EnvConfig", "rx200_learn/TestReach-v0", "2", "10", "0.2", "0.2"]
 
@@ -131,7 +131,7 @@ def test_lerobot_eval_runs_a_tiny_act(tmp_path):
     cmd = [exe, f"--policy.path={ckpt}", "--policy.device=cpu", "--env.discover_packages_path=rx200_learn.envs",
            "--env.type=rx200", f"--env.task={REACH}", "--env.max_episode_seconds=0.5", "--eval.n_episodes=2",
            "--eval.batch_size=2", "--eval.use_async_envs=false", f"--output_dir={out_dir}"]
-    out = subprocess.run(cmd, capture_output=True, text=True, env=testtasks_env(), cwd=tmp_path, timeout=120)
+    out = subprocess.run(cmd, capture_output=True, text=True, env=stock_tasks_env(), cwd=tmp_path, timeout=120)
     assert out.returncode == 0, out.stderr[-3000:]
     info = json.loads((out_dir / "eval_info.json").read_text())
     assert info["overall"]["n_episodes"] == 2 and info["overall"]["pc_success"] == 0.0

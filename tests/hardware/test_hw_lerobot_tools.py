@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fake_dynamixel import FakeRX200, PtyPort
-from stock_helpers import dataset_frames, testtasks_env
+from stock_helpers import dataset_frames, stock_tasks_env
 
 from rx200_learn.envs.rx200_env import ACTION_NAMES
 
@@ -42,7 +42,7 @@ def real_time_arm(tmp_path):
 
 def stock(tool: str, *args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(RUN_STOCK), tool, *args], capture_output=True, text=True,
-                          env=testtasks_env(), cwd=cwd, timeout=timeout)
+                          env=stock_tasks_env(), cwd=cwd, timeout=timeout)
 
 
 def follower_args(tmp_path) -> list[str]:
@@ -120,7 +120,7 @@ def test_lerobot_rollout_dagger_with_the_keyboard_as_the_human(real_time_arm, tm
            f"--dataset.root={root}", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
            "--strategy.num_episodes=1", "--duration=120"]
     proc = subprocess.Popen(cmd, stdin=controls_tty, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=testtasks_env(), cwd=tmp_path)
+                            env=stock_tasks_env(), cwd=tmp_path)
     log = Log(proc)
     try:
         assert log.wait_for("keep this terminal focused"), "".join(log.seen)[-3000:]
