@@ -50,16 +50,16 @@ def stops_as_ctrl_c():
         restore(previous)
 
 
+def _note(prog: str, what: str, signum: int) -> None:
+    print(f"{prog}: already {what} (signal {signal.Signals(signum).name} noted; hold on)", file=sys.stderr, flush=True)
+
+
 @contextlib.contextmanager
 def shielded(prog: str, what: str = "stopping"):
     """Inside the block every stop signal is noted on stderr and otherwise ignored, so a second Ctrl-C (or a
     SIGTERM after it) cannot cut a safe stop short."""
 
-    def note(signum, frame):
-        print(f"{prog}: already {what} (signal {signal.Signals(signum).name} noted; hold on)", file=sys.stderr,
-              flush=True)
-
-    previous = install(note, STOP_SIGNALS)
+    previous = install(lambda signum, frame: _note(prog, what, signum), STOP_SIGNALS)
     try:
         yield
     finally:
@@ -77,8 +77,7 @@ def run_child(cmd: list[str], prog: str, env: dict | None = None, grace_s: float
 
     def on_stop(signum, frame):
         if stopped_at:
-            print(f"{prog}: already stopping (signal {signal.Signals(signum).name} noted; hold on)", file=sys.stderr,
-                  flush=True)
+            _note(prog, "stopping", signum)
             return
         stopped_at.append(time.monotonic())
         if child.poll() is None:

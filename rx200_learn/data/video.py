@@ -94,7 +94,7 @@ class _RGBEncoderThread(_CameraEncoderThread):
 
 class BlockingVideoEncoder(StreamingVideoEncoder):
     """LeRobot's StreamingVideoEncoder that waits instead of dropping frames and encodes RGB with
-    ``_RGBEncoderThread``. ``dropped_frames`` counts frames lost (always 0; kept to be checked)."""
+    ``_RGBEncoderThread``."""
 
     def __init__(self, *args, **kwargs):
         kwargs["drop_on_full"] = False
@@ -115,10 +115,6 @@ class BlockingVideoEncoder(StreamingVideoEncoder):
             self._frame_queues[key], self._result_queues[key], self._threads[key] = frames, results, thread
             self._stop_events[key], self._video_paths[key] = stop, path
         self._episode_active = True
-
-    @property
-    def dropped_frames(self) -> int:
-        return sum(self._dropped_frames.values())
 
 
 class RecordingDataset(LeRobotDataset):

@@ -447,9 +447,12 @@ class SimWorld:
             m.cam_resolution[i], m.cam_sensorsize[i], m.cam_intrinsic[i] = saved
 
     def render_observation_depth(self) -> np.ndarray:
-        """Depth (obs_height, obs_width) uint16 mm aligned with ``render_observation``."""
-        w, h, _, _ = self._observation_window()
-        return self._crop(self.render_depth(w, h))
+        """Depth (obs_height, obs_width) uint16 mm aligned with ``render_observation`` (rendered the same way)."""
+        c = self.config
+        if not c.obs_crop:
+            return self.render_depth(c.obs_width, c.obs_height)
+        with self._camera_as(self.observation_intrinsics()):
+            return self.render_depth(c.obs_width, c.obs_height)
 
     def render_depth(self, width: int | None = None, height: int | None = None, noise: bool | None = None,
                      rng: np.random.Generator | None = None) -> np.ndarray:

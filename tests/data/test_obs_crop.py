@@ -1,5 +1,7 @@
 """Centre-cropped observations (4:3 images such as 240x320 from the 16:9 camera)."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -53,6 +55,10 @@ def test_cropped_observation_is_the_centre_of_the_aspect_correct_render(width, h
         w.reset(Layout(), seed=0)
         depth = w.render_observation_depth()
         assert depth.shape == (240, 320)
+        clean = w.render_observation_depth  # noiseless: the direct render against the 16:9 render cropped
+        w.config = dataclasses.replace(w.config, depth_noise=False)
+        crop_ref = w.render_depth(427, 240)[:, 53:373].astype(int)
+        assert (np.abs(clean().astype(int) - crop_ref) > 1).mean() < 1e-3
         # a world point lands on the same pixel through the crop's intrinsics as through the full render's, shifted
         cam = w.camera_model()
         p = np.array([[100.0, 250.0, 0.0]])
