@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rx200_learn.errors import ConfigError, check_writable
+from rx200_learn.policies.factory import SHIPPED_CHECKPOINT
 from rx200_learn.robot import (
     default_model,
     estimate_joint_offsets,
@@ -232,9 +233,6 @@ def record_and_evaluate(cfg: DemoConfig, out_dir: Path) -> dict:
     if cfg.learned_episodes > 0:
         out["learned"] = learned_vs_expert(cfg, out_dir)
     return out
-
-
-SHIPPED_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "click_to_grab_act"
 
 
 def learned_vs_expert(cfg: DemoConfig, out_dir: Path) -> dict:

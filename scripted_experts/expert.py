@@ -258,9 +258,7 @@ class ScriptedExpert:
                 while True:
                     yield self._action()
             try:
-                held = yield from self._pick(move.block)
-                if held:
-                    yield from self._place(move)
+                if (yield from self._carry_out(move)):
                     self.moves += 1
                 else:
                     self.failures += 1
@@ -271,6 +269,13 @@ class ScriptedExpert:
                 self.log.append(f"unreachable: {exc}")
                 self._grip = 1.0
             yield from self._transit(survey)
+
+    def _carry_out(self, move: PickPlace) -> Iterator[np.ndarray]:
+        """Pick ``move``'s cube and place it; returns True once it was carried, False after a missed grasp."""
+        held = yield from self._pick(move.block)
+        if held:
+            yield from self._place(move)
+        return held
 
     def _pick(self, b: Block) -> Iterator[np.ndarray]:
         c = self.config

@@ -6,6 +6,8 @@
 - ``keyboard`` terminal end-effector teleop through the analytic IK (``rx200_learn.data.teleop``)
 - ``click``    pixel pick/place targets, executed by the expert's motions (``rx200_learn.data.click``)
 - ``policy``   a LeRobot checkpoint (``--source.path=.../pretrained_model``)
+- ``skill``    the expert's task plan, each move carried out by a learned click_to_grab checkpoint (``--source.path``,
+               default the shipped models/click_to_grab_act; sim)
 - ``replay``   the actions of episodes of a dataset (``--source.root=DIR``), from the same seed when the dataset
                has rx200 episode records
 - ``dagger``   DAgger's takeover episodes: a LeRobot checkpoint (``--source.path``) drives the arm for a random
@@ -146,6 +148,44 @@ class PolicySource(Source):
     def policy(self, backend, seed, index):
         self.adapter.task = getattr(backend.unwrapped, "task_description", "")
         return self.adapter
+
+
+# ---------------------------------------------------------------------------------------------------- skill
+@SourceConfig.register_subclass("skill")
+@dataclass
+class SkillSourceConfig(SourceConfig):
+    path: str = ""  # the click_to_grab checkpoint that carries out each move (default: models/click_to_grab_act)
+    device: str = "cpu"
+    temporal_ensemble_coeff: float | None = None  # ACT: predict every step, average the chunks (default: as saved)
+
+    def spec(self):
+        from rx200_learn.policies.factory import PolicySpec
+
+        return PolicySpec(type="skill", path=self.path, device=self.device,
+                          temporal_ensemble_coeff=self.temporal_ensemble_coeff)
+
+    def check(self, backend_type: str) -> None:
+        if backend_type != "sim":
+            raise ConfigError("--source.type=skill runs the expert's plan with the simulator's camera; use "
+                              "--backend=sim")
+        self.spec().check()
+
+    def build(self):
+        return SkillSource(self.spec())
+
+
+class SkillSource(Source):
+    """The expert's task plan, each move carried out by a learned click_to_grab skill (scripted_experts.skill)."""
+
+    def __init__(self, spec):
+        self.spec, self.name = spec, spec.label
+        self._made: tuple[int, object] | None = None  # (id of the backend, its policy factory)
+
+    def policy(self, backend, seed, index):
+        require_sim("skill", backend)
+        if self._made is None or self._made[0] != id(backend):
+            self._made = (id(backend), self.spec.factory(backend))
+        return self._made[1]()
 
 
 # ---------------------------------------------------------------------------------------------------- dagger
