@@ -58,6 +58,7 @@ VIEWS = ("colour", "depth", "rectified")
 WATCH_SECONDS = 3.0  # frames are rendered while a page fetched one this recently
 HELD_MARGIN_MM = 6.0  # a grasp holds when the measured jaw gap is within this of the cube's edge
 DETECT_PERIOD_S = 0.3  # block detection at most this often (frames in between are only encoded)
+MOVERS = ("expert", "skill")  # who carries out a task run's moves: the expert, or the learned skill under its plan
 
 
 @dataclass
@@ -128,6 +129,7 @@ class Controller:
         if not cfg.control_hz > 0 or not cfg.fps > 0 or not cfg.speed > 0:
             raise GuiError(f"control_hz, fps and speed must be positive, got {cfg.control_hz}, {cfg.fps}, "
                            f"{cfg.speed}")
+        self._skill = None  # (env, the learned skill's policy factory), loaded at the first skill run
         if cfg.backend not in ("sim", "real"):
             raise GuiError(f"--backend must be 'sim' or 'real', got {cfg.backend!r}")
         if not 0 <= cfg.port <= 65535:
@@ -808,16 +810,22 @@ class Controller:
         self._submit(f"new scene {task} L{level} seed {seed}", job)
         return {"task": task, "level": level, "seed": seed}
 
-    def run_task(self, task: str, level, seed) -> dict:
+    def run_task(self, task: str, level, seed, mover: str = "expert") -> dict:
         """The scripted expert solves the task through the camera: in the sim a seeded episode judged by the task,
-        on the real arm the board as it is (nothing judges it there)."""
+        on the real arm the board as it is (nothing judges it there). ``mover="skill"`` (sim): the expert plans and
+        the shipped click_to_grab ACT carries out each move (scripted_experts.skill)."""
         b = self.backend
         task, level, seed = self._task_args(task, level, seed)
+        if mover not in MOVERS:
+            raise GuiError(f"mover must be one of {list(MOVERS)}, got {mover!r}")
         if getattr(b, "env", None) is None:
+            if mover != "expert":
+                raise GuiError("the learned skill runs in the simulator only; switch the backend to sim")
             return self._run_task_real(task, level)
 
         def job():
-            from scripted_experts.runner import run_episode
+            from rx200_learn.envs.rollout import run_policy
+            from scripted_experts.runner import make_expert
 
             with self._lock:
                 self._plan, self._plan_info = None, None  # the expert plans its own moves
@@ -844,15 +852,26 @@ class Controller:
                                       "score": round(info["score"], 3), "success": bool(info["is_success"])}
                 self._tick()
 
-            rec = run_episode(env, seed, on_step=on_step)
+            policy = lambda: make_expert(env)  # noqa: E731
+            if mover == "skill":
+                policy = self._skill_factory(env)
+            rec = run_policy(env, policy, seed, on_step=on_step)
             with self._lock:
                 self._held = None
             verdict = "success" if rec.success else f"failure: {rec.reason}"
             return {"message": f"{task} L{level} seed {seed}: {verdict} (score {rec.score:.2f}, "
                                f"{rec.sim_seconds:.1f} sim s)", "episode": asdict(rec)}
 
-        self._submit(f"expert {task} L{level} seed {seed}", job)
-        return {"task": task, "level": level, "seed": seed}
+        self._submit(f"{mover} {task} L{level} seed {seed}", job)
+        return {"task": task, "level": level, "seed": seed, "mover": mover}
+
+    def _skill_factory(self, env):
+        """The skill's policy factory for this env (the checkpoint loaded once per env)."""
+        from rx200_learn.policies.factory import PolicySpec
+
+        if self._skill is None or self._skill[0] is not env:
+            self._skill = (env, PolicySpec(type="skill").factory(env))
+        return self._skill[1]
 
     def _run_task_real(self, task: str, level: int) -> dict:
         if task == "click_to_grab":

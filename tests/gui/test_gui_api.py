@@ -263,6 +263,19 @@ def test_expert_runs_a_task_with_progress(client):
     assert s["scene"]["task"] == "pick_and_sort" and "small" in s["scene"]["instruction"] + "large"
 
 
+def test_the_learned_skill_runs_a_task_under_the_experts_plan(client):
+    client.wait_idle()
+    status, err = client.post("/api/task", {"task": "click_to_grab", "level": 1, "mover": "nope"})
+    assert status == 400 and "mover" in err["error"]
+    status, r = client.post("/api/task", {"task": "click_to_grab", "level": 1, "seed": 120000, "mover": "skill"})
+    assert status == 200 and r["mover"] == "skill", r
+    s = client.wait(lambda s: (s["busy"] or "").startswith("skill click_to_grab"), 30, "the skill run")
+    s = client.wait_idle(240)
+    res = s["last_run"]["result"]
+    assert res["status"] == "done" and res["episode"]["seed"] == 120000, res  # judged by the task, either way
+    assert any(m["label"] == "close" for m in s["last_run"]["marks"])  # the skill closed the gripper on its own
+
+
 def test_real_backend_unavailable_is_reported(client, monkeypatch):
     monkeypatch.setattr(gui_backend, "REAL_BACKEND", "rx200_learn.no_such_hardware:RealArmBackend")
     with pytest.raises(BackendUnavailable, match="not available"):
@@ -371,6 +384,8 @@ def test_real_arm_path_with_a_fake_arm(client, monkeypatch):
     assert arm.actions > n > 0  # the loop keeps streaming targets to the arm
     status, err = client.post("/api/task", {"task": "click_to_grab"})
     assert status == 400 and "click" in err["error"]  # on the real arm the page's clicks are click_to_grab
+    status, err = client.post("/api/task", {"task": "pick_and_sort", "level": 1, "mover": "skill"})
+    assert status == 400 and "simulator only" in err["error"]
     assert client.post("/api/scene", {"task": "pick_and_sort"})[0] == 400  # a real board is set up by hand
     status, r = client.post("/api/task", {"task": "pick_and_sort", "level": 1})
     assert status == 200, r

@@ -353,7 +353,10 @@ $("torque-off").onclick = () => act("/api/torque", { on: false }, "torque off: m
 $("torque-on").onclick = () => act("/api/torque", { on: true }, "torque on");
 const taskArgs = () => ({ task: $("task-select").value, level: Number($("level").value), seed: Number($("seed").value) });
 $("new-scene").onclick = () => act("/api/scene", taskArgs(), "new scene");
-$("run-task").onclick = () => { $("task-result").textContent = "running..."; act("/api/task", taskArgs(), "the expert is running"); };
+$("run-task").onclick = () => {
+  $("task-result").textContent = "running...";
+  act("/api/task", { ...taskArgs(), mover: $("mover").value }, `${$("mover").value} running`);
+};
 $("record").onclick = () => act("/api/record", { ...taskArgs(), episodes: Number($("episodes").value) },
   (r) => `recording to ${r.dataset}`);
 $("backend-select").onchange = (ev) => act("/api/backend", { name: ev.target.value }, `switching to ${ev.target.value}...`);
