@@ -145,3 +145,21 @@ def test_make_expert_refuses_a_skill_on_the_truth():
             make_expert(env, skill=object())
     finally:
         env.close()
+
+
+def test_rx200_record_records_the_skill_and_refuses_it_on_the_truth(tmp_path):
+    from rx200_learn.data.record import DatasetConfig, RecordConfig, record
+    from rx200_learn.data.sources import SkillSourceConfig
+    from rx200_learn.data.store import read_records
+
+    def small_config(root, **kw):
+        return RecordConfig(task="click_to_grab", level=1, obs_width=64, obs_height=36, progress=False, **kw,
+                            dataset=DatasetConfig(repo_id="local/test", root=str(root)))
+
+    with pytest.raises(ConfigError, match="perceived object state"):
+        record(small_config(tmp_path / "truth", episodes=1, source=SkillSourceConfig(), env_state="truth"))
+    assert not (tmp_path / "truth").exists()  # refused before anything was written
+    root = tmp_path / "skill"
+    record(small_config(root, episodes=1, seed=120000, source=SkillSourceConfig(temporal_ensemble_coeff=0.01)))
+    (rec,) = read_records(root)
+    assert rec["source"] == "skill:act:click_to_grab_act:te0.01" and rec["seed"] == 120000
