@@ -14,16 +14,37 @@ episode time against the task's limit) and writes the same numbers as JSON.
 
 from __future__ import annotations
 
-import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
+
+from rx200_learn.errors import ConfigError, fail, parse_config
+
+PROG = "benchmarks/expert_grid.py"
 
 TASK_ORDER = ("click_to_grab", "teach_and_repeat", "pick_and_sort", "pick_and_stack", "line_them_up",
               "stack_them_high", "to_the_sky")
 
 
+@dataclass
+class ExpertGridConfig:
+    """The expert's task x level grid as a Markdown table, from rx200-eval outputs (camera and oracle runs)."""
+
+    camera: str = ""  # rx200-eval output folder of the camera run (required)
+    oracle: str = ""  # rx200-eval output folder of the oracle run ("": no oracle columns)
+    output: str = "outputs/benchmarks/expert_grid.json"  # the grid's JSON file
+
+
 def load(folder: str | Path) -> dict:
-    return json.loads((Path(folder) / "eval_info.json").read_text())
+    """The eval_info.json of an rx200-eval output folder; ConfigError (naming the file) if missing or broken."""
+    path = Path(folder) / "eval_info.json"
+    try:
+        return json.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: {exc.strerror}; give the --output_dir of an rx200-eval run") from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc.msg}); give the --output_dir of a finished rx200-eval "
+                          "run") from None
 
 
 def cell(info: dict, task: str, level: int) -> dict | None:
@@ -62,12 +83,13 @@ def markdown(g: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--camera", required=True, help="rx200-eval output folder of the camera run")
-    ap.add_argument("--oracle", default=None, help="rx200-eval output folder of the oracle run")
-    ap.add_argument("--output", default="outputs/benchmarks/expert_grid.json")
-    a = ap.parse_args(argv)
-    g = grid(load(a.camera), load(a.oracle) if a.oracle else None)
+    a = parse_config(PROG, ExpertGridConfig, argv)
+    if not a.camera:
+        return fail(PROG, "--camera is required: the rx200-eval output folder of the camera run")
+    try:
+        g = grid(load(a.camera), load(a.oracle) if a.oracle else None)
+    except ConfigError as exc:
+        return fail(PROG, exc)
     Path(a.output).parent.mkdir(parents=True, exist_ok=True)
     Path(a.output).write_text(json.dumps(g, indent=2))
     print(markdown(g))

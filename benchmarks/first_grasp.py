@@ -11,16 +11,29 @@ measurement only (the policies see what they always see).
 
 from __future__ import annotations
 
-import argparse
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from _results import write_result
 
+from rx200_learn.errors import RX200Error, fail, parse_config
 from rx200_learn.policies.factory import PolicySpec
+
+PROG = "benchmarks/first_grasp.py"
 
 CLOSED_BELOW = 0.5  # gripper command (0 closed .. 1 open) that counts as closing
 MAX_STEPS = 900  # 30 s at 30 Hz
+
+
+@dataclass
+class FirstGraspConfig:
+    """Where a policy closes the gripper for its first grasp on click_to_grab level 1 -> JSON (mm from the cube)."""
+
+    policy: PolicySpec = field(default_factory=PolicySpec)  # the policy, as rx200-eval takes it (--policy.type=...)
+    episodes: int = 20  # seeds measured: seed, seed + 1, ...
+    seed: int = 90000  # the first episode's seed
+    output: str = "outputs/benchmarks/first_grasp.json"  # the result's JSON file
 
 
 def first_close(env, make_policy, seed: int) -> dict:
@@ -45,22 +58,18 @@ def first_close(env, make_policy, seed: int) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy.type", dest="type", default="expert")
-    ap.add_argument("--policy.path", dest="path", default="")
-    ap.add_argument("--policy.n_action_steps", dest="n_action_steps", type=int, default=None)
-    ap.add_argument("--policy.temporal_ensemble_coeff", dest="temporal_ensemble_coeff", type=float, default=None)
-    ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=90000)
-    ap.add_argument("--output", default="outputs/benchmarks/first_grasp.json")
-    args = ap.parse_args(argv)
+    args = parse_config(PROG, FirstGraspConfig, argv)
+    if args.episodes < 1:
+        return fail(PROG, f"--episodes={args.episodes}: must be >= 1")
+    spec = args.policy
+    try:
+        spec.check()
+    except RX200Error as exc:
+        return fail(PROG, exc)
     import gymnasium as gym
 
     from rx200_learn.envs.registration import env_id
 
-    spec = PolicySpec(type=args.type, path=args.path, n_action_steps=args.n_action_steps,
-                      temporal_ensemble_coeff=args.temporal_ensemble_coeff)
-    spec.check()
     env = gym.make(env_id("click_to_grab"), level=1, **spec.env_kwargs())
     make_policy = spec.factory(env)
     rows = [first_close(env, make_policy, args.seed + i) for i in range(args.episodes)]

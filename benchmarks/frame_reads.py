@@ -9,16 +9,29 @@ The dataset is copied without its videos first (rx200_learn.training.views.lowdi
 
 from __future__ import annotations
 
-import argparse
 import os
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from _results import write_result
 
+from rx200_learn.errors import fail, parse_config
+
 ROOT = Path(__file__).resolve().parents[1]
+PROG = "benchmarks/frame_reads.py"
+
+
+@dataclass
+class FrameReadsConfig:
+    """Training-sample read benchmark -> JSON: ms per LeRobot sample, Arrow against FrameTable."""
+
+    dataset: str = str(ROOT / "datasets" / "rx200_sample")  # a recorded LeRobot dataset's root folder
+    samples: int = 500  # random samples read per method
+    chunk: int = 30  # action chunk length (steps) asked for by the delta timestamps
+    output: str = "outputs/benchmarks/frame_reads.json"  # the result's JSON file
 
 
 def _per_sample_ms(ds, rows: list[int]) -> float:
@@ -28,13 +41,12 @@ def _per_sample_ms(ds, rows: list[int]) -> float:
     return (time.perf_counter() - t) / len(rows) * 1e3
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dataset", default=str(ROOT / "datasets" / "rx200_sample"))
-    ap.add_argument("--samples", type=int, default=500)
-    ap.add_argument("--chunk", type=int, default=30)
-    ap.add_argument("--output", default="outputs/benchmarks/frame_reads.json")
-    args = ap.parse_args()
+def main(argv=None) -> int:
+    args = parse_config(PROG, FrameReadsConfig, argv)
+    if args.samples < 1 or args.chunk < 1:
+        return fail(PROG, f"--samples={args.samples} --chunk={args.chunk}: both must be >= 1")
+    if not (Path(args.dataset) / "meta" / "info.json").is_file():
+        return fail(PROG, f"--dataset={args.dataset}: not a LeRobot dataset (no meta/info.json)")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -55,7 +67,8 @@ def main() -> None:
     write_result({"benchmark": "frame_reads", "dataset": str(args.dataset), "frames": len(arrow),
                   "samples": args.samples, "action_chunk": args.chunk, "arrow_ms_per_sample": round(a, 3),
                   "frame_table_ms_per_sample": round(m, 3), "speedup": round(a / m, 1)}, args.output)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -6,22 +6,32 @@ size over randomised trials (the acceptance test's protocol: start spot and yaw 
 
 from __future__ import annotations
 
-import argparse
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from _results import write_result
 
+from rx200_learn.errors import fail, parse_config
 from rx200_learn.sim import SimWorld
 from rx200_learn.sim.pick_place import random_trials
 
+PROG = "benchmarks/grasp.py"
+
+
+@dataclass
+class GraspBenchConfig:
+    """Grasp acceptance figures -> JSON: oracle pick, carry, place; slip statistics per cube size."""
+
+    output: str = "outputs/benchmarks/grasp.json"  # the result's JSON file
+    trials: int = 100  # randomised pick-carry-place trials per cube size
+    seed: int = 2024  # seed of the first trial's start spot and yaw
+
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--output", default="outputs/benchmarks/grasp.json")
-    ap.add_argument("--trials", type=int, default=100)
-    ap.add_argument("--seed", type=int, default=2024)
-    args = ap.parse_args(argv)
+    args = parse_config(PROG, GraspBenchConfig, argv)
+    if args.trials < 1:
+        return fail(PROG, f"--trials={args.trials}: must be >= 1")
     result = {"trials_per_size": args.trials, "seed": args.seed}
     with SimWorld() as world:
         for size in ("small", "large"):

@@ -15,14 +15,14 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 
 import numpy as np  # noqa: E402
 from _results import write_result  # noqa: E402
 
-from rx200_learn.errors import UnreachableError  # noqa: E402
+from rx200_learn.errors import UnreachableError, fail, parse_config  # noqa: E402
 from rx200_learn.robot import (  # noqa: E402
     default_model,
     forward,
@@ -34,6 +34,19 @@ from rx200_learn.robot import (  # noqa: E402
     tool_pitch,
     tool_roll,
 )
+
+PROG = "benchmarks/kinematics.py"
+
+
+@dataclass
+class KinematicsBenchConfig:
+    """Kinematics benchmark -> JSON: FK/s, analytic IK solves/s (single and batch), against a numerical IK."""
+
+    output: str = "outputs/benchmarks/kinematics.json"  # the result's JSON file
+    n: int = 100_000  # targets for the batch measurements
+    n_single: int = 2000  # targets for the one-at-a-time measurements (at most n)
+    n_numerical: int = 300  # targets for the numerical IK (at most n)
+    seed: int = 0  # seed of the random joint vectors
 
 
 def _rate(fn, n_items: int, min_time: float = 0.5) -> float:
@@ -120,13 +133,10 @@ def run(n: int, n_single: int, n_numerical: int, seed: int) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--output", default="outputs/benchmarks/kinematics.json")
-    ap.add_argument("--n", type=int, default=100_000, help="targets for the batch measurements")
-    ap.add_argument("--n_single", type=int, default=2000, help="targets for the one-at-a-time measurements")
-    ap.add_argument("--n_numerical", type=int, default=300, help="targets for the numerical IK")
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
+    args = parse_config(PROG, KinematicsBenchConfig, argv)
+    if min(args.n, args.n_single, args.n_numerical) < 1:
+        return fail(PROG, f"--n={args.n} --n_single={args.n_single} --n_numerical={args.n_numerical}: each must "
+                          "be >= 1")
     result = run(args.n, min(args.n_single, args.n), min(args.n_numerical, args.n), args.seed)
     write_result(result, args.output)
     return 0

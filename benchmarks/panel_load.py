@@ -14,7 +14,6 @@ Bounded: every request has ``--timeout_s``, so a run takes at most the panel's s
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import json
 import os
@@ -27,13 +26,30 @@ import tempfile
 import threading
 import time
 import urllib.request
+from dataclasses import dataclass
 
 from _results import write_result
 
+from rx200_learn.errors import fail, parse_config
+
 POSES_DEG = ([60.0, -20.0, 10.0, 30.0, 0.0], [-60.0, -10.0, 20.0, 40.0, 30.0])  # the arm swings between these
+PROG = "benchmarks/panel_load.py"
 
 
-def start_panel(args, out_dir: str) -> tuple[subprocess.Popen, str]:
+@dataclass
+class PanelLoadConfig:
+    """Control-panel load benchmark -> JSON: simultaneous GET /api/state on loopback while the arm moves."""
+
+    output: str = "outputs/benchmarks/panel_load.json"  # the result's JSON file
+    clients: int = 200  # simultaneous connections per round (1..1000)
+    rounds: int = 3  # rounds, each after a move to the other pose (1..20)
+    timeout_s: float = 30.0  # per request, connect to last byte (s, at most 120)
+    width: int = 1280  # the panel's camera frames (px), rx200-gui's default
+    height: int = 720  # the panel's camera frames (px)
+    start_timeout_s: float = 180.0  # how long rx200-gui may take to start (s)
+
+
+def start_panel(args: PanelLoadConfig, out_dir: str) -> tuple[subprocess.Popen, str]:
     """rx200-gui on the sim on a free loopback port; returns the process and its URL."""
     cmd = [sys.executable, "-m", "rx200_learn.scripts.rx200_gui", "--host=127.0.0.1", "--port=0",
            f"--camera_width={args.width}", f"--camera_height={args.height}", f"--output_dir={out_dir}"]
@@ -120,17 +136,11 @@ def summary(results: list[dict]) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--output", default="outputs/benchmarks/panel_load.json")
-    ap.add_argument("--clients", type=int, default=200, help="simultaneous connections per round")
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--timeout_s", type=float, default=30.0, help="per request (connect to last byte)")
-    ap.add_argument("--width", type=int, default=1280, help="the panel's camera frames (px), rx200-gui's default")
-    ap.add_argument("--height", type=int, default=720)
-    ap.add_argument("--start_timeout_s", type=float, default=180.0)
-    args = ap.parse_args(argv)
+    args = parse_config(PROG, PanelLoadConfig, argv)
     if not (1 <= args.clients <= 1000 and 1 <= args.rounds <= 20 and 0 < args.timeout_s <= 120):
-        ap.error("--clients must be in 1..1000, --rounds in 1..20 and --timeout_s in (0, 120]")
+        return fail(PROG, "--clients must be in 1..1000, --rounds in 1..20 and --timeout_s in (0, 120]")
+    if args.width < 1 or args.height < 1 or args.start_timeout_s <= 0:
+        return fail(PROG, "--width and --height must be >= 1 px and --start_timeout_s > 0")
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="rx200-panel-load-") as tmp:
         proc, url = start_panel(args, tmp)

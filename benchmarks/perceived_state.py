@@ -24,19 +24,33 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
 import math  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 from concurrent.futures import ProcessPoolExecutor  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 
 import numpy as np  # noqa: E402
 from _results import write_result  # noqa: E402
 
+from rx200_learn.errors import fail, parse_config  # noqa: E402
+
 CELLS = ("click_to_grab:1", "click_to_grab:4", "pick_and_sort:1", "pick_and_sort:4")
 GATE_MM = 40.0  # a slot further than this from every truth cube is a false cube
 FLAGS = ("seen", "occluded", "held")
+PROG = "benchmarks/perceived_state.py"
+
+
+@dataclass
+class PerceivedStateConfig:
+    """Perceived object state benchmark -> JSON: error against the simulator's truth and CPU cost per step."""
+
+    episodes: int = 20  # expert episodes per cell
+    seed: int = 0  # the first episode's seed (seed + i)
+    cells: str = ",".join(CELLS)  # task:level,... (comma-separated)
+    workers: int = 1  # worker processes (one core each)
+    output: str = "outputs/benchmarks/perceived_state.json"  # the result's JSON file
 
 
 def _match(perceived: np.ndarray, truth: np.ndarray) -> list[tuple[int, int, float]]:
@@ -154,21 +168,19 @@ def summarise(parts: list[dict]) -> dict:
     }
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=20, help="expert episodes per cell")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--cells", default=",".join(CELLS), help="task:level,...")
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--output", default="outputs/benchmarks/perceived_state.json")
-    a = ap.parse_args()
+def main(argv=None) -> int:
+    a = parse_config(PROG, PerceivedStateConfig, argv)
     if a.episodes < 1 or a.workers < 1:
-        ap.error("--episodes and --workers must be >= 1")
+        return fail(PROG, "--episodes and --workers must be >= 1")
+    from rx200_learn.tasks.base import LEVELS
+    from rx200_learn.tasks.registry import task_names
+
     cells = []
     for c in a.cells.split(","):
         task, _, level = c.partition(":")
-        if not level.isdigit():
-            ap.error(f"--cells: {c!r} is not task:level")
+        if task not in task_names() or not level.isdigit() or int(level) not in LEVELS:
+            return fail(PROG, f"--cells: {c!r} is not task:level (tasks {', '.join(task_names())}; levels "
+                              f"{', '.join(map(str, LEVELS))})")
         cells.append((task, int(level)))
     seeds = list(range(a.seed, a.seed + a.episodes))
     per = math.ceil(len(seeds) / a.workers)
@@ -189,7 +201,8 @@ def main() -> None:
     steps = [(c["cost_per_step_ms"]["perception"], c["frames"]) for c in out["cells"].values()]
     out["perception_ms_per_step_all"] = round(sum(ms * n for ms, n in steps) / max(sum(n for _, n in steps), 1), 3)
     write_result(out, a.output)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

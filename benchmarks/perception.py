@@ -13,18 +13,29 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from _results import write_result  # noqa: E402
 
+from rx200_learn.errors import fail, parse_config  # noqa: E402
 from rx200_learn.eval.perception import GRID_Y, grid_points  # noqa: E402
 from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, SimConfig, SimWorld  # noqa: E402
 from rx200_learn.sim.params import COLOURS  # noqa: E402
 from rx200_learn.vision.detection import detect_blocks  # noqa: E402
+
+PROG = "benchmarks/perception.py"
+
+
+@dataclass
+class PerceptionBenchConfig:
+    """Perception benchmark -> JSON: block detection ms per 1280x720 RGB-D frame, and calibration time."""
+
+    output: str = "outputs/benchmarks/perception.json"  # the result's JSON file
+    repeats: int = 30  # detections timed per frame (calibrations: a tenth, at least 1)
 
 
 def typical_layout(rng) -> Layout:
@@ -73,10 +84,9 @@ def time_calibration(world, repeats: int) -> dict | None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--output", default="outputs/benchmarks/perception.json")
-    ap.add_argument("--repeats", type=int, default=30)
-    args = ap.parse_args(argv)
+    args = parse_config(PROG, PerceptionBenchConfig, argv)
+    if args.repeats < 1:
+        return fail(PROG, f"--repeats={args.repeats}: must be >= 1")
     cv2.setNumThreads(1)
     rng = np.random.default_rng(0)
     with SimWorld(SimConfig(pool_large=60)) as world:

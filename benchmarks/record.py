@@ -5,15 +5,15 @@ dropped (video frames vs parquet rows), and a per-frame CPU breakdown of each st
 
     MUJOCO_GL=egl python benchmarks/record.py --output=outputs/benchmarks/record.json
     MUJOCO_GL=egl python benchmarks/record.py --height=96 --width=128 --output=outputs/benchmarks/record_96.json
+    MUJOCO_GL=egl python benchmarks/record.py --breakdown=true --output=outputs/benchmarks/record_breakdown.json
 
 Defaults: pick_and_sort level 1, 4 expert episodes (seeds 0..3), 240x320 images (the 4:3 centre of the 16:9
-camera). CPU seconds include worker processes and encoder / renderer threads. ``--breakdown`` adds an instrumented
-1-worker run (wall time per stage).
+camera). CPU seconds include worker processes and encoder / renderer threads. ``--breakdown=true`` adds an
+instrumented 1-worker run (wall time per stage).
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import resource
@@ -21,11 +21,31 @@ import shutil
 import tempfile
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 from _results import write_result
 
 from rx200_learn.data.record import DatasetConfig, RecordConfig, plan, quiet, record
+from rx200_learn.errors import fail, parse_config
+
+PROG = "benchmarks/record.py"
+
+
+@dataclass
+class RecordBenchConfig:
+    """Recording benchmark -> JSON: simulated seconds per CPU second of the whole rx200-record pipeline."""
+
+    output: str = "outputs/benchmarks/record.json"  # the result's JSON file
+    task: str = "pick_and_sort"  # the task recorded
+    level: int = 1  # its level (1..4)
+    episodes: int = 4  # expert episodes per run (seeds seed .. seed + episodes - 1)
+    seed: int = 0  # the first episode's seed
+    height: int = 240  # observation image height (px)
+    width: int = 320  # observation image width (px)
+    vcodec: str = "libsvtav1"  # the default codec's figures (LeRobot's: libsvtav1)
+    preset: str | None = None  # encoder preset (libsvtav1 0..13, h264 ultrafast..); None: the encoder's default
+    breakdown: bool = False  # add an instrumented 1-worker run (wall time per stage)
 
 
 def _cpu() -> float:
@@ -269,18 +289,15 @@ def render_cpu(args, n: int = 200) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--output", default="outputs/benchmarks/record.json")
-    ap.add_argument("--task", default="pick_and_sort")
-    ap.add_argument("--level", type=int, default=1)
-    ap.add_argument("--episodes", type=int, default=4)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--height", type=int, default=240)
-    ap.add_argument("--width", type=int, default=320)
-    ap.add_argument("--vcodec", default="libsvtav1", help="the default codec's figures (LeRobot's: libsvtav1)")
-    ap.add_argument("--preset", default=None, help="encoder preset (libsvtav1 0..13, h264 ultrafast..)")
-    ap.add_argument("--breakdown", action="store_true", help="add an instrumented 1-worker run (wall per stage)")
-    args = ap.parse_args(argv)
+    args = parse_config(PROG, RecordBenchConfig, argv)
+    from rx200_learn.tasks.base import LEVELS
+    from rx200_learn.tasks.registry import task_names
+
+    if args.task not in task_names():
+        return fail(PROG, f"--task={args.task}: unknown task; choose one of {', '.join(task_names())}")
+    if args.level not in LEVELS or args.episodes < 1 or args.height < 1 or args.width < 1:
+        return fail(PROG, f"--level must be one of {', '.join(map(str, LEVELS))}, --episodes >= 1 and --height, "
+                          "--width >= 1 px")
     quiet()
     import lerobot.datasets.lerobot_dataset  # noqa: F401  (imports are not part of the measured runs)
 

@@ -7,18 +7,32 @@ scene, and the real-time factor of an oracle pick-and-place observed by a 30 fps
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import time
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from _results import write_result
 
+from rx200_learn.errors import fail, parse_config
 from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, SimConfig, SimWorld
 from rx200_learn.sim.params import COLOURS
 from rx200_learn.sim.pick_place import pick_and_place
+
+PROG = "benchmarks/sim.py"
+
+
+@dataclass
+class SimBenchConfig:
+    """Simulator benchmark -> JSON: physics steps/s, render fps, real-time factor of an observed pick-and-place."""
+
+    output: str = "outputs/benchmarks/sim.json"  # the result's JSON file
+    seconds: float = 4.0  # simulated seconds for the physics measurement (s)
+    frames: int = 60  # frames per render measurement
+    trials: int = 5  # pick-and-place trials for the real-time factor
+    repeats: int = 3  # repeats of each measurement (the best counts)
 
 
 def full_layout() -> Layout:
@@ -138,13 +152,9 @@ def pick_place_rtf(world: SimWorld, trials: int, fps: float) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--output", default="outputs/benchmarks/sim.json")
-    ap.add_argument("--seconds", type=float, default=4.0, help="simulated seconds for the physics measurement")
-    ap.add_argument("--frames", type=int, default=60, help="frames per render measurement")
-    ap.add_argument("--trials", type=int, default=5, help="pick-and-place trials for the real-time factor")
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args(argv)
+    args = parse_config(PROG, SimBenchConfig, argv)
+    if args.seconds <= 0 or min(args.frames, args.trials, args.repeats) < 1:
+        return fail(PROG, "--seconds must be > 0 and --frames, --trials and --repeats >= 1")
     os.environ.setdefault("MUJOCO_GL", "egl")
     world = SimWorld(SimConfig())
     c = world.config
