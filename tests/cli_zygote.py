@@ -2,7 +2,8 @@
 
 ``Zygote(entry, env)`` starts ``python cli_zygote.py MODULE:FUNC``: a child interpreter that imports the entry
 point's module once (with ``env``) and then, per ``run(argv, cwd)``, forks a process that does what
-``python -c "import sys; from MODULE import FUNC; sys.exit(FUNC())" ARGV...`` does after its imports: ``sys.argv``
+``python -c "import sys; from MODULE import FUNC; sys.exit(FUNC())" ARGV...`` does after its imports (for
+``PATH.py:FUNC``, what ``python PATH.py ARGV...`` does when the script ends with ``sys.exit(FUNC())``): ``sys.argv``
 set, ``FUNC()`` called, an uncaught exception printed as a traceback (exit 1), ``SystemExit`` turned into the exit
 status, the ``atexit`` functions run. Its stdout and stderr are the forked process's own file descriptors 1 and 2,
 so what C code writes there is captured too. Each run starts from the freshly imported interpreter, never from the
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import atexit
 import importlib
+import importlib.util
 import json
 import os
 import signal
@@ -91,11 +93,25 @@ def _child(func, argv: list[str], cwd: str, out: str, err: str) -> None:
     os._exit(status)
 
 
+def _entry_point(entry: str):
+    """The function ``MODULE:FUNC`` names; ``PATH.py:FUNC`` loads a script as ``python PATH.py`` would (its folder
+    first on sys.path), but under its file's stem as the module name, so ``if __name__ == "__main__"`` does not run."""
+    module, name = entry.rsplit(":", 1)
+    if not module.endswith(".py"):
+        return getattr(importlib.import_module(module), name)
+    path = Path(module).resolve()
+    sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = mod  # dataclasses and draccus look their module up by name
+    spec.loader.exec_module(mod)
+    return getattr(mod, name)
+
+
 def _serve(entry: str) -> None:
     replies = os.fdopen(os.dup(1), "w")  # the parent's pipe; what the imports print goes to the log (fd 2)
     os.dup2(2, 1)
-    module, name = entry.split(":")
-    func = getattr(importlib.import_module(module), name)
+    func = _entry_point(entry)
     logs = Path(tempfile.mkdtemp(prefix="cli-zygote-"))
     for line in sys.stdin:  # one case a line, read by the zygote only (its forks read /dev/null)
         case = json.loads(line)

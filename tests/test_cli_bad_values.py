@@ -1,10 +1,12 @@
-"""Every CLI entry point, run as a user runs it, with a table of bad values: each must end with one clear line on
-stderr (no traceback), exit status 2, and no file written anywhere."""
+"""Every CLI entry point and benchmark script, run as a user runs it, with a table of bad values: each must end with
+one clear line on stderr (no traceback), exit status 2, and no file written anywhere. Each benchmark's --help lists
+its flags."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -118,7 +120,7 @@ CASES: list[tuple[str, list[str]]] = [
 
 
 # Cases of CASES also run in a fresh interpreter (test_bad_value_in_a_fresh_interpreter): a parse error, checkpoints
-# without weights (read after the heavy imports), a refusal of a combination of flags, a server's port
+# without weights (read after the heavy imports), a refusal of a combination of flags, a server's port, a benchmark
 FRESH_CASES: list[tuple[str, list[str]]] = [
     ("rx200-demo", ["--seed=abc"]),
     ("rx200-train", ["--policy.path={IN}/ckpt_no_weights", "--dataset.root={IN}/ds", "--output_dir={OUT}/tr"]),
@@ -126,6 +128,41 @@ FRESH_CASES: list[tuple[str, list[str]]] = [
                     "--episodes=1", "--output_dir={OUT}/ev"]),
     ("rx200-record", ["--source.type=keyboard", "--source.script=[w]", "--workers=2", "--dataset.root={OUT}/ds"]),
     ("rx200-gui", ["--port=70000"]),
+    ("benchmarks/record.py", ["--level=9"]),
+]
+
+
+# The benchmark scripts (``python benchmarks/NAME.py``): the flags each one's --help must list (the commands on the
+# results pages use them), and bad values as in CASES
+BENCHMARK_FLAGS: dict[str, list[str]] = {
+    "benchmarks/expert_grid.py": ["--camera", "--oracle", "--output"],
+    "benchmarks/first_grasp.py": ["--policy.type", "--policy.path", "--policy.n_action_steps",
+                                  "--policy.temporal_ensemble_coeff", "--episodes", "--seed", "--output"],
+    "benchmarks/frame_reads.py": ["--dataset", "--samples", "--chunk", "--output"],
+    "benchmarks/grasp.py": ["--output", "--trials", "--seed"],
+    "benchmarks/kinematics.py": ["--output", "--n", "--n_single", "--n_numerical", "--seed"],
+    "benchmarks/panel_load.py": ["--output", "--clients", "--rounds", "--timeout_s", "--width", "--height",
+                                 "--start_timeout_s"],
+    "benchmarks/perceived_state.py": ["--episodes", "--seed", "--cells", "--workers", "--output"],
+    "benchmarks/perception.py": ["--output", "--repeats"],
+    "benchmarks/record.py": ["--output", "--task", "--level", "--episodes", "--seed", "--height", "--width",
+                             "--vcodec", "--preset", "--breakdown"],
+    "benchmarks/sim.py": ["--output", "--seconds", "--frames", "--trials", "--repeats"],
+}
+BENCHMARK_CASES: list[tuple[str, list[str]]] = [
+    ("benchmarks/expert_grid.py", ["--camera={IN}/eval_broken"]),
+    ("benchmarks/expert_grid.py", ["--oracle={IN}/eval_a"]),
+    ("benchmarks/first_grasp.py", ["--episodes=abc"]),
+    ("benchmarks/first_grasp.py", ["--policy.type=lerobot", "--policy.path={IN}/ckpt_broken_config"]),
+    ("benchmarks/frame_reads.py", ["--dataset={IN}/missing"]),
+    ("benchmarks/grasp.py", ["--trials=0"]),
+    ("benchmarks/kinematics.py", ["--n=abc"]),
+    ("benchmarks/panel_load.py", ["--clients=0"]),
+    ("benchmarks/perceived_state.py", ["--cells=click_to_grab:9"]),
+    ("benchmarks/perception.py", ["--repeats=abc"]),
+    ("benchmarks/record.py", ["--breakdown"]),  # every flag takes its value: --breakdown=true
+    ("benchmarks/record.py", ["--level=9"]),
+    ("benchmarks/sim.py", ["--seconds=abc"]),
 ]
 
 
@@ -174,6 +211,19 @@ def _env(inputs: Path, home: Path) -> dict[str, str]:
             "HF_LEROBOT_HOME": str(home / "lerobot"), "RX200_PORT": str(inputs / "no_such_tty")}
 
 
+def _entry(name: str) -> str:
+    """The zygote's entry of an entry point (pyproject's MODULE:FUNC) or a benchmark script (PATH.py:main)."""
+    return SCRIPTS[name] if name in SCRIPTS else f"{ROOT / name}:main"
+
+
+def _command(name: str) -> list[str]:
+    """How a user runs it: the entry point's function in a fresh interpreter, or ``python benchmarks/NAME.py``."""
+    if name not in SCRIPTS:
+        return [sys.executable, str(ROOT / name)]
+    module, func = SCRIPTS[name].split(":")
+    return [sys.executable, "-c", f"import sys; from {module} import {func}; sys.exit({func}())"]
+
+
 @pytest.fixture(scope="module")
 def zygotes(inputs, tmp_path_factory):
     """zygotes(name) -> (Zygote, its $HOME): one per entry point, started on first use (see cli_zygote)."""
@@ -181,10 +231,10 @@ def zygotes(inputs, tmp_path_factory):
 
     def get(name: str) -> tuple[Zygote, Path]:
         if name not in started:
-            base = tmp_path_factory.mktemp(f"zygote-{name}")
+            base = tmp_path_factory.mktemp(f"zygote-{Path(name).name}")
             home = base / "home"
             home.mkdir()
-            started[name] = Zygote(SCRIPTS[name], _env(inputs, home), base / "zygote.log"), home
+            started[name] = Zygote(_entry(name), _env(inputs, home), base / "zygote.log"), home
         return started[name]
 
     yield get
@@ -231,12 +281,30 @@ def test_the_zygote_ends_a_run_as_the_interpreter_does(tmp_path):
         z.close()
 
 
-def test_the_table_covers_every_entry_point():
+def test_the_table_covers_every_entry_point_and_benchmark():
     assert {name for name, _ in CASES} == set(SCRIPTS)
-    assert all(case in CASES for case in FRESH_CASES)
+    benchmarks = {str(p.relative_to(ROOT)) for p in (ROOT / "benchmarks").glob("*.py") if not p.name.startswith("_")}
+    assert set(BENCHMARK_FLAGS) == {name for name, _ in BENCHMARK_CASES} == benchmarks
+    assert all(case in CASES + BENCHMARK_CASES for case in FRESH_CASES)
 
 
-@pytest.mark.parametrize("name,args", CASES, ids=[f"{n} {' '.join(a)}" for n, a in CASES])
+@pytest.mark.parametrize("name", sorted(BENCHMARK_FLAGS))
+def test_benchmark_help_lists_its_flags(name, zygotes, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    zygote, home = zygotes(name)
+    home_before = _wrote(home)
+    r = zygote.run(["--help"], out, TIMEOUT_S)
+    assert r["returncode"] == 0 and "Traceback" not in r["stderr"], \
+        f"{name} --help: exit {r['returncode']}\n{r['stderr'][-2000:]}"
+    listed = set(re.findall(r"^\s+(--[\w.]+) ", r["stdout"], re.MULTILINE))
+    missing = set(BENCHMARK_FLAGS[name]) - listed
+    assert not missing, f"{name} --help does not list {sorted(missing)}:\n{r['stdout']}"
+    assert not _tree(out) and _wrote(home) == home_before, f"{name} --help wrote files"
+
+
+@pytest.mark.parametrize("name,args", CASES + BENCHMARK_CASES,
+                         ids=[f"{n} {' '.join(a)}" for n, a in CASES + BENCHMARK_CASES])
 def test_bad_value_is_one_clear_line_and_exit_2(name, args, inputs, zygotes, tmp_path):
     """Each case in a process of its own, forked from an interpreter that has imported the entry point once."""
     out = tmp_path / "out"
@@ -260,11 +328,9 @@ def test_bad_value_in_a_fresh_interpreter(name, args, inputs, zygotes, tmp_path)
     home.mkdir()
     before = _tree(inputs)
     argv = _argv(args, inputs, out)
-    module, func = SCRIPTS[name].split(":")
     try:
-        r = subprocess.run([sys.executable, "-c", f"import sys; from {module} import {func}; sys.exit({func}())",
-                            *argv], capture_output=True, text=True, cwd=out, env=_env(inputs, home),
-                           timeout=TIMEOUT_S)
+        r = subprocess.run([*_command(name), *argv], capture_output=True, text=True, cwd=out,
+                           env=_env(inputs, home), timeout=TIMEOUT_S)
     except subprocess.TimeoutExpired:
         r = subprocess.CompletedProcess(argv, None, "", "")
     _check(name, argv, r.returncode, r.stderr, out)
