@@ -15,17 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from rx200_learn.schema import (  # noqa: F401  (the keys' home; re-exported for the recorder's modules)
+from rx200_learn.schema import (
     ACTION_KEY,
     ACTION_NAMES,
     CAMERA,
     DEPTH_KEY,
     ENV_STATE_KEY,
     IMAGE_KEY,
-    IMAGE_NAMES,
     STATE_KEY,
     TRUTH_KEY,
-    dataset_features,
 )
 
 

@@ -30,16 +30,15 @@ from pathlib import Path
 
 from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
-from rx200_learn.data.features import ENV_STATE_KEY, dataset_features
 from rx200_learn.data.integrity import check_dataset, read_info
 from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
 from rx200_learn.data.sources import ExpertSourceConfig, SourceConfig
 from rx200_learn.data.store import EpisodeStore, is_dataset, read_records
-from rx200_learn.envs.rx200_env import ROBOT_TYPE
 from rx200_learn.envs.state_layout import check_env_state
 from rx200_learn.errors import ConfigError, RX200Error, check_writable
 from rx200_learn.policies.replay import ReplayPolicy
+from rx200_learn.schema import ENV_STATE_KEY, ROBOT_TYPE, dataset_features
 from rx200_learn.stops import install, raise_interrupt, restore
 
 RECORDING_FILE = "meta/rx200_recording.json"

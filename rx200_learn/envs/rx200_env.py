@@ -35,8 +35,8 @@ from gymnasium import spaces
 from rx200_learn.envs.registration import extra_task_path, load_class
 from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_size
 from rx200_learn.envs.tool_state import check_near_field, tool_state
-from rx200_learn.schema import ACTION_NAMES, JOINT_FEATURES, ROBOT_TYPE  # noqa: F401  (agent_pos / action names)
-from rx200_learn.sim.world import CAMERA, Randomization, SimConfig, SimWorld
+from rx200_learn.schema import CAMERA
+from rx200_learn.sim.world import Randomization, SimConfig, SimWorld
 from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
 from rx200_learn.vision.object_state import SLOT_FIELDS, STREAM_SIZE, ObjectStatePerception
 

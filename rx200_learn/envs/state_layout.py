@@ -8,15 +8,14 @@ Two kinds (``env_state``, the same name in the envs, the LeRobot env config, rx2
   state): ``[slots 5B][goal G]`` and, with ``tool_state``, the tool features after it.
 B = max_blocks slots of [x, y, z (mm, centre), yaw (rad), present]; G = the task's goal vector (xy points, mm);
 status = [seen, held, large] per slot; tool = the tool point and each block and goal point relative to it
-(``rx200_learn.envs.tool_state``). Datasets keep the truth beside a perceived state under ``TRUTH_KEY`` (outside the
-``observation.`` prefix, so no stock policy reads it as an input).
+(``rx200_learn.envs.tool_state``). Datasets keep the truth beside a perceived state under
+``rx200_learn.schema.TRUTH_KEY`` (outside the ``observation.`` prefix, so no stock policy reads it as an input).
 """
 
 from __future__ import annotations
 
 from rx200_learn.envs.tool_state import tool_state_names
 from rx200_learn.errors import ConfigError
-from rx200_learn.schema import TRUTH_KEY  # noqa: F401  (the truth's dataset key; truth layout, no tool features)
 from rx200_learn.vision.object_state import SLOT_FIELDS, STATUS_FIELDS
 
 ENV_STATES = ("perceived", "truth")

@@ -24,10 +24,10 @@ import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from rx200_learn.data.features import ENV_STATE_KEY
 from rx200_learn.data.integrity import check_dataset
 from rx200_learn.data.sources import DaggerSourceConfig
 from rx200_learn.errors import ConfigError, check_writable
+from rx200_learn.schema import ENV_STATE_KEY
 from rx200_learn.stops import run_child
 from rx200_learn.tasks.registry import task_names
 from rx200_learn.training.train import NEAR_GROUP, TOOL_GROUP

@@ -134,8 +134,8 @@ def input_features(root: str | Path, inputs: str, truth: bool = False) -> str:
 def _with_tool_feature(root: str | Path, info: dict, names: list[str], near_field: bool = False) -> dict:
     """``info`` with environment_state as long as the training view makes it (``--inputs`` with ``tool``, and
     ``near`` when ``near_field``)."""
-    from rx200_learn.data.features import ENV_STATE_KEY
     from rx200_learn.envs.tool_state import tool_state_size
+    from rx200_learn.schema import ENV_STATE_KEY
     from rx200_learn.training.views import dataset_goal_size, dataset_max_blocks
 
     if not {"environment_state", ENV_STATE_KEY} & set(names):
@@ -159,8 +159,8 @@ def _holds_truth(root: str | Path) -> bool:
     """Whether a dataset's environment_state is the simulator's truth already (recorded with --env_state=truth)."""
     import json
 
-    from rx200_learn.data.features import ENV_STATE_KEY
-    from rx200_learn.envs.state_layout import TRUTH_KEY, env_state_of_names
+    from rx200_learn.envs.state_layout import env_state_of_names
+    from rx200_learn.schema import ENV_STATE_KEY, TRUTH_KEY
 
     feats = json.loads((Path(root) / "meta" / "info.json").read_text())["features"]
     return ENV_STATE_KEY in feats and TRUTH_KEY not in feats and env_state_of_names(

@@ -17,12 +17,11 @@ import os
 import shutil
 from pathlib import Path
 
-from rx200_learn.data.features import ENV_STATE_KEY, STATE_KEY
 from rx200_learn.data.store import is_dataset
-from rx200_learn.envs.state_layout import TRUTH_KEY
 from rx200_learn.envs.tool_state import BLOCK_STRIDE, check_near_field, tool_state_names
 from rx200_learn.envs.tool_state import tool_state as tool_features
 from rx200_learn.errors import ConfigError
+from rx200_learn.schema import ENV_STATE_KEY, STATE_KEY, TRUTH_KEY
 
 VIEW_NOTE = "meta/rx200_view.json"
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from data_helpers import load, small_config, table
 
-from rx200_learn.data.features import ACTION_KEY, STATE_KEY
 from rx200_learn.data.record import record
 from rx200_learn.data.store import read_records
+from rx200_learn.schema import ACTION_KEY, STATE_KEY
 
 pytestmark = pytest.mark.slow
 ray = pytest.importorskip("ray")

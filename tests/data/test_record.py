@@ -6,14 +6,12 @@ import numpy as np
 import pytest
 from data_helpers import load, small_config, table
 
-from rx200_learn.data.features import ACTION_KEY, ENV_STATE_KEY, IMAGE_KEY, STATE_KEY
 from rx200_learn.data.merge import file_count
 from rx200_learn.data.record import plan, record
 from rx200_learn.data.sources import ReplaySourceConfig
 from rx200_learn.data.store import read_records
-from rx200_learn.envs.rx200_env import ACTION_NAMES
-from rx200_learn.envs.state_layout import TRUTH_KEY
 from rx200_learn.errors import ConfigError
+from rx200_learn.schema import ACTION_KEY, ACTION_NAMES, ENV_STATE_KEY, IMAGE_KEY, STATE_KEY, TRUTH_KEY
 from rx200_learn.scripts.rx200_dataset_info import main as info_main
 from rx200_learn.scripts.rx200_record import main as record_main
 
@@ -145,8 +143,8 @@ def test_existing_or_unwritable_root_is_refused(tmp_path, capsys):
 def test_depth_is_recorded_as_a_lossless_depth_video(tmp_path):
     import gymnasium as gym
 
-    from rx200_learn.data.features import DEPTH_KEY
     from rx200_learn.envs.registration import env_id
+    from rx200_learn.schema import DEPTH_KEY
 
     root = tmp_path / "depth"
     s = record(small_config(root, episodes=1, episode_seconds=0.5, keep_failures=True,

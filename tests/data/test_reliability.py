@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from data_helpers import SMALL, load, small_config, table
 
-from rx200_learn.data.features import ACTION_KEY, STATE_KEY
 from rx200_learn.data.record import record
 from rx200_learn.data.sources import PolicySourceConfig
 from rx200_learn.data.store import read_records
+from rx200_learn.schema import ACTION_KEY, STATE_KEY
 
 pytestmark = pytest.mark.slow
 

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from data_helpers import load
 
-from rx200_learn.data.features import dataset_features, make_frame
+from rx200_learn.data.features import make_frame
 from rx200_learn.data.store import RECORDS_FILE, EpisodeStore, read_records, recover
+from rx200_learn.schema import dataset_features
 
 H, W = 36, 64
 

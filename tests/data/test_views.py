@@ -112,7 +112,7 @@ def test_tool_view_needs_block_poses(tmp_path):
 def test_truth_view_trains_on_the_truth_a_perceived_recording_keeps(recorded, recorded_truth, tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from rx200_learn.envs.state_layout import TRUTH_KEY
+    from rx200_learn.schema import TRUTH_KEY
 
     src, _ = recorded
     view = LeRobotDataset("local/t", root=lowdim_view(src, tmp_path / "truth", tool_state=True, truth=True))

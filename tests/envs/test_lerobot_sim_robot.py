@@ -14,7 +14,7 @@ from lerobot.robots.sim_robot import SimRobot, SimRobotConfig
 from stock_helpers import dataset_frames, stock_tasks_env
 
 from rx200_learn.envs.lerobot_config import RX200EnvConfig
-from rx200_learn.envs.rx200_env import ACTION_NAMES, ROBOT_TYPE
+from rx200_learn.schema import ACTION_NAMES, ROBOT_TYPE
 
 REACH = "rx200_testtasks:ReachTask"
 

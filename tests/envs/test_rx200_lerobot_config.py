@@ -15,8 +15,9 @@ from lerobot.envs.utils import env_to_policy_features, prepare_canonical_observa
 from stock_helpers import stock_tasks_env
 
 from rx200_learn.envs.lerobot_config import RX200EnvConfig
-from rx200_learn.envs.rx200_env import ACTION_NAMES, MAX_BLOCKS
+from rx200_learn.envs.rx200_env import MAX_BLOCKS
 from rx200_learn.errors import ConfigError
+from rx200_learn.schema import ACTION_NAMES
 
 HERE = Path(__file__).parent
 REACH = "rx200_testtasks:ReachTask"

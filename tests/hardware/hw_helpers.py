@@ -40,7 +40,7 @@ def write_dataset(root, episodes, fps: int = 30):
     """A LeRobotDataset v3 (no images) whose episodes are (actions (N, 6), states (N, 6)) in ACTION_NAMES order."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from rx200_learn.envs.rx200_env import ACTION_NAMES
+    from rx200_learn.schema import ACTION_NAMES
 
     vec = {"dtype": "float32", "shape": (6,), "names": list(ACTION_NAMES)}
     ds = LeRobotDataset.create("local/test", fps, {"action": dict(vec), "observation.state": dict(vec)}, root=root,

@@ -162,10 +162,9 @@ def test_the_frames_task_is_the_tasks_instruction():
 
 
 def test_rx200_record_backend_real_records_the_perceived_state(backend_of, tmp_path):
-    from rx200_learn.data.features import ENV_STATE_KEY
     from rx200_learn.data.record import DatasetConfig, RecordConfig, plan
-    from rx200_learn.envs.state_layout import TRUTH_KEY
     from rx200_learn.errors import ConfigError
+    from rx200_learn.schema import ENV_STATE_KEY, TRUTH_KEY
 
     def config(**kw):
         dataset = DatasetConfig(root=str(tmp_path / "ds"), environment_state=kw.pop("environment_state", True))

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hw_helpers import PORT, joints_of
 
-from rx200_learn.envs.rx200_env import ACTION_NAMES
 from rx200_learn.hardware.errors import HardwareError, ServoError, UnsafeMotionError
+from rx200_learn.schema import ACTION_NAMES
 
 
 def test_features_match_the_sim_env(make_follower):

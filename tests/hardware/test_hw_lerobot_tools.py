@@ -16,7 +16,7 @@ import pytest
 from fake_dynamixel import FakeRX200, PtyPort
 from stock_helpers import dataset_frames, stock_tasks_env
 
-from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.schema import ACTION_NAMES
 
 HERE = Path(__file__).parent
 RUN_STOCK = HERE / "run_stock.py"  # the stock entry point with a fake L515 and a longer status timeout

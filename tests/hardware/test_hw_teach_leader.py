@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hw_helpers import PORT, ZeroPoseHelper, joints_of, report_of
 
-from rx200_learn.envs.rx200_env import ACTION_NAMES
+from rx200_learn.schema import ACTION_NAMES
 from rx200_learn.scripts.rx200_teach import main
 
 POSES = [([0.3, -0.4, 0.6, 0.9, 0.2], 1.0), ([0.3, -0.1, 0.6, 0.9, 0.2], 0.0), ([-0.4, -0.5, 0.4, 0.8, 0.0], 1.0)]

@@ -302,7 +302,8 @@ def test_inputs_choose_what_the_policy_sees(tmp_path):
 def test_env_state_truth_trains_on_the_truth_a_perceived_recording_keeps(tmp_path):
     """--env_state=truth: the input shapes of the truth layout; refused without the truth or with images; a
     truth-state recording trains as it is."""
-    from rx200_learn.envs.state_layout import TRUTH_KEY, environment_state_names
+    from rx200_learn.envs.state_layout import environment_state_names
+    from rx200_learn.schema import TRUTH_KEY
     from rx200_learn.training.views import lowdim_view
 
     perceived = lowdim_view(ROOT / "datasets" / "rx200_sample", tmp_path / "p")  # a copy to add features to

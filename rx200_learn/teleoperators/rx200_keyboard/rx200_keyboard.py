@@ -8,8 +8,8 @@ from functools import cached_property
 
 from lerobot.teleoperators.teleoperator import Teleoperator
 
-from rx200_learn.envs.rx200_env import ACTION_NAMES
 from rx200_learn.errors import ConfigError
+from rx200_learn.schema import ACTION_NAMES
 from rx200_learn.teleoperators.rx200_keyboard.config_rx200_keyboard import RX200KeyboardConfig
 from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog, ScriptedKeys, TerminalKeys
 
