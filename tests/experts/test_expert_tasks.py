@@ -24,8 +24,6 @@ POOL_WORKERS = 2
 
 def _episode(task: str, level: int, seed: int) -> dict:
     """One expert episode without the observation render: what the tests below check of it."""
-    import rx200_learn  # noqa: F401  (registers the envs in the spawned process)
-
     env = gym.make(env_id(task), level=level, render_pixels=False)
     try:
         r = run_episode(env, seed)
