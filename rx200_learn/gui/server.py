@@ -32,6 +32,8 @@ MAX_BODY = 64 * 1024
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 BACKLOG = 256  # connections waiting to be accepted (the stdlib's default, 5, refuses a busy page's polls)
 REQUEST_TIMEOUT_S = 10.0  # a connection silent this long (no request, or a body cut short) is dropped
+REQUEST_DEADLINE_S = 20.0  # a request (line, headers, body) still arriving after this long is dropped (trickling)
+MAX_CONNECTIONS = 64  # connections served at once; more wait in the listen backlog until one ends
 STATE_MAX_AGE_S = 0.05  # GET /api/state answers from a snapshot at most this old (the page polls every ~0.2 s)
 SAME_ORIGIN_FETCH = ("same-origin", "none")  # Sec-Fetch-Site values of the panel's own page (none: typed, bookmark)
 
@@ -94,6 +96,14 @@ class Handler(BaseHTTPRequestHandler):
     def log_message(self, format, *args):  # noqa: A002  (quiet: the page polls several times a second)
         pass
 
+    def handle_one_request(self) -> None:
+        """One request, its arrival watched by the server's deadline (``PanelServer.watch``)."""
+        self.server.watch(self, True)
+        try:
+            super().handle_one_request()
+        finally:
+            self.server.watch(self, False)
+
     # --------------------------------------------------------------------------------------- responses
     def _send(self, status: int, body: bytes, ctype: str, cache: bool = False, headers: tuple = ()) -> None:
         self.send_response(status)
@@ -132,7 +142,10 @@ class Handler(BaseHTTPRequestHandler):
             self.command, self.requestline, self.request_version = None, "", "HTTP/1.0"
             self.send_error(HTTPStatus.BAD_REQUEST, "HTTP/0.9 requests are not served; send HTTP/1.0 or 1.1")
             return False
-        return super().parse_request()
+        parsed = super().parse_request()
+        if parsed and self.command != "POST":
+            self.server.watch(self, False)  # request line and headers arrived; no body is read
+        return parsed
 
     def _guarded(self, fn) -> None:
         try:
@@ -236,6 +249,7 @@ class Handler(BaseHTTPRequestHandler):
         self.close_connection = True
         n = self._length()
         raw = self.rfile.read(n) if n else b""
+        self.server.watch(self, False)  # all of it arrived: what the request does is not under the deadline
         if len(raw) < n:
             raise GuiError(f"the request body ended after {len(raw)} of its {n} bytes")
         self.close_connection = keep
@@ -309,23 +323,73 @@ class Handler(BaseHTTPRequestHandler):
 
 
 class PanelServer(ThreadingHTTPServer):
-    """The panel's HTTP server: a thread per connection, a deep listen backlog, the state snapshot."""
+    """The panel's HTTP server: a thread per connection, at most ``max_connections`` at once (more wait in the deep
+    listen backlog), the state snapshot, and a deadline (``deadline_s``) on each request's arrival: a client that
+    trickles its request in a byte at a time, each byte within the socket timeout, is dropped all the same."""
 
     request_queue_size = BACKLOG
     daemon_threads = True
 
-    def __init__(self, address: tuple[str, int], handler: type[Handler]):
+    def __init__(self, address: tuple[str, int], handler: type[Handler], deadline_s: float = REQUEST_DEADLINE_S,
+                 max_connections: int = MAX_CONNECTIONS):
         super().__init__(address, handler)
         self.snapshot = StateSnapshot()
+        self.deadline_s = deadline_s
+        self._slots = threading.BoundedSemaphore(max_connections)
+        self._arriving: dict[Handler, float] = {}  # handler -> when its request began to arrive (monotonic s)
+        self._arriving_lock = threading.Lock()
+        self._closed = threading.Event()
+        threading.Thread(target=self._drop_late, name="panel-deadline", daemon=True).start()
+
+    def watch(self, handler: Handler, arriving: bool) -> None:
+        """Note that ``handler``'s request begins (True) or has fully arrived or ended (False)."""
+        with self._arriving_lock:
+            if arriving:
+                self._arriving[handler] = time.monotonic()
+            else:
+                self._arriving.pop(handler, None)
+
+    def _drop_late(self) -> None:
+        import socket
+
+        while not self._closed.wait(min(1.0, self.deadline_s / 4)):
+            now = time.monotonic()
+            with self._arriving_lock:
+                late = [h for h, t in self._arriving.items() if now - t > self.deadline_s]
+                for h in late:
+                    del self._arriving[h]
+            for h in late:
+                try:
+                    h.connection.shutdown(socket.SHUT_RDWR)  # its blocked read returns; the handler ends
+                except OSError:
+                    pass
+
+    def process_request(self, request, client_address) -> None:
+        self._slots.acquire()  # at the cap, accepting waits: the backlog holds the next connections
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            raise
+
+    def process_request_thread(self, request, client_address) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
+
+    def server_close(self) -> None:
+        self._closed.set()
+        super().server_close()
 
 
-def make_server(controller: Controller | None, host: str, port: int,
-                timeout_s: float = REQUEST_TIMEOUT_S) -> PanelServer:
+def make_server(controller: Controller | None, host: str, port: int, timeout_s: float = REQUEST_TIMEOUT_S,
+                deadline_s: float = REQUEST_DEADLINE_S, max_connections: int = MAX_CONNECTIONS) -> PanelServer:
     """An HTTP server bound to (host, port) serving the panel of ``controller`` (port 0: a free one; the controller
     may be set later as ``server.RequestHandlerClass.controller``); ``timeout_s``: how long (s) a connection may
-    stay silent."""
+    stay silent; ``deadline_s``: how long (s) a request may take to arrive; ``max_connections`` served at once."""
     handler = type("PanelHandler", (Handler,), {"controller": controller, "timeout": timeout_s})
-    return PanelServer((host, port), handler)
+    return PanelServer((host, port), handler, deadline_s, max_connections)
 
 
 class Panel:

@@ -9,6 +9,7 @@ import json
 import math
 import socket
 import threading
+import time
 import urllib.request
 
 import pytest
@@ -258,3 +259,65 @@ def test_malformed_requests_get_a_4xx_json_error(panel, capfd, name):
     assert status == expected, (status, body[:300])
     assert headers["content-type"] == "application/json" and "error" in json.loads(body)
     assert "Traceback" not in capfd.readouterr().err
+
+
+@pytest.fixture
+def capped_server(panel):
+    """An HTTP server on the module's controller: 1 s socket timeout, 2 s request deadline, 2 connections at once."""
+    server = make_server(panel.controller, "127.0.0.1", 0, timeout_s=1.0, deadline_s=2.0, max_connections=2)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield server
+    server.shutdown()
+    server.server_close()
+
+
+def _closed_by_server(sock) -> bool:
+    sock.setblocking(False)
+    try:
+        return sock.recv(1) == b""
+    except BlockingIOError:
+        return False
+    except OSError:
+        return True
+    finally:
+        sock.setblocking(True)
+
+
+def test_a_trickling_client_is_dropped_at_the_deadline(capped_server):
+    """A request sent a byte every 0.3 s (each byte within the 1 s socket timeout) is dropped once it has taken
+    longer than the 2 s deadline to arrive."""
+    host, port = capped_server.server_address[:2]
+    trickler = socket.create_connection((host, port), timeout=SOCKET_TIMEOUT_S)
+    try:
+        t0 = time.monotonic()
+        dropped = None
+        for byte in b"GET /api/state HTTP/1.1\r\nHost: x\r\nX-Slow: " + b"a" * 200:
+            try:
+                trickler.sendall(bytes([byte]))
+            except OSError:
+                dropped = time.monotonic() - t0
+                break
+            time.sleep(0.3)
+            if _closed_by_server(trickler):
+                dropped = time.monotonic() - t0
+                break
+        assert dropped is not None, "the trickling client was never dropped (it sent 240 bytes over 72 s)"
+        assert dropped >= 2.0, dropped  # not before the deadline
+    finally:
+        trickler.close()
+
+
+def test_connections_beyond_the_cap_wait_for_a_free_one(capped_server):
+    """Two silent connections fill the two slots; a third client is answered only once the socket timeout has
+    dropped one of them (1 s), not before, and not refused."""
+    host, port = capped_server.server_address[:2]
+    holders = [socket.create_connection((host, port), timeout=SOCKET_TIMEOUT_S) for _ in range(2)]
+    try:
+        time.sleep(0.2)  # both accepted and holding their slots
+        t0 = time.monotonic()
+        with urllib.request.urlopen(f"http://{host}:{port}/api/state", timeout=SOCKET_TIMEOUT_S) as r:
+            assert r.status == 200
+        assert time.monotonic() - t0 >= 0.6, "answered while both slots were held: no cap"
+    finally:
+        for h in holders:
+            h.close()
