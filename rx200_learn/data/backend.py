@@ -31,8 +31,9 @@ class BackendSpec:
     env_state: str | None = "perceived"  # perceived | truth (sim only; rx200_learn.envs.state_layout) | None (real)
 
 
-def make_backend(spec: BackendSpec):
-    """The backend of a spec; errors say what to change."""
+def make_backend(spec: BackendSpec, clock=None):
+    """The backend of a spec; errors say what to change. ``clock``: the real arm's time and sleep
+    (``rx200_learn.hardware.motion.Clock``; default the monotonic clock; the tests pass a virtual one)."""
     if spec.type == "sim":
         import gymnasium as gym
 
@@ -54,7 +55,7 @@ def make_backend(spec: BackendSpec):
         return RealArmBackend(obs_width=spec.obs_width, obs_height=spec.obs_height, fps=spec.fps,
                               include_depth=spec.include_depth, max_episode_seconds=spec.max_episode_seconds,
                               task=spec.task, level=spec.level, port=spec.port, robot_id=spec.robot_id,
-                              env_state=spec.env_state)
+                              env_state=spec.env_state, clock=clock)
     raise ConfigError(f"--backend must be one of {list(BACKENDS)}, got {spec.type!r}")
 
 

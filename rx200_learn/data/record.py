@@ -39,7 +39,7 @@ from rx200_learn.envs.state_layout import check_env_state
 from rx200_learn.errors import ConfigError, RX200Error, check_writable
 from rx200_learn.policies.replay import ReplayPolicy
 from rx200_learn.schema import ENV_STATE_KEY, ROBOT_TYPE, dataset_features
-from rx200_learn.stops import install, raise_interrupt, restore
+from rx200_learn.stops import install, raise_interrupt, restore, shielded
 
 RECORDING_FILE = "meta/rx200_recording.json"
 VCODECS = ("libsvtav1", "h264", "hevc")
@@ -291,16 +291,18 @@ def done_seeds(root: Path, failures_root: Path, task: str, level: int) -> set[in
     return {int(r["seed"]) for r in recs if r.get("task") == task and r.get("level") == level}
 
 
-def run_job(job: Job, queue=None) -> list[dict]:
+def run_job(job: Job, queue=None, clock=None) -> list[dict]:
     """Record a job's episodes (skipping seeds it already has); returns one record per episode attempted. Runs in
-    the calling process, a worker process or a Ray task; ``queue.put(record)`` after each episode if given."""
+    the calling process, a worker process or a Ray task; ``queue.put(record)`` after each episode if given.
+    ``clock``: the real arm's (``make_backend``). On Ctrl-C, SIGTERM or SIGHUP the episode in progress is dropped,
+    the arm rests (its safe stop) and the stores close; further stop signals are noted, not raised, meanwhile."""
     quiet()
     cfg, p = job.config, job.plan
     lock = _lock(job.work)
     cache = _datasets_cache(job.work / "hf-datasets-cache")  # metadata loads of staging copies stay in work/
     source = cfg.source.build()
     source.task, source.level = cfg.task, cfg.level
-    backend = source.wrap(make_backend(p.backend))
+    backend = source.wrap(make_backend(p.backend, clock))
     store = _store(job.root, job.work, cfg, p)
     failures = _store(job.failures_root, job.work, cfg, p, "-failures") if cfg.keep_failures else None
     sim = cfg.backend == "sim"
@@ -334,15 +336,26 @@ def run_job(job: Job, queue=None) -> list[dict]:
             out.append(rec)
             if queue is not None:
                 queue.put(rec)
-    finally:  # on Ctrl-C too: the episode in progress is dropped, the committed ones stay
-        store.close()
-        if failures is not None:
-            failures.close()
-        backend.close()
-        source.close()
-        cache.close()
-        lock.close()
+    finally:  # on a stop too: the arm rests first, the episode in progress is dropped, the committed ones stay
+        with shielded("rx200-record"):
+            _close_all(backend.close, store.close, failures.close if failures is not None else None, source.close,
+                       cache.close, lock.close)
     return out
+
+
+def _close_all(*closers) -> None:
+    """Call each closer in order (None skipped), every one even if an earlier one raised; the first error is
+    raised at the end."""
+    error = None
+    for close in closers:
+        if close is None:
+            continue
+        try:
+            close()
+        except Exception as exc:  # noqa: BLE001 - raised below, once the rest are closed
+            error = error or exc
+    if error is not None:
+        raise error
 
 
 @contextlib.contextmanager
@@ -397,9 +410,9 @@ def _chunks(items: list, n: int) -> list[list]:
 
 
 # -------------------------------------------------------------------------------------------------- record
-def record(cfg: RecordConfig) -> dict:
+def record(cfg: RecordConfig, clock=None) -> dict:
     """Record ``cfg.episodes`` episodes; returns a summary (paths, counts, success rate, throughput, records).
-    Raises ConfigError before any work when an argument is wrong."""
+    Raises ConfigError before any work when an argument is wrong. ``clock``: the real arm's (``make_backend``)."""
     quiet()
     p = plan(cfg)
     t0 = time.perf_counter()
@@ -419,7 +432,7 @@ def record(cfg: RecordConfig) -> dict:
         if not items:
             pass
         elif cfg.workers == 1 and not cfg.ray_address:  # records fill as episodes end: Ctrl-C keeps the count
-            run_job(Job(cfg, p, items, p.root, p.failures_root, p.work / "direct"), _Callback(bar, records))
+            run_job(Job(cfg, p, items, p.root, p.failures_root, p.work / "direct"), _Callback(bar, records), clock)
         else:
             jobs = [Job(cfg, p, chunk, shards / f"{chunk[0][1]:08d}", shards / f"{chunk[0][1]:08d}-failures",
                         shards / f"{chunk[0][1]:08d}.work") for chunk in _chunks(items, cfg.workers * 2)]

@@ -22,11 +22,13 @@ def _default_source(argv: list[str]) -> list[str]:
     return argv
 
 
-def main(argv=None) -> int:
+def main(argv=None, clock=None) -> int:
+    """Exit code: 0 done, 130 stopped (Ctrl-C, SIGTERM, SIGHUP), 2 an error (a bad argument, the arm). ``clock``:
+    the real arm's time and sleep (``rx200_learn.hardware.motion.Clock``; the tests pass a virtual one)."""
     quiet()
     cfg = parse_config("rx200-record", RecordConfig, _default_source(sys.argv[1:] if argv is None else list(argv)))
     try:
-        s = record(cfg)
+        s = record(cfg, clock)
     except RX200Error as exc:
         return fail("rx200-record", exc)
     print(summary_line(s))
