@@ -5,6 +5,8 @@ way, and a second one while it stops does not cut the stop short.
         work()
     with shielded("rx200-gui"):  # while stopping: further stop signals are noted, not raised
         panel.close()
+    with deferred("rx200_follower"):  # noted, then delivered once the block ends (a library's safe stop)
+        robot.disconnect()
 """
 
 from __future__ import annotations
@@ -64,6 +66,27 @@ def shielded(prog: str, what: str = "stopping"):
         yield
     finally:
         restore(previous)
+
+
+@contextlib.contextmanager
+def deferred(prog: str, what: str = "stopping"):
+    """Inside the block every stop signal is noted on stderr and held back; the first one is raised again once the
+    block ends, to the handlers that were in place before. For a library's safe stop (a LeRobot robot's
+    ``disconnect``): it runs to its end, and the host still gets the signal it was sent (its Ctrl-C, its
+    SIGTERM handler or the default exit), only later. A no-op off the main thread."""
+    caught: list[int] = []
+
+    def hold_back(signum, frame):
+        _note(prog, what, signum)
+        caught.append(signum)
+
+    previous = install(hold_back, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        restore(previous)
+        if caught:
+            signal.raise_signal(caught[0])
 
 
 def run_child(cmd: list[str], prog: str, env: dict | None = None, grace_s: float = 30.0) -> int | None:

@@ -59,3 +59,29 @@ def test_a_child_that_ignores_the_stop_is_killed_after_the_grace_time(tmp_path):
     code, out, err, marker = _run(tmp_path, (signal.SIGTERM,), "ignores")
     assert code == 0 and "child: None" in out, err
     assert not marker.exists() and time.monotonic() - t0 < 30
+
+
+@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGINT, signal.SIGHUP)], ids=["term", "int-hup"])
+def test_deferred_holds_stop_signals_back_and_raises_the_first_once_the_block_ends(signals, capsys):
+    import os
+
+    from rx200_learn.stops import deferred
+
+    got, done = [], []
+
+    def handler(signum, frame):
+        got.append(signum)
+
+    previous = {s: signal.signal(s, handler) for s in signals}
+    try:
+        with deferred("probe"):
+            for s in signals:
+                os.kill(os.getpid(), s)
+            assert not got  # held back: the block runs to its end
+            done.append(True)
+        assert got == [signals[0]] and done  # the first one, to the handler in place before
+        assert all(signal.getsignal(s) is handler for s in signals)  # put back
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+    assert capsys.readouterr().err.count("probe: already stopping") == len(signals)

@@ -5,6 +5,7 @@ process behind a pty, in real time; the command runs in a subprocess and opens t
 import json
 import os
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -168,3 +169,83 @@ def test_lerobot_record_a_leader_arm_driving_the_sim_arm(real_time_arm, tmp_path
     actions = np.stack(frames["action"].to_numpy())
     assert len(frames) >= 20 and np.allclose(actions[:, 0], 0.4, atol=0.01)  # the leader's waist, every frame
     assert not any(s.get("Torque_Enable") for s in arm.servos.values())  # a leader never takes torque
+
+
+def _recording(tmp_path, arm) -> subprocess.Popen:
+    """lerobot-record on the follower (no camera), the keyboard teleoperator streaming its goals for up to 60 s;
+    returns once the goals reach the servos."""
+    args = [a for a in follower_args(tmp_path) if not a.startswith("--robot.cameras=")]
+    cmd = [sys.executable, str(RUN_STOCK), "lerobot_record", *args, "--teleop.type=rx200_keyboard",
+           '--teleop.script=["w", "w", "w", "d", "d"]', "--dataset.repo_id=local/kb",
+           f"--dataset.root={tmp_path / 'kb'}", "--dataset.num_episodes=1", "--dataset.episode_time_s=60",
+           "--dataset.reset_time_s=0", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
+           "--display_data=false"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=open(tmp_path / "stderr.txt", "w"),
+                            env=stock_tasks_env(), cwd=tmp_path)
+    _wait(lambda: sum(e[2] == "Goal_Position" for e in arm.log) > 60 or proc.poll() is not None, 240)
+    assert proc.poll() is None, (tmp_path / "stderr.txt").read_text()[-3000:]
+    return proc
+
+
+def _wait(done, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while not done():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.02)
+
+
+def _slow_move(arm) -> bool:
+    """The waist servo runs a slow time-based profile (>= 2 s): a whole move such as the safe stop's, not the
+    stream's 0.1 s profiles."""
+    with arm.lock:
+        return arm.servos[1].get("Profile_Velocity") >= 2000
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("second", [signal.SIGINT, signal.SIGTERM], ids=["int-int", "int-term"])
+def test_a_second_signal_while_lerobot_record_disconnects_does_not_cut_the_safe_stop_short(second, real_time_arm,
+                                                                                          tmp_path):
+    """Ctrl-C ends lerobot-record through its ``finally``: the follower's disconnect lifts the tool, goes to the
+    sleep pose and turns the torque off once resting; a second Ctrl-C or a SIGTERM that arrives during that stop is
+    held back until it is done, then ends the command."""
+    arm, _ = real_time_arm
+    proc = _recording(tmp_path, arm)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _wait(lambda: _slow_move(arm) or proc.poll() is not None, 120)
+    proc.send_signal(second)
+    rc = proc.wait(timeout=120)
+    err = (tmp_path / "stderr.txt").read_text()
+    assert rc == -second, err[-3000:]  # the second signal ended it, once the arm rested
+    with arm.lock:
+        arm.update()
+        q = [arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")]
+    np.testing.assert_allclose(q, [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+    assert not any(s.get("Torque_Enable") for s in arm.servos.values())
+    after = [e for e in arm.log if e[0] >= sent]
+    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
+    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
+    assert goals and offs and min(offs) >= max(goals)  # torque off only once at rest
+    assert "already stopping (signal" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["term", "hup"])
+def test_sigterm_to_lerobot_record_leaves_the_arm_holding_with_the_torque_on(sig, real_time_arm, tmp_path):
+    """lerobot-record has no SIGTERM / SIGHUP handler and the follower installs none (the host decides what a signal
+    means): Python ends at once, disconnect does not run. The servos keep their torque and hold the last goal:
+    the arm is not dropped, nor does it rest (stop lerobot-record with Ctrl-C for that)."""
+    arm, _ = real_time_arm
+    proc = _recording(tmp_path, arm)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    assert proc.wait(timeout=60) == -sig
+    with arm.lock:
+        arm.update()
+        held = dict(arm.q)
+    time.sleep(0.5)
+    with arm.lock:
+        arm.update()
+        assert all(s.get("Torque_Enable") for s in arm.servos.values())  # holding, not limp
+        assert max(abs(arm.q[j] - held[j]) for j in held) < 0.01
+    assert not [e for e in arm.log if e[0] >= sent and e[2] == "Torque_Enable"]

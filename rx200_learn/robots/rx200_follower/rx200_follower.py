@@ -22,6 +22,7 @@ from rx200_learn.hardware.motion import Clock, StopReport, move_to, stop_and_res
 from rx200_learn.robot.model import default_model
 from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
 from rx200_learn.schema import ACTION_NAMES, JOINT_FEATURES
+from rx200_learn.stops import deferred
 
 logger = logging.getLogger(__name__)
 
@@ -231,17 +232,26 @@ class RX200Follower(Robot):
 
     def disconnect(self) -> None:
         """Go to the sleep pose and torque off (``sleep_on_disconnect``), close the bus and cameras. The torque
-        stays on if the arm could not get to rest (never dropped mid-air)."""
+        stays on if the arm could not get to rest (never dropped mid-air).
+
+        Called from the main thread, a Ctrl-C, SIGTERM or SIGHUP that arrives meanwhile (a second Ctrl-C in
+        lerobot-record) is held back until the bus is closed, then raised as sent (``stops.deferred``), so it
+        cannot cut the safe stop short. The follower installs no handlers of its own while connected: the host
+        decides what a signal means. lerobot-record and lerobot-teleoperate reach this on Ctrl-C (their
+        ``finally``); lerobot-rollout on Ctrl-C, SIGTERM and SIGHUP (its ProcessSignalHandler). A SIGTERM or SIGHUP
+        to a host without a handler (lerobot-record) ends Python at once: the servos keep their torque and hold
+        the last goal, and the arm does not rest; stop such a host with Ctrl-C (``kill -INT``)."""
         if not self.arm.is_connected:
             return
-        try:
-            if self.config.sleep_on_disconnect and self._configured:
-                self.stop_and_rest()
-        finally:
-            self.arm.disconnect(torque_off=False)
-            for cam in self.cameras.values():
-                if cam.is_connected:
-                    cam.disconnect()
+        with deferred(f"{self}"):
+            try:
+                if self.config.sleep_on_disconnect and self._configured:
+                    self.stop_and_rest()
+            finally:
+                self.arm.disconnect(torque_off=False)
+                for cam in self.cameras.values():
+                    if cam.is_connected:
+                        cam.disconnect()
 
     def _require_connected(self) -> None:
         if not self.arm.is_connected:
