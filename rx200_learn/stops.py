@@ -95,19 +95,24 @@ def run_child(cmd: list[str], prog: str, env: dict | None = None, grace_s: float
     commit, a checkpoint); further signals are noted, and the child is killed only if it has not ended ``grace_s``
     (s) after the first. (The handler only sets a flag: no moment is left where a second signal could end this
     process before its child.)"""
-    child = subprocess.Popen(cmd, env=env)
+    child: subprocess.Popen | None = None
     stopped_at: list[float] = []
+    passed: list[bool] = []  # SIGINT was sent to the child
 
     def on_stop(signum, frame):
         if stopped_at:
             _note(prog, "stopping", signum)
             return
         stopped_at.append(time.monotonic())
-        if child.poll() is None:
+        if child is not None and child.poll() is None:
+            passed.append(True)
             child.send_signal(signal.SIGINT)
 
-    previous = install(on_stop, STOP_SIGNALS)
+    previous = install(on_stop, STOP_SIGNALS)  # before the child starts: a stop meanwhile cannot orphan it
     try:
+        child = subprocess.Popen(cmd, env=env)
+        if stopped_at and not passed:  # the stop came while it started
+            child.send_signal(signal.SIGINT)
         while True:
             try:
                 rc = child.wait(timeout=0.2)

@@ -85,3 +85,22 @@ def test_deferred_holds_stop_signals_back_and_raises_the_first_once_the_block_en
         for s, h in previous.items():
             signal.signal(s, h)
     assert capsys.readouterr().err.count("probe: already stopping") == len(signals)
+
+
+EARLY = textwrap.dedent("""
+    import os, signal, subprocess, sys
+    from rx200_learn import stops
+    real, made = subprocess.Popen, []
+    def popen(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)  # the stop arrives while the child starts
+        made.append(real(*args, **kwargs))
+        return made[-1]
+    stops.subprocess.Popen = popen
+    rc = stops.run_child([sys.executable, "-c", "import time; time.sleep(60)"], "probe", grace_s=30.0)
+    print("rc", rc, "child", made[0].wait(timeout=30), flush=True)
+""")
+
+
+def test_a_stop_while_the_child_starts_is_passed_on_once_it_exists():
+    r = subprocess.run([sys.executable, "-c", EARLY], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.startswith("rc None child -2"), r.stderr[-2000:]  # SIGINT ended it
