@@ -249,3 +249,35 @@ def test_sigterm_to_lerobot_record_leaves_the_arm_holding_with_the_torque_on(sig
         assert all(s.get("Torque_Enable") for s in arm.servos.values())  # holding, not limp
         assert max(abs(arm.q[j] - held[j]) for j in held) < 0.01
     assert not [e for e in arm.log if e[0] >= sent and e[2] == "Torque_Enable"]
+
+
+@pytest.mark.slow
+def test_sigterm_to_lerobot_rollout_rests_the_arm_and_a_second_one_waits_for_it(real_time_arm, tmp_path, tiny_act):
+    """lerobot-rollout turns SIGTERM into its shutdown (ProcessSignalHandler), which disconnects the follower: the
+    arm rests, torque off once there. Its second signal forces the exit (status 1), held back until the arm rests."""
+    arm, _ = real_time_arm
+    ckpt = tiny_act(tmp_path / "act")
+    proc = subprocess.Popen([sys.executable, str(RUN_STOCK), "lerobot_rollout", "--strategy.type=base",
+                             f"--policy.path={ckpt}", "--policy.device=cpu", *follower_args(tmp_path),
+                             "--duration=120", "--fps=30"],
+                            stdout=subprocess.DEVNULL, stderr=open(tmp_path / "stderr.txt", "w"),
+                            env=stock_tasks_env(), cwd=tmp_path)
+    _wait(lambda: sum(e[2] == "Goal_Position" for e in arm.log) > 60 or proc.poll() is not None, 240)
+    assert proc.poll() is None, (tmp_path / "stderr.txt").read_text()[-3000:]
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    _wait(lambda: _slow_move(arm) or proc.poll() is not None, 120)
+    proc.send_signal(signal.SIGTERM)
+    rc = proc.wait(timeout=120)
+    err = (tmp_path / "stderr.txt").read_text()
+    assert rc == 1, err[-3000:]  # ProcessSignalHandler's forced exit, after the arm rested
+    with arm.lock:
+        arm.update()
+        q = [arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")]
+    np.testing.assert_allclose(q, [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+    assert not any(s.get("Torque_Enable") for s in arm.servos.values())
+    after = [e for e in arm.log if e[0] >= sent]
+    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
+    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
+    assert goals and offs and min(offs) >= max(goals)
+    assert "already stopping (signal SIGTERM" in err
