@@ -332,13 +332,13 @@ class PanelServer(ThreadingHTTPServer):
 
     def __init__(self, address: tuple[str, int], handler: type[Handler], deadline_s: float = REQUEST_DEADLINE_S,
                  max_connections: int = MAX_CONNECTIONS):
-        super().__init__(address, handler)
         self.snapshot = StateSnapshot()
         self.deadline_s = deadline_s
         self._slots = threading.BoundedSemaphore(max_connections)
         self._arriving: dict[Handler, float] = {}  # handler -> when its request began to arrive (monotonic s)
         self._arriving_lock = threading.Lock()
-        self._closed = threading.Event()
+        self._closed = threading.Event()  # before binding: a failed bind calls server_close
+        super().__init__(address, handler)
         threading.Thread(target=self._drop_late, name="panel-deadline", daemon=True).start()
 
     def watch(self, handler: Handler, arriving: bool) -> None:
