@@ -171,6 +171,11 @@ def test_lerobot_record_a_leader_arm_driving_the_sim_arm(real_time_arm, tmp_path
     assert not any(s.get("Torque_Enable") for s in arm.servos.values())  # a leader never takes torque
 
 
+def _hangup_as_a_terminal_sends_it() -> None:
+    """In the child: SIGHUP's default action (a suite started under nohup would pass it on ignored)."""
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
+
 def _recording(tmp_path, arm) -> subprocess.Popen:
     """lerobot-record on the follower (no camera), the keyboard teleoperator streaming its goals for up to 60 s;
     returns once the goals reach the servos."""
@@ -181,7 +186,7 @@ def _recording(tmp_path, arm) -> subprocess.Popen:
            "--dataset.reset_time_s=0", "--dataset.push_to_hub=false", "--dataset.single_task=reach",
            "--display_data=false"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=open(tmp_path / "stderr.txt", "w"),
-                            env=stock_tasks_env(), cwd=tmp_path)
+                            env=stock_tasks_env(), cwd=tmp_path, preexec_fn=_hangup_as_a_terminal_sends_it)
     _wait(lambda: sum(e[2] == "Goal_Position" for e in arm.log) > 60 or proc.poll() is not None, 240)
     assert proc.poll() is None, (tmp_path / "stderr.txt").read_text()[-3000:]
     return proc
@@ -240,6 +245,7 @@ def test_sigterm_to_lerobot_record_leaves_the_arm_holding_with_the_torque_on(sig
     sent = time.monotonic()
     proc.send_signal(sig)
     assert proc.wait(timeout=60) == -sig
+    time.sleep(1.5)  # the servos finish the move to the last goal they were sent
     with arm.lock:
         arm.update()
         held = dict(arm.q)
