@@ -7,6 +7,7 @@ way, and a second one while it stops does not cut the stop short.
         panel.close()
     with deferred("rx200_follower"):  # noted, then delivered once the block ends (a library's safe stop)
         robot.disconnect()
+    previous = unhandled_as_ctrl_c()  # while a library holds hardware: a host without handlers stops as on Ctrl-C
 """
 
 from __future__ import annotations
@@ -50,6 +51,17 @@ def stops_as_ctrl_c():
         yield
     finally:
         restore(previous)
+
+
+def unhandled_as_ctrl_c() -> dict:
+    """SIGTERM and SIGHUP raise KeyboardInterrupt, as Ctrl-C does, where the process leaves them at their default
+    action (which ends Python with no clean-up at all); a host's own handlers and ignored signals are left alone.
+    Returns what it replaced, for ``restore``. For a library object that holds hardware (the follower) in a host
+    such as lerobot-record, whose Ctrl-C path disconnects it. A no-op off the main thread."""
+    if not _main_thread():
+        return {}
+    unhandled = [s for s in (signal.SIGTERM, signal.SIGHUP) if signal.getsignal(s) is signal.SIG_DFL]
+    return install(raise_interrupt, unhandled)
 
 
 def _note(prog: str, what: str, signum: int) -> None:

@@ -104,3 +104,26 @@ EARLY = textwrap.dedent("""
 def test_a_stop_while_the_child_starts_is_passed_on_once_it_exists():
     r = subprocess.run([sys.executable, "-c", EARLY], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and r.stdout.startswith("rc None child -2"), r.stderr[-2000:]  # SIGINT ended it
+
+
+def test_unhandled_stop_signals_become_ctrl_c_and_a_hosts_handlers_stay():
+    from rx200_learn.stops import raise_interrupt, restore, unhandled_as_ctrl_c
+
+    def host(signum, frame):
+        pass
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGHUP, host)
+        replaced = unhandled_as_ctrl_c()
+        assert replaced == {signal.SIGTERM: signal.SIG_DFL}
+        assert signal.getsignal(signal.SIGTERM) is raise_interrupt and signal.getsignal(signal.SIGHUP) is host
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGTERM)
+        restore(replaced)
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)  # started under nohup: stays ignored
+        assert signal.SIGHUP not in unhandled_as_ctrl_c()
+    finally:
+        restore(before)

@@ -236,25 +236,26 @@ def test_a_second_signal_while_lerobot_record_disconnects_does_not_cut_the_safe_
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["term", "hup"])
-def test_sigterm_to_lerobot_record_leaves_the_arm_holding_with_the_torque_on(sig, real_time_arm, tmp_path):
-    """lerobot-record has no SIGTERM / SIGHUP handler and the follower installs none (the host decides what a signal
-    means): Python ends at once, disconnect does not run. The servos keep their torque and hold the last goal:
-    the arm is not dropped, nor does it rest (stop lerobot-record with Ctrl-C for that)."""
+def test_sigterm_or_sighup_to_lerobot_record_rests_the_arm_as_ctrl_c_does(sig, real_time_arm, tmp_path):
+    """lerobot-record has no SIGTERM / SIGHUP handler; while connected the follower turns them into Ctrl-C
+    (KeyboardInterrupt), so lerobot-record's ``finally`` disconnects it: the arm lifts, goes to the sleep pose and
+    turns the torque off once resting, where Python's default action would have left it mid-air."""
     arm, _ = real_time_arm
     proc = _recording(tmp_path, arm)
     sent = time.monotonic()
     proc.send_signal(sig)
-    assert proc.wait(timeout=60) == -sig
-    time.sleep(1.5)  # the servos finish the move to the last goal they were sent
+    rc = proc.wait(timeout=120)
+    err = (tmp_path / "stderr.txt").read_text()
+    assert rc != -sig and "KeyboardInterrupt" in err, (rc, err[-3000:])  # ended by its Ctrl-C path
     with arm.lock:
         arm.update()
-        held = dict(arm.q)
-    time.sleep(0.5)
-    with arm.lock:
-        arm.update()
-        assert all(s.get("Torque_Enable") for s in arm.servos.values())  # holding, not limp
-        assert max(abs(arm.q[j] - held[j]) for j in held) < 0.01
-    assert not [e for e in arm.log if e[0] >= sent and e[2] == "Torque_Enable"]
+        q = [arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")]
+    np.testing.assert_allclose(q, [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+    assert not any(s.get("Torque_Enable") for s in arm.servos.values())
+    after = [e for e in arm.log if e[0] >= sent]
+    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
+    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
+    assert goals and offs and min(offs) >= max(goals)  # torque off only once at rest
 
 
 @pytest.mark.slow

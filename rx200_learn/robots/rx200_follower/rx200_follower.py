@@ -22,7 +22,7 @@ from rx200_learn.hardware.motion import Clock, StopReport, move_to, stop_and_res
 from rx200_learn.robot.model import default_model
 from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
 from rx200_learn.schema import ACTION_NAMES, JOINT_FEATURES
-from rx200_learn.stops import deferred
+from rx200_learn.stops import deferred, restore, unhandled_as_ctrl_c
 
 logger = logging.getLogger(__name__)
 
@@ -84,6 +84,7 @@ class RX200Follower(Robot):
         self._last_goal: np.ndarray | None = None
         self._last_time = 0.0
         self._configured = False  # servos set up from the calibration and torque on
+        self._replaced_handlers: dict = {}  # signal handlers connect() replaced (stops.unhandled_as_ctrl_c)
 
     # ------------------------------------------------------------------------------------------ features
     @cached_property
@@ -115,6 +116,7 @@ class RX200Follower(Robot):
         self.configure()
         for cam in self.cameras.values():
             cam.connect()
+        self._replaced_handlers = unhandled_as_ctrl_c()
         logger.info("%s connected", self)
 
     def connect_calibrated(self) -> None:
@@ -236,22 +238,25 @@ class RX200Follower(Robot):
 
         Called from the main thread, a Ctrl-C, SIGTERM or SIGHUP that arrives meanwhile (a second Ctrl-C in
         lerobot-record) is held back until the bus is closed, then raised as sent (``stops.deferred``), so it
-        cannot cut the safe stop short. The follower installs no handlers of its own while connected: the host
-        decides what a signal means. lerobot-record and lerobot-teleoperate reach this on Ctrl-C (their
-        ``finally``); lerobot-rollout on Ctrl-C, SIGTERM and SIGHUP (its ProcessSignalHandler). A SIGTERM or SIGHUP
-        to a host without a handler (lerobot-record) ends Python at once: the servos keep their torque and hold
-        the last goal, and the arm does not rest; stop such a host with Ctrl-C (``kill -INT``)."""
+        cannot cut the safe stop short. While connected, SIGTERM and SIGHUP raise KeyboardInterrupt where the host
+        left them at their default action (``stops.unhandled_as_ctrl_c``; restored here): lerobot-record and
+        lerobot-teleoperate reach this through their Ctrl-C path (their ``finally``) on all three; a host's own
+        handlers are left alone (lerobot-rollout's ProcessSignalHandler disconnects on each)."""
         if not self.arm.is_connected:
             return
-        with deferred(f"{self}"):
-            try:
-                if self.config.sleep_on_disconnect and self._configured:
-                    self.stop_and_rest()
-            finally:
-                self.arm.disconnect(torque_off=False)
-                for cam in self.cameras.values():
-                    if cam.is_connected:
-                        cam.disconnect()
+        try:
+            with deferred(f"{self}"):
+                try:
+                    if self.config.sleep_on_disconnect and self._configured:
+                        self.stop_and_rest()
+                finally:
+                    self.arm.disconnect(torque_off=False)
+                    for cam in self.cameras.values():
+                        if cam.is_connected:
+                            cam.disconnect()
+        finally:
+            restore(self._replaced_handlers)
+            self._replaced_handlers = {}
 
     def _require_connected(self) -> None:
         if not self.arm.is_connected:
