@@ -244,19 +244,17 @@ class RX200Follower(Robot):
         handlers are left alone (lerobot-rollout's ProcessSignalHandler disconnects on each)."""
         if not self.arm.is_connected:
             return
-        try:
-            with deferred(f"{self}"):
-                try:
-                    if self.config.sleep_on_disconnect and self._configured:
-                        self.stop_and_rest()
-                finally:
-                    self.arm.disconnect(torque_off=False)
-                    for cam in self.cameras.values():
-                        if cam.is_connected:
-                            cam.disconnect()
-        finally:
-            restore(self._replaced_handlers)
-            self._replaced_handlers = {}
+        restore(self._replaced_handlers)  # first: a signal held back below goes to the host's own handler
+        self._replaced_handlers = {}
+        with deferred(f"{self}"):
+            try:
+                if self.config.sleep_on_disconnect and self._configured:
+                    self.stop_and_rest()
+            finally:
+                self.arm.disconnect(torque_off=False)
+                for cam in self.cameras.values():
+                    if cam.is_connected:
+                        cam.disconnect()
 
     def _require_connected(self) -> None:
         if not self.arm.is_connected:
