@@ -199,6 +199,19 @@ def _wait(done, timeout: float) -> None:
         time.sleep(0.02)
 
 
+def _assert_rested(arm, sent: float) -> None:
+    """The arm at the sleep pose, limp, and the torque turned off only after the last goal sent since ``sent``."""
+    with arm.lock:
+        arm.update()
+        q = [arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")]
+    np.testing.assert_allclose(q, [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
+    assert not any(s.get("Torque_Enable") for s in arm.servos.values())
+    after = [e for e in arm.log if e[0] >= sent]
+    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
+    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
+    assert goals and offs and min(offs) >= max(goals)  # torque off only once at rest
+
+
 def _slow_move(arm) -> bool:
     """The waist servo runs a slow time-based profile (>= 2 s): a whole move such as the safe stop's, not the
     stream's 0.1 s profiles."""
@@ -222,15 +235,7 @@ def test_a_second_signal_while_lerobot_record_disconnects_does_not_cut_the_safe_
     rc = proc.wait(timeout=120)
     err = (tmp_path / "stderr.txt").read_text()
     assert rc == -second, err[-3000:]  # the second signal ended it, once the arm rested
-    with arm.lock:
-        arm.update()
-        q = [arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")]
-    np.testing.assert_allclose(q, [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
-    assert not any(s.get("Torque_Enable") for s in arm.servos.values())
-    after = [e for e in arm.log if e[0] >= sent]
-    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
-    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
-    assert goals and offs and min(offs) >= max(goals)  # torque off only once at rest
+    _assert_rested(arm, sent)
     assert "already stopping (signal" in err
 
 
@@ -247,15 +252,7 @@ def test_sigterm_or_sighup_to_lerobot_record_rests_the_arm_as_ctrl_c_does(sig, r
     rc = proc.wait(timeout=120)
     err = (tmp_path / "stderr.txt").read_text()
     assert rc != -sig and "KeyboardInterrupt" in err, (rc, err[-3000:])  # ended by its Ctrl-C path
-    with arm.lock:
-        arm.update()
-        q = [arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")]
-    np.testing.assert_allclose(q, [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
-    assert not any(s.get("Torque_Enable") for s in arm.servos.values())
-    after = [e for e in arm.log if e[0] >= sent]
-    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
-    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
-    assert goals and offs and min(offs) >= max(goals)  # torque off only once at rest
+    _assert_rested(arm, sent)
 
 
 @pytest.mark.slow
@@ -278,13 +275,5 @@ def test_sigterm_to_lerobot_rollout_rests_the_arm_and_a_second_one_waits_for_it(
     rc = proc.wait(timeout=120)
     err = (tmp_path / "stderr.txt").read_text()
     assert rc == 1, err[-3000:]  # ProcessSignalHandler's forced exit, after the arm rested
-    with arm.lock:
-        arm.update()
-        q = [arm.q[j] for j in ("waist", "shoulder", "elbow", "wrist_angle", "wrist_rotate")]
-    np.testing.assert_allclose(q, [0.0, -1.80, 1.55, 0.8, 0.0], atol=0.08)
-    assert not any(s.get("Torque_Enable") for s in arm.servos.values())
-    after = [e for e in arm.log if e[0] >= sent]
-    goals = [t for t, _id, reg, _v in after if reg == "Goal_Position"]
-    offs = [t for t, _id, reg, v in after if reg == "Torque_Enable" and not v]
-    assert goals and offs and min(offs) >= max(goals)
+    _assert_rested(arm, sent)
     assert "already stopping (signal SIGTERM" in err
