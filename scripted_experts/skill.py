@@ -89,7 +89,8 @@ class SkillExpert(ScriptedExpert):
             action = np.asarray(self.skill.select_action(view), np.float64).reshape(-1)
             self._cmd, self._grip = action[:5].copy(), float(action[5])
             yield self._action()
-            held = self._parts()[2][slot, HELD] > 0.5
+            slots, _goal, status = self._parts()  # of the observation that answered this action
+            held = status[slot, HELD] > 0.5
             held_once = held_once or held
             since_release = since_release + 1 if held_once and not held else 0
             if since_release >= AFTER_RELEASE_SECONDS * hz or getattr(self.skill, "done", False):
@@ -97,7 +98,7 @@ class SkillExpert(ScriptedExpert):
         self._grip = 1.0  # open, as the expert transits to its survey pose (a cube still held drops here)
         if not held_once:
             self.log.append(f"the skill did not take the cube at ({x:.0f}, {y:.0f})")
-        elif math.hypot(*(self._parts()[0][slot, :2] - np.asarray(move.place_xy[:2]))) > MATCH_MM:
+        elif math.hypot(*(slots[slot, :2] - np.asarray(move.place_xy[:2]))) > MATCH_MM:
             self.log.append(f"the skill left the cube from ({x:.0f}, {y:.0f}) away from ({move.place_xy[0]:.0f}, "
                             f"{move.place_xy[1]:.0f})")
         return held_once

@@ -185,9 +185,7 @@ def plan(cfg: RecordConfig) -> Plan:
         if d.environment_state:
             _check_real_env_state(cfg)
     cfg.source.check(cfg.backend)
-    if cfg.source.type == "skill" and cfg.env_state != "perceived":
-        raise ConfigError(f"--source.type=skill reads the perceived object state; --env_state={cfg.env_state} "
-                          f"cannot be used with it")
+    cfg.source.check_env_state(cfg.env_state)
     if cfg.ray_address:
         try:
             import ray  # noqa: F401

@@ -44,6 +44,9 @@ class SourceConfig(draccus.ChoiceRegistry):
     def check(self, backend_type: str) -> None:
         """Raise ConfigError for a source that cannot drive this backend (before any work)."""
 
+    def check_env_state(self, env_state: str) -> None:
+        """Raise ConfigError for a source that cannot act on this kind of environment_state (before any work)."""
+
 
 # ---------------------------------------------------------------------------------------------------- expert
 @SourceConfig.register_subclass("expert")
@@ -169,6 +172,9 @@ class SkillSourceConfig(SourceConfig):
             raise ConfigError("--source.type=skill runs the expert's plan with the simulator's camera; use "
                               "--backend=sim")
         self.spec().check()
+
+    def check_env_state(self, env_state: str) -> None:
+        self.spec().env_kwargs(env_state)  # the skill reads the perceived object state
 
     def build(self):
         return SkillSource(self.spec())
