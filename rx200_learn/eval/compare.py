@@ -41,6 +41,11 @@ def load_result(folder: str | Path) -> tuple[str, list[dict]]:
     return label, [json.loads(line) for line in eps.read_text().splitlines() if line.strip()]
 
 
+def episode_limit(folder: str | Path) -> float | None:
+    """The run's rx200-eval --max_episode_seconds (None: each task's own limit)."""
+    return json.loads((Path(folder) / "eval_info.json").read_text()).get("config", {}).get("max_episode_seconds")
+
+
 def _reason(text: str) -> str:
     """A failure reason with its numbers blanked, so that like failures count together."""
     text = text.split(";")[0]
@@ -53,6 +58,9 @@ def compare(folders: list[str | Path]) -> dict:
     runs = []
     for f in folders:
         label, eps = load_result(f)
+        if episode_limit(f) != episode_limit(folders[0]):
+            raise CompareError(f"{f} ran with --max_episode_seconds={episode_limit(f)}, {folders[0]} with "
+                               f"{episode_limit(folders[0])} (None: the task's own limit); compare runs of one limit")
         names = [r["label"] for r in runs]
         if label in names:
             label = f"{label} ({Path(f).name})"

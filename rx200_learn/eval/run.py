@@ -11,6 +11,7 @@ DIR/episodes.partial.jsonl while it runs, so an interrupted run keeps them.
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing as mp
 import sys
 import time
@@ -43,6 +44,9 @@ class EvalConfig:
     # what a learned policy sees as observation.environment_state: perceived (the camera pipeline's object state)
     # | truth (the simulator's block poses: an ablation, for checkpoints trained on it)
     env_state: str = "perceived"
+    # the episode time limit (simulated s; default: each task's own, e.g. 60 s for click_to_grab): a shorter one
+    # makes a quick check of a policy; results with different limits are not comparable (merge refuses them)
+    max_episode_seconds: float | None = None
 
 
 def _levels(value, where: str) -> list[int]:
@@ -109,12 +113,16 @@ def suite_cells(cfg: EvalConfig) -> list[tuple[str, int]]:
         raise ConfigError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {cfg.workers}")
+    limit = cfg.max_episode_seconds
+    if limit is not None and not (isinstance(limit, (int, float)) and math.isfinite(limit) and limit > 0):
+        raise ConfigError(f"--max_episode_seconds must be a number of seconds > 0, got {limit!r}")
     return cells
 
 
 def _run_chunk(task: str, level: int, seeds: list[int], spec: PolicySpec, video_dir: str | None,
-               video_seeds: tuple[int, ...], env_state: str = "perceived") -> list[dict]:
-    """Worker: one env and one policy, several seeds of one cell."""
+               video_seeds: tuple[int, ...], env_state: str = "perceived",
+               max_episode_seconds: float | None = None) -> list[dict]:
+    """Worker: one env and one policy, several seeds of one cell (``max_episode_seconds``: None = the task's)."""
     import gymnasium as gym
 
     import rx200_learn  # noqa: F401  (registers the envs)
@@ -122,7 +130,8 @@ def _run_chunk(task: str, level: int, seeds: list[int], spec: PolicySpec, video_
     from rx200_learn.envs.rollout import run_policy
     from rx200_learn.eval.video import VideoWriter
 
-    env = gym.make(env_id(task), level=level, **spec.env_kwargs(env_state))
+    limit = {} if max_episode_seconds is None else {"max_episode_seconds": float(max_episode_seconds)}
+    env = gym.make(env_id(task), level=level, **spec.env_kwargs(env_state), **limit)
     out = []
     try:
         make_policy = spec.factory(env)
@@ -182,11 +191,12 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
         if cfg.workers <= 1:
             for t, lv, ss in jobs:
                 for s in ss:
-                    done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds, cfg.env_state))
+                    done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds, cfg.env_state,
+                                    cfg.max_episode_seconds))
         else:
             with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
-                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state)
-                        for t, lv, ss in jobs]
+                futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state,
+                                    cfg.max_episode_seconds) for t, lv, ss in jobs]
                 for f in as_completed(futs):
                     done(f.result())
     finally:
@@ -197,10 +207,13 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
     return summarise(cfg, records, time.perf_counter() - t0)
 
 
-def _limit(task: str) -> float:
-    """The task's episode time limit (simulated s; the course's 180 s sort, 600 s line-up)."""
+def _limit(task: str, cfg: EvalConfig) -> float:
+    """The run's episode time limit (simulated s): --max_episode_seconds, else the task's (the course's 180 s sort,
+    600 s line-up)."""
     from rx200_learn.tasks.registry import TASKS
 
+    if cfg.max_episode_seconds is not None:
+        return float(cfg.max_episode_seconds)
     return float(TASKS[task].max_episode_seconds)
 
 
@@ -219,7 +232,7 @@ def summarise(cfg: EvalConfig, records: list[dict], seconds: float) -> dict:
             "n_episodes": len(rs), "wilson95": [100 * lo, 100 * hi],
             "avg_sim_seconds": sum(r["sim_seconds"] for r in rs) / len(rs),
             "avg_wall_seconds": sum(r["wall_seconds"] for r in rs) / len(rs),
-            "max_sim_seconds": max(r["sim_seconds"] for r in rs), "limit_seconds": _limit(t)}
+            "max_sim_seconds": max(r["sim_seconds"] for r in rs), "limit_seconds": _limit(t, cfg)}
     n = len(records)
     k = sum(r["success"] for r in records)
     lo, hi = wilson_interval(k, n)
@@ -259,12 +272,14 @@ def write_results(out: Path, result: dict) -> None:
 def merge(folders: list[str], cfg: EvalConfig) -> dict:
     """One result from several finished runs of the same policy on disjoint (task, level, seed) episodes (e.g. cells
     split across processes or machines)."""
-    records, labels, seen = [], set(), set()
+    records, labels, limits, seen = [], set(), set(), set()
     for f in folders:
         info, eps = Path(f) / "eval_info.json", Path(f) / "episodes.jsonl"
         if not info.is_file() or not eps.is_file():
             raise ConfigError(f"--merge: {f} is not a finished rx200-eval run (no eval_info.json / episodes.jsonl)")
-        labels.add(json.loads(info.read_text()).get("policy"))
+        meta = json.loads(info.read_text())
+        labels.add(meta.get("policy"))
+        limits.add(meta.get("config", {}).get("max_episode_seconds"))
         for line in eps.read_text().splitlines():
             r = json.loads(line)
             key = (r["task"], r["level"], r["seed"])
@@ -274,6 +289,10 @@ def merge(folders: list[str], cfg: EvalConfig) -> dict:
             records.append(r)
     if len(labels) != 1:
         raise ConfigError(f"--merge: the folders hold different policies {sorted(map(str, labels))}")
+    if len(limits) != 1:
+        raise ConfigError(f"--merge: the folders ran with different --max_episode_seconds "
+                          f"{sorted(map(str, limits))} (None: the task's own limit); merge runs of one limit only")
+    cfg.max_episode_seconds = limits.pop()
     records.sort(key=lambda r: (r["task"], r["level"], r["seed"]))
     result = summarise(cfg, records, 0.0)
     result["policy"], result["merged_from"] = labels.pop(), list(folders)

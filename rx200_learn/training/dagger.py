@@ -18,6 +18,7 @@ finished rounds are skipped when the command is run again with the same OUT.
 from __future__ import annotations
 
 import json
+import math
 import shlex
 import shutil
 import sys
@@ -61,6 +62,7 @@ class DaggerConfig:
     inputs: str = ""  # rx200-train --inputs for fine-tuning (default: the checkpoint's input features)
     eval_episodes: int = 50
     eval_seed: int = 100000  # the held-out seeds of configs/eval/learning.yaml
+    eval_max_episode_seconds: float | None = None  # rx200-eval --max_episode_seconds (default: the task's limit)
     workers: int = 1  # for recording and evaluation
     output_dir: str = "outputs/dagger"
 
@@ -99,6 +101,9 @@ def check(cfg: DaggerConfig) -> None:
     for name in ("rounds", "episodes", "train_steps", "eval_episodes", "workers"):
         if getattr(cfg, name) < 1:
             raise ConfigError(f"--{name} must be >= 1, got {getattr(cfg, name)}")
+    limit = cfg.eval_max_episode_seconds
+    if limit is not None and not (math.isfinite(limit) and limit > 0):
+        raise ConfigError(f"--eval_max_episode_seconds must be a number of seconds > 0, got {limit!r}")
     if not cfg.train_cosine_lr >= 0:
         raise ConfigError(f"--train_cosine_lr must be >= 0 (0: the checkpoint's optimiser), got {cfg.train_cosine_lr}")
     DaggerSourceConfig(cfg.policy.path, cfg.policy.device, list(cfg.prefix_steps),  # the recorder's own check
@@ -128,7 +133,9 @@ def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
         _run([*_tool("rx200_learn.scripts.rx200_eval"), "--policy.type=lerobot", f"--policy.path={ckpt}",
               f"--policy.device={cfg.policy.device}", f"--task={cfg.task}", f"--level={cfg.level}",
               f"--episodes={cfg.eval_episodes}", f"--seed={cfg.eval_seed}", f"--workers={cfg.workers}",
-              *_chunk_flag("--policy", cfg), f"--output_dir={out}"])
+              *_chunk_flag("--policy", cfg), f"--output_dir={out}",
+              *([] if cfg.eval_max_episode_seconds is None
+                else [f"--max_episode_seconds={cfg.eval_max_episode_seconds}"])])
     overall = json.loads((out / "eval_info.json").read_text())["overall"]
     return {"success_rate": overall["pc_success"] / 100.0, "wilson95": [w / 100.0 for w in overall["wilson95"]],
             "mean_score": overall["avg_sum_reward"], "episodes": overall["n_episodes"], "eval_dir": str(out)}

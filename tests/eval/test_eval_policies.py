@@ -127,15 +127,26 @@ def test_eval_cli_baselines_suite_and_videos(tmp_path):
 
 
 def test_merge_combines_disjoint_runs_and_refuses_overlaps(tmp_path):
-    for name, seed in (("a", 3), ("b", 4)):
+    """Short runs (--max_episode_seconds=2): merged when the policy and the limit agree, refused otherwise (and
+    rx200-compare refuses runs of different limits too)."""
+    for name, seed, limit in (("a", 3, 2), ("b", 4, 2), ("c", 5, 3)):
         eval_cli("--policy.type=hold", "--task=click_to_grab", "--episodes=1", f"--seed={seed}",
-                 f"--output_dir={tmp_path / name}")
+                 f"--max_episode_seconds={limit}", f"--output_dir={tmp_path / name}")
+    episode = json.loads((tmp_path / "a" / "episodes.jsonl").read_text())
+    assert episode["steps"] == 60 and episode["sim_seconds"] == pytest.approx(2.0)  # 2 s at 30 Hz, not the task's 60
     out = eval_cli(f"--merge={tmp_path / 'a'},{tmp_path / 'b'}", f"--output_dir={tmp_path / 'ab'}")
-    assert "merged from 2 runs" in out.stdout
+    assert "merged from 2 runs" in out.stdout and "/ 2 |" in out.stdout  # the table's limit column
     info = json.loads((tmp_path / "ab" / "eval_info.json").read_text())
     assert info["policy"] == "hold" and info["overall"]["n_episodes"] == 2
+    assert info["per_group"]["click_to_grab/level1"]["limit_seconds"] == 2.0
     bad = eval_cli(f"--merge={tmp_path / 'a'},{tmp_path / 'a'}", f"--output_dir={tmp_path / 'aa'}", check=False)
     assert bad.returncode == 2 and "more than one folder" in bad.stderr
+    mixed = eval_cli(f"--merge={tmp_path / 'a'},{tmp_path / 'c'}", f"--output_dir={tmp_path / 'ac'}", check=False)
+    assert mixed.returncode == 2 and "--max_episode_seconds" in mixed.stderr and not (tmp_path / "ac").exists()
+    compared = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_compare",
+                               f"--folders={tmp_path / 'a'},{tmp_path / 'c'}", f"--output_dir={tmp_path / 'cmp'}"],
+                              capture_output=True, text=True, cwd=ROOT)
+    assert compared.returncode == 2 and "--max_episode_seconds" in compared.stderr, compared.stderr
 
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])

@@ -101,7 +101,8 @@ def test_one_dagger_round_end_to_end(tmp_path):
                         f"--policy.path={ckpt}", f"--dataset.root={data}",
                         "--task=click_to_grab", "--level=1", "--rounds=1", "--episodes=1", "--seed=300",
                         "--prefix_steps=[20,20]", "--train_steps=2", "--eval_episodes=1", "--eval_seed=900",
-                        "--policy.n_action_steps=5", "--train_cosine_lr=1e-4", f"--output_dir={out}"], cwd=ROOT,
+                        "--policy.n_action_steps=5", "--train_cosine_lr=1e-4", "--eval_max_episode_seconds=5",
+                        f"--output_dir={out}"], cwd=ROOT,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.count("--cosine_lr=0.0001") == 1  # the fine-tune, with warm-up and cosine decay
@@ -118,6 +119,7 @@ def test_one_dagger_round_end_to_end(tmp_path):
     new = [x for x in read_records(out / "dataset") if x["seed"] == 300]
     assert len(new) == 1 and new[0]["source"].startswith("dagger:") and new[0]["prefix_steps"] == 20
     assert new[0]["n_action_steps"] == 5 and r.stdout.count("--policy.n_action_steps=5") == 2  # both evaluations
+    assert r.stdout.count("--max_episode_seconds=5") == 2  # short evaluations of the 2-step policy
     assert new[0]["success"]  # the expert finished from where the policy left the arm
     assert len(read_records(data)) == 2  # the original dataset is untouched
     again = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_dagger", f"--policy.path={ckpt}",

@@ -66,7 +66,7 @@ def test_sigterm_ends_rx200_dagger_as_ctrl_c_keeping_only_the_finished_rounds(st
     proc = _start(["rx200_learn.scripts.rx200_dagger", f"--policy.path={ckpt}", f"--dataset.root={data}",
                    "--task=click_to_grab", "--level=1", "--rounds=1", "--episodes=1", "--seed=300",
                    "--prefix_steps=[20,20]", "--train_steps=100000", "--eval_episodes=1", "--eval_seed=900",
-                   f"--output_dir={out}"], log)
+                   "--eval_max_episode_seconds=5", f"--output_dir={out}"], log)
     _wait(lambda: "rx200-dagger: round 0:" in log.read_text(), proc, log)
     trainer = f"rx200-train: {sys.executable} -m"  # round 1's takeovers are recorded, its fine-tune runs
     _wait(lambda: trainer in log.read_text().split("rx200-dagger: round 0:")[1], proc, log)

@@ -96,12 +96,14 @@ def test_train_then_evaluate_in_rx200_eval_and_stock_lerobot_eval(tmp_path, two_
     ours = tmp_path / "ours"
     subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
                     "--policy.type=lerobot", f"--policy.path={ckpt}",
-                    "--task=click_to_grab", "--level=1", "--episodes=2", "--seed=500", f"--output_dir={ours}"],
+                    "--task=click_to_grab", "--level=1", "--episodes=2", "--seed=500", "--max_episode_seconds=5",
+                    f"--output_dir={ours}"],
                    check=True, cwd=ROOT, capture_output=True)
     stock = tmp_path / "stock"
     subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={ckpt}",
                     "--env.type=rx200", "--env.discover_packages_path=rx200_learn.envs", "--env.task=click_to_grab",
-                    "--env.level=1", "--env.obs_width=64", "--env.obs_height=36", "--eval.n_episodes=2",
+                    "--env.level=1", "--env.obs_width=64", "--env.obs_height=36", "--env.max_episode_seconds=5",
+                    "--eval.n_episodes=2",
                     "--eval.batch_size=1", "--seed=500", "--policy.device=cpu", f"--output_dir={stock}"],
                    check=True, cwd=ROOT, capture_output=True)
     a = json.loads((ours / "eval_info.json").read_text())
