@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from rx200_learn.data.source_base import Source
+from rx200_learn.data.sources.base import Source
 from rx200_learn.envs.rx200_env import BLOCK_FIELDS
 from rx200_learn.schema import ACTION_NAMES, CAMERA
 from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog

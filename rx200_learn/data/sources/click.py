@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.data.source_base import Source, require_sim
+from rx200_learn.data.sources.base import Source, require_sim
 from rx200_learn.errors import ConfigError
 
 MODES = ("prompt", "goal", "list")

@@ -3,8 +3,8 @@
 - ``expert``   the scripted expert through the camera (``--source.oracle=true``: true poses, ablations only;
                ``--source.action_noise=0.03``: DART-style noise (rad) on the executed joint targets, sim, with
                ``noise_correlation_s`` (Ornstein-Uhlenbeck drift) and ``noise_fade_mm`` (none near the board))
-- ``keyboard`` terminal end-effector teleop through the analytic IK (``rx200_learn.data.teleop``)
-- ``click``    pixel pick/place targets, executed by the expert's motions (``rx200_learn.data.click``)
+- ``keyboard`` terminal end-effector teleop through the analytic IK (``rx200_learn.data.sources.teleop``)
+- ``click``    pixel pick/place targets, executed by the expert's motions (``rx200_learn.data.sources.click``)
 - ``policy``   a LeRobot checkpoint (``--source.path=.../pretrained_model``)
 - ``skill``    the expert's task plan, each move carried out by a learned click_to_grab checkpoint (``--source.path``,
                default the shipped models/click_to_grab_act; sim)
@@ -27,7 +27,7 @@ from pathlib import Path
 import draccus
 
 from rx200_learn.data.backend import is_sim
-from rx200_learn.data.source_base import Source, require_sim  # noqa: F401  (Source: the sources' base class)
+from rx200_learn.data.sources.base import Source, require_sim  # noqa: F401  (Source: the sources' base class)
 from rx200_learn.errors import ConfigError
 from rx200_learn.policies.replay import ReplayPolicy, episode_actions
 
@@ -312,7 +312,7 @@ class KeyboardSourceConfig(SourceConfig):
                               "--source.script='[keys per step, ...]'")
 
     def build(self):
-        from rx200_learn.data.teleop import KeyboardSource, LiveView
+        from rx200_learn.data.sources.teleop import KeyboardSource, LiveView
         from rx200_learn.teleoperators.rx200_keyboard.keyboard import ScriptedKeys, TerminalKeys
 
         keys = ScriptedKeys(self.script) if self.script else TerminalKeys()
@@ -328,7 +328,7 @@ class ClickSourceConfig(SourceConfig):
     frame_path: str = "outputs/click_frame.png"  # prompt mode: the current camera frame, to read pixels from
 
     def check(self, backend_type: str) -> None:
-        from rx200_learn.data.click import MODES
+        from rx200_learn.data.sources.click import MODES
 
         if backend_type != "sim":
             raise ConfigError("--source.type=click uses the expert's motions in the simulator; use --backend=sim")
@@ -338,6 +338,6 @@ class ClickSourceConfig(SourceConfig):
             raise ConfigError("--source.mode=list needs --source.clicks='[[u1,v1,u2,v2],...]' (pixels)")
 
     def build(self):
-        from rx200_learn.data.click import ClickSource
+        from rx200_learn.data.sources.click import ClickSource
 
         return ClickSource(self.mode, [list(map(float, c)) for c in self.clicks], self.frame_path)
