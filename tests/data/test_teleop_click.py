@@ -8,10 +8,10 @@ import pytest
 from data_helpers import load, small_config, table
 
 import rx200_learn  # noqa: F401
-from rx200_learn.data.sources.click import ClickSource, to_colour_pixel
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.record import record
 from rx200_learn.data.sources import ClickSourceConfig, KeyboardSourceConfig
+from rx200_learn.data.sources.click import ClickSource, to_colour_pixel
 from rx200_learn.data.sources.teleop import KeyboardTeleop
 from rx200_learn.envs.registration import env_id
 from rx200_learn.errors import ConfigError

@@ -1,11 +1,31 @@
-"""The base class of every recording source (``rx200_learn.data.sources`` builds them from ``--source.type``;
-the keyboard and click sources live in their own modules and build on this one)."""
+"""What every recording source builds on: ``SourceConfig`` (the ``--source.type`` choice registry, as LeRobot's
+configs), ``Source`` (the object a config builds, which the recorder drives) and ``require_sim``."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+
+import draccus
 
 from rx200_learn.data.backend import is_sim
 from rx200_learn.envs.rollout import SETTLE_STEPS
 from rx200_learn.errors import ConfigError
+
+
+@dataclass
+class SourceConfig(draccus.ChoiceRegistry):
+    @property
+    def type(self) -> str:
+        return self.get_choice_name(self.__class__)
+
+    def build(self):
+        raise NotImplementedError
+
+    def check(self, backend_type: str) -> None:
+        """Raise ConfigError for a source that cannot drive this backend (before any work)."""
+
+    def check_env_state(self, env_state: str) -> None:
+        """Raise ConfigError for a source that cannot act on this kind of environment_state (before any work)."""
 
 
 class Source:

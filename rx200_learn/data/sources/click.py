@@ -13,11 +13,12 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.data.sources.base import Source, require_sim
+from rx200_learn.data.sources.base import Source, SourceConfig, require_sim
 from rx200_learn.errors import ConfigError
 
 MODES = ("prompt", "goal", "list")
@@ -122,3 +123,22 @@ class ClickSource(Source):
                 return to_colour_pixel((u1, v1), image, colour), to_colour_pixel((u2, v2), image, colour)
             except ValueError:
                 print("four numbers please: u1 v1 u2 v2", file=self.out, flush=True)
+
+
+@SourceConfig.register_subclass("click")
+@dataclass
+class ClickSourceConfig(SourceConfig):
+    mode: str = "prompt"  # prompt: type "u1 v1 u2 v2" per move; goal: the task's own clicks (click_to_grab); list
+    clicks: list[list[float]] = field(default_factory=list)  # list mode: [[u1, v1, u2, v2], ...] per move
+    frame_path: str = "outputs/click_frame.png"  # prompt mode: the current camera frame, to read pixels from
+
+    def check(self, backend_type: str) -> None:
+        if backend_type != "sim":
+            raise ConfigError("--source.type=click uses the expert's motions in the simulator; use --backend=sim")
+        if self.mode not in MODES:
+            raise ConfigError(f"--source.mode must be one of {list(MODES)}, got {self.mode!r}")
+        if self.mode == "list" and not self.clicks:
+            raise ConfigError("--source.mode=list needs --source.clicks='[[u1,v1,u2,v2],...]' (pixels)")
+
+    def build(self):
+        return ClickSource(self.mode, [list(map(float, c)) for c in self.clicks], self.frame_path)

@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from rx200_learn.data.sources.base import Source
+from rx200_learn.data.sources.base import Source, SourceConfig
 from rx200_learn.envs.rx200_env import BLOCK_FIELDS
+from rx200_learn.errors import ConfigError
 from rx200_learn.schema import ACTION_NAMES, CAMERA
-from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog
+from rx200_learn.teleoperators.rx200_keyboard.keyboard import HELP, KeyboardJog, ScriptedKeys, TerminalKeys
 
 
 def scene_note(env_state, tool_xyz, max_blocks: int, goal_size: int) -> str:
@@ -127,3 +129,30 @@ class KeyboardSource(Source):
         self.keys.close()
         if self.view is not None:
             self.view.close()
+
+
+@SourceConfig.register_subclass("keyboard")
+@dataclass
+class KeyboardSourceConfig(SourceConfig):
+    step_mm: float = 5.0  # per key press
+    step_deg: float = 3.0  # pitch / roll per key press
+    realtime: bool = True  # pace the sim at the control rate (for a person at the keys)
+    script: list[str] = field(default_factory=list)  # instead of the terminal: the keys pressed at each step
+    # the live view: "" (none), "rerun" (a desktop window) or "foxglove" (a WebSocket at display_ip:display_port for
+    # the Foxglove app; over SSH: ssh -L 8765:localhost:8765), LeRobot's --display_data viewers
+    display: str = ""
+    display_ip: str = "127.0.0.1"
+    display_port: int = 8765
+
+    def check(self, backend_type: str) -> None:
+        if self.display not in ("", "rerun", "foxglove"):
+            raise ConfigError(f"--source.display must be rerun or foxglove (or empty: no live view), got "
+                              f"{self.display!r}")
+        if not self.script and not sys.stdin.isatty():
+            raise ConfigError("--source.type=keyboard needs a terminal on stdin (run rx200-record in a shell), or "
+                              "--source.script='[keys per step, ...]'")
+
+    def build(self):
+        keys = ScriptedKeys(self.script) if self.script else TerminalKeys()
+        view = LiveView(self.display, self.display_ip, self.display_port) if self.display else None
+        return KeyboardSource(keys, self.step_mm, self.step_deg, self.realtime and not self.script, view=view)
