@@ -38,7 +38,7 @@ class FirstGraspConfig:
 
 def first_close(env, make_policy, seed: int) -> dict:
     """Roll out until the first close command; the tool-to-cube distance then (None if it never closes)."""
-    from rx200_learn.robot import forward
+    from rx200_learn.kinematics import forward
 
     obs, _ = env.reset(seed=seed)
     policy = make_policy()

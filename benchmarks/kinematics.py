@@ -5,7 +5,7 @@
 Runs on one core (BLAS/OpenMP threads pinned to 1 unless already set). Targets are the tool poses of random
 joint vectors inside the limits, so every target is reachable; accuracy is the FK position error of the
 returned solutions. The numerical IK is damped least squares on the space Jacobian from the home pose
-(rx200_learn.robot.inverse_numerical) toward the same full pose.
+(rx200_learn.kinematics.inverse_numerical) toward the same full pose.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 from _results import write_result  # noqa: E402
 
 from rx200_learn.errors import UnreachableError, fail, parse_config  # noqa: E402
-from rx200_learn.robot import (  # noqa: E402
+from rx200_learn.kinematics import (  # noqa: E402
     default_model,
     forward,
     forward_batch,

@@ -2,8 +2,8 @@
 
 Layers (imports point down only; tests/test_layering.py checks them and that no import goes around a loop): scripts,
 gui, demo -> eval, training, calibrate -> policies, data and the devices (robots, teleoperators, cameras, hardware) ->
-scripted_experts -> envs -> tasks -> sim -> vision, robot, schema, configio, errors. Units: millimetres and radians
-in every public API.
+scripted_experts -> envs -> tasks -> sim -> vision, kinematics, schema, configio, errors. Units: millimetres and
+radians in every public API.
 """
 
 from rx200_learn.envs import registration as _env_registration  # noqa: F401  (gym ids rx200_learn/*-v0)

@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from rx200_learn.errors import ConfigError, check_writable
-from rx200_learn.policies.factory import SHIPPED_CHECKPOINT
-from rx200_learn.robot import (
+from rx200_learn.kinematics import (
     default_model,
     estimate_joint_offsets,
     forward,
@@ -38,6 +37,7 @@ from rx200_learn.robot import (
     tool_pitch,
     top_down_roll,
 )
+from rx200_learn.policies.factory import SHIPPED_CHECKPOINT
 from rx200_learn.sim.params import default_block_catalog
 from rx200_learn.sim.pick_place import grasp_height
 

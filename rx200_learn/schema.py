@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
-from rx200_learn.robot.model import JOINT_NAMES
+from rx200_learn.kinematics.model import JOINT_NAMES
 
 CAMERA = "overhead"  # the overhead RGB-D camera (the sim's MuJoCo camera, the real L515)
 IMAGE_KEY = f"{OBS_IMAGES}.{CAMERA}"  # observation.images.overhead (video, HWC uint8)

@@ -20,8 +20,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from rx200_learn.errors import UnreachableError
-from rx200_learn.robot import default_model, forward_batch, inverse, plan_fast, top_down_roll
-from rx200_learn.robot.fk import tool_roll
+from rx200_learn.kinematics import default_model, forward_batch, inverse, plan_fast, top_down_roll
+from rx200_learn.kinematics.fk import tool_roll
 from rx200_learn.vision.detection import Block
 from rx200_learn.vision.reconstruction import HeightMap
 

@@ -19,7 +19,7 @@ def make_real_expert(task, backend, level: int = 1, goal: dict | None = None, co
     """A ScriptedExpert for ``task`` (a name or Task) on a RealArmBackend; it calibrates the camera from the
     board's AprilTags on its first look."""
     from rx200_learn.envs.rx200_env import resolve_task
-    from rx200_learn.robot import default_model
+    from rx200_learn.kinematics import default_model
     from rx200_learn.tasks.real_board import real_episode
     from rx200_learn.vision.board import load_board
     from scripted_experts.expert import ExpertConfig, ScriptedExpert

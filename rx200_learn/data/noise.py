@@ -64,7 +64,7 @@ class ExecutionNoise(gym.Wrapper):
         """The share of the noise applied at this commanded action (1 without ``fade_mm``)."""
         if self.fade_mm is None:
             return 1.0
-        from rx200_learn.robot import forward
+        from rx200_learn.kinematics import forward
 
         z = float(forward(np.asarray(action[:5], float), self.robot)[2, 3])
         lo, hi = self.fade_mm

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from rx200_learn.errors import ConfigError
-from rx200_learn.robot import default_model, forward
+from rx200_learn.kinematics import default_model, forward
 
 TOOL_FIELDS = ("x", "y", "z")
 OFFSET_FIELDS = ("dx", "dy", "dz")

@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from rx200_learn.errors import RX200Error
-from rx200_learn.robot.model import RobotModel
+from rx200_learn.kinematics.model import RobotModel
 from rx200_learn.vision.board import BoardSpec
 from rx200_learn.vision.camera import Intrinsics
 
@@ -149,7 +149,7 @@ class RealBackend:
     realtime = True
 
     def __init__(self, width: int = 1280, height: int = 720, fps: float = 30.0, **kwargs):
-        from rx200_learn.robot.model import default_model
+        from rx200_learn.kinematics.model import default_model
         from rx200_learn.vision.board import load_board
         from rx200_learn.vision.camera import load_camera
 

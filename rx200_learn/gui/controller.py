@@ -47,7 +47,7 @@ from rx200_learn.gui.overlays import (
     rounded,
 )
 from rx200_learn.gui.recording import Recorder
-from rx200_learn.robot.model import JOINT_NAMES
+from rx200_learn.kinematics.model import JOINT_NAMES
 from rx200_learn.vision.calibration import Calibration, calibrate, save_calibration
 from rx200_learn.vision.detection import Block, detect_blocks
 from rx200_learn.vision.object_state import ObjectTracker, tool_point_and_yaw
@@ -469,7 +469,7 @@ class Controller:
 
     def _path_preview(self, plan: Plan) -> np.ndarray:
         """FK tool points (N, 3) mm along the planned joint motion, from the current targets, at 10 Hz."""
-        from rx200_learn.robot import forward_batch
+        from rx200_learn.kinematics import forward_batch
 
         with self._lock:
             q = np.radians(self._arm.get("target_deg", np.zeros(5)))

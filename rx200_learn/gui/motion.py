@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rx200_learn.errors import RX200Error, UnreachableError
-from rx200_learn.robot import forward, inverse, plan_fast, tool_pitch, tool_roll, top_down_roll
-from rx200_learn.robot.model import RobotModel
+from rx200_learn.kinematics import forward, inverse, plan_fast, tool_pitch, tool_roll, top_down_roll
+from rx200_learn.kinematics.model import RobotModel
 from rx200_learn.vision.detection import Block
 from scripted_experts.expert import GRASP_FRACTION
 

@@ -41,7 +41,7 @@ from rx200_learn.hardware.servos import (
     servo_chain,
     ticks_to_rad,
 )
-from rx200_learn.robot.model import JOINT_NAMES, RobotModel, default_model
+from rx200_learn.kinematics.model import JOINT_NAMES, RobotModel, default_model
 
 logger = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ import numpy as np
 from rx200_learn.hardware.bus import RX200Bus, default_calibration
 from rx200_learn.hardware.errors import HardwareError
 from rx200_learn.hardware.servos import GRIPPER, gripper_ticks_from_command, ticks_to_rad
-from rx200_learn.robot.model import JOINT_NAMES
+from rx200_learn.kinematics.model import JOINT_NAMES
 
 MAX_OFFSET_TICKS = 300  # ~26 deg: the horns are assembled at 2048, a larger offset means a badly held pose
 SLEEP_TOLERANCE = 0.2  # rad: the sleep pose held by hand (on the arm's rest) is this close

@@ -14,7 +14,7 @@ import numpy as np
 
 from rx200_learn.hardware.errors import HardwareError, ServoError
 from rx200_learn.hardware.servos import SHADOW, SHADOW_MASTER
-from rx200_learn.robot.timing import paper_move_time
+from rx200_learn.kinematics.timing import paper_move_time
 
 logger = logging.getLogger(__name__)
 
@@ -86,7 +86,7 @@ def lift_pose(q, model=None) -> np.ndarray | None:
     """Joints (5,) that put the tool LIFT_MM straight above where it is, same pitch and roll, when it is below
     LIFT_BELOW_MM; None when it is high enough or the lift is out of reach."""
     from rx200_learn.errors import UnreachableError
-    from rx200_learn.robot import forward, inverse, tool_pitch, tool_roll
+    from rx200_learn.kinematics import forward, inverse, tool_pitch, tool_roll
 
     T = forward(np.asarray(q, float), model)
     if T[2, 3] >= LIFT_BELOW_MM:

@@ -21,8 +21,8 @@ from rx200_learn.errors import RX200Error, check_writable
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.safety import SafetyLimits, check_trajectory
-from rx200_learn.robot.model import default_model
-from rx200_learn.robot.timing import Segment, plan_paper
+from rx200_learn.kinematics.model import default_model
+from rx200_learn.kinematics.timing import Segment, plan_paper
 from rx200_learn.robots.rx200_follower.rx200_follower import ACTION_KEYS, make_follower
 from rx200_learn.stops import STOP_SIGNALS, install, restore
 

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rx200_learn.hardware.errors import UnsafeMotionError
-from rx200_learn.robot.fk import forward_batch
-from rx200_learn.robot.model import JOINT_NAMES, RobotModel, default_model
+from rx200_learn.kinematics.fk import forward_batch
+from rx200_learn.kinematics.model import JOINT_NAMES, RobotModel, default_model
 
 LIMIT_TOLERANCE = 1e-6  # rad (float32 datasets round the limits)
 MAX_LISTED = 8  # problems spelled out in the message (all are counted)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rx200_learn.robot.model import JOINT_NAMES, GripperSpec, RobotModel
+from rx200_learn.kinematics.model import JOINT_NAMES, GripperSpec, RobotModel
 
 TICKS_PER_TURN = 4096
 CENTRE_TICK = 2048

@@ -22,7 +22,7 @@ from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopRequested, move_time
 from rx200_learn.hardware.replay import StopRequest
 from rx200_learn.hardware.safety import SafetyLimits, check_trajectory
-from rx200_learn.robot.timing import Segment
+from rx200_learn.kinematics.timing import Segment
 from rx200_learn.stops import stops_as_ctrl_c
 
 TEACH_HELP = ("Teach: Enter records the pose, 'u' + Enter undoes the last waypoint, 'q' + Enter saves and quits. "

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.kinematics.model import RobotModel, default_model
 from rx200_learn.sim.params import BlockCatalog, SimParams, default_block_catalog, default_sim_params
 from rx200_learn.vision.board import BoardSpec, load_board
 from rx200_learn.vision.camera import CameraModel, load_camera

@@ -10,7 +10,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from rx200_learn.configio import ConfigReader, config_path, load_yaml_mapping
-from rx200_learn.robot.model import JOINT_NAMES
+from rx200_learn.kinematics.model import JOINT_NAMES
 
 MASS_KEYS = ("base", "shoulder", "upper_arm", "forearm", "wrist", "gripper", "gripper_bar", "finger")
 COLOURS = ("red", "orange", "yellow", "green", "blue", "violet")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rx200_learn.robot import inverse, plan_fast, top_down_roll
+from rx200_learn.kinematics import inverse, plan_fast, top_down_roll
 from rx200_learn.sim.world import SimWorld
 
 HOVER_MM = 70.0

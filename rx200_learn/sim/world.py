@@ -17,7 +17,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.kinematics.model import RobotModel, default_model
 from rx200_learn.schema import CAMERA
 from rx200_learn.sim import mjcf
 from rx200_learn.sim.layout import Layout, PlacedBlock

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rx200_learn.robot import default_model
+from rx200_learn.kinematics import default_model
 from rx200_learn.sim.layout import Layout
 from rx200_learn.sim.params import COLOURS, BlockCatalog
 from rx200_learn.tasks.base import BlockObservation, WorldState

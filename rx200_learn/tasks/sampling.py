@@ -2,7 +2,7 @@
 
 Units mm and rad. Everything is drawn from the ``numpy.random.Generator`` passed in (same seed, same layout).
 A block that a task needs to move starts where a straight-down grasp reaches it: 170..360 mm from the base
-axis, |x| <= 330 mm, and ``rx200_learn.robot.inverse`` solvable at the block centre + 70 mm with pitch -pi/2.
+axis, |x| <= 330 mm, and ``rx200_learn.kinematics.inverse`` solvable at the block centre + 70 mm with pitch -pi/2.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rx200_learn.errors import UnreachableError
-from rx200_learn.robot import inverse
+from rx200_learn.kinematics import inverse
 from rx200_learn.sim.layout import BlockSpec, Layout, LayoutError, PlacedBlock
 from rx200_learn.sim.params import COLOURS, DISTRACTORS, BlockCatalog
 from rx200_learn.sim.world import SimConfig

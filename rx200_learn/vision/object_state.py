@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rx200_learn.errors import CalibrationError
-from rx200_learn.robot import default_model, forward
+from rx200_learn.kinematics import default_model, forward
 from rx200_learn.vision.board import BoardSpec
 from rx200_learn.vision.calibration import Calibration, calibrate
 from rx200_learn.vision.camera import CameraModel, Intrinsics

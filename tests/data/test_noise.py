@@ -96,7 +96,7 @@ def test_correlated_noise_drifts_with_the_asked_correlation_time():
 
 
 def test_noise_fades_out_near_the_board():
-    from rx200_learn.robot import default_model, inverse
+    from rx200_learn.kinematics import default_model, inverse
 
     robot = default_model()
     env = ExecutionNoise(_Echo(), 0.05, fade_mm=(50.0, 110.0), robot=robot)

@@ -15,7 +15,7 @@ from rx200_learn.data.sources.click import ClickSource, to_colour_pixel
 from rx200_learn.data.sources.teleop import KeyboardTeleop
 from rx200_learn.envs.registration import env_id
 from rx200_learn.errors import ConfigError
-from rx200_learn.robot import forward
+from rx200_learn.kinematics import forward
 from rx200_learn.schema import ACTION_KEY, ACTION_NAMES, STATE_KEY, dataset_features
 from rx200_learn.tasks.registry import make_task
 from rx200_learn.teleoperators.rx200_keyboard.keyboard import HOME, ScriptedKeys

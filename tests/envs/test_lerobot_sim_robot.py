@@ -65,7 +65,7 @@ def test_lerobot_rollout_runs_a_checkpoint_on_the_sim_arm(tmp_path, tiny_act):
 
 def test_keyboard_teleoperator_jogs_the_tool_through_the_ik():
     from rx200_learn.errors import ConfigError
-    from rx200_learn.robot import forward
+    from rx200_learn.kinematics import forward
     from rx200_learn.teleoperators.rx200_keyboard.config_rx200_keyboard import RX200KeyboardConfig
     from rx200_learn.teleoperators.rx200_keyboard.keyboard import HOME
     from rx200_learn.teleoperators.rx200_keyboard.rx200_keyboard import RX200Keyboard

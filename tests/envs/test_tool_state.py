@@ -12,7 +12,7 @@ import rx200_learn  # noqa: F401  (registers the gym ids)
 from rx200_learn.envs.registration import env_id
 from rx200_learn.envs.tool_state import NEAR_FIELD_MM, tool_state, tool_state_names, tool_state_size
 from rx200_learn.errors import ConfigError
-from rx200_learn.robot import default_model, forward
+from rx200_learn.kinematics import default_model, forward
 
 JOINTS = st.lists(st.floats(-1.5, 1.5), min_size=5, max_size=5)
 

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from rx200_learn.robot import default_model, forward, inverse, top_down_roll
+from rx200_learn.kinematics import default_model, forward, inverse, top_down_roll
 from rx200_learn.vision.detection import Block
 from scripted_experts import ScriptedExpert
 

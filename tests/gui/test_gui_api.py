@@ -21,7 +21,7 @@ from rx200_learn.gui import backend as gui_backend
 from rx200_learn.gui import recording
 from rx200_learn.gui.backend import BackendUnavailable, RealBackend
 from rx200_learn.gui.motion import PlanError, plan_drop
-from rx200_learn.robot import default_model
+from rx200_learn.kinematics import default_model
 
 
 def _calibrated(client) -> dict:

@@ -33,7 +33,7 @@ import tty
 import numpy as np
 import rustypot
 
-from rx200_learn.robot.timing import Segment
+from rx200_learn.kinematics.timing import Segment
 
 R = 2 * math.pi / 4096
 EEPROM_END = 64

@@ -56,7 +56,7 @@ def write_dataset(root, episodes, fps: int = 30):
 
 def expert_like_episode(fps: int = 30):
     """From the sleep pose over the board to a low pose above a block, and back (plan_fast at 60 % speed)."""
-    from rx200_learn.robot import inverse, plan_fast
+    from rx200_learn.kinematics import inverse, plan_fast
 
     sleep = np.array([0.0, -1.80, 1.55, 0.8, 0.0])
     above = inverse([100.0, 250.0, 80.0], -np.pi / 2, 0.0)[0]

@@ -188,7 +188,7 @@ def test_lerobot_record_flags_build_a_follower_with_the_overhead_camera(fake_arm
 
 
 def test_a_stop_near_the_board_lifts_the_tool_first(follower, fake_arm):
-    from rx200_learn.robot import forward, inverse
+    from rx200_learn.kinematics import forward, inverse
 
     low = inverse([120.0, 260.0, 20.0], -np.pi / 2, 0.0)[0]
     follower.move_to(low)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hw_helpers import PORT, expert_like_episode, joints_of, write_dataset
 
-from rx200_learn.robot import forward
+from rx200_learn.kinematics import forward
 from rx200_learn.scripts.rx200_record import main
 
 SLEEP = [0.0, -1.80, 1.55, 0.8, 0.0]

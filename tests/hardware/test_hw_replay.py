@@ -9,7 +9,7 @@ import pytest
 from hw_helpers import PORT, expert_like_episode, joints_of, report_of, write_dataset
 
 from rx200_learn.hardware.safety import trajectory_problems
-from rx200_learn.robot import forward
+from rx200_learn.kinematics import forward
 from rx200_learn.scripts.rx200_replay import main
 
 SLEEP = [0.0, -1.80, 1.55, 0.8, 0.0]

@@ -17,7 +17,7 @@ from rx200_learn.hardware.servos import (
     servo_chain,
     ticks_to_rad,
 )
-from rx200_learn.robot import default_model
+from rx200_learn.kinematics import default_model
 
 
 def test_ticks_and_radians():

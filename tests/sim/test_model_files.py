@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from rx200_learn.robot import default_model, forward
+from rx200_learn.kinematics import default_model, forward
 from rx200_learn.sim.layout import Layout
 from rx200_learn.sim.mjcf import ASSETS, asset_files
 from rx200_learn.sim.params import default_sim_params

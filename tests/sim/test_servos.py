@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rx200_learn.robot import default_model, plan_fast
+from rx200_learn.kinematics import default_model, plan_fast
 from rx200_learn.sim.layout import Layout
 
 M = default_model()

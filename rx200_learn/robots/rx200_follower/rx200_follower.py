@@ -19,7 +19,7 @@ from rx200_learn.hardware.bus import RX200Bus
 from rx200_learn.hardware.calibration import calibrate_arm
 from rx200_learn.hardware.errors import HardwareError, UnsafeMotionError
 from rx200_learn.hardware.motion import Clock, StopReport, move_to, stop_and_rest
-from rx200_learn.robot.model import default_model
+from rx200_learn.kinematics.model import default_model
 from rx200_learn.robots.rx200_follower.config_rx200_follower import RX200FollowerConfig
 from rx200_learn.schema import ACTION_NAMES, JOINT_FEATURES
 from rx200_learn.stops import deferred, restore, unhandled_as_ctrl_c

@@ -80,7 +80,7 @@ class KeyboardJog:
     why); Enter sets ``done``."""
 
     def __init__(self, step_mm: float = 5.0, step_deg: float = 3.0):
-        from rx200_learn.robot import default_model
+        from rx200_learn.kinematics import default_model
 
         self.step_mm, self.step_deg = float(step_mm), float(step_deg)
         self.robot = default_model()
@@ -94,7 +94,7 @@ class KeyboardJog:
         self.q = self._solve(self.target)
 
     def _solve(self, target) -> np.ndarray:
-        from rx200_learn.robot import inverse
+        from rx200_learn.kinematics import inverse
 
         x, y, z, pitch, roll = target
         return inverse([x, y, z], math.radians(pitch), math.radians(roll), q_ref=self.q, model=self.robot)[0]

@@ -9,7 +9,7 @@ from lerobot.teleoperators.teleoperator import Teleoperator
 from rx200_learn.hardware.bus import RX200Bus
 from rx200_learn.hardware.calibration import calibrate_arm
 from rx200_learn.hardware.errors import HardwareError
-from rx200_learn.robot.model import default_model
+from rx200_learn.kinematics.model import default_model
 from rx200_learn.robots.rx200_follower.rx200_follower import ACTION_KEYS, JOINT_KEYS
 from rx200_learn.teleoperators.rx200_leader.config_rx200_leader import RX200LeaderConfig
 

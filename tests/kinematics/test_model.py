@@ -8,7 +8,7 @@ import yaml
 
 from rx200_learn.configio import config_path
 from rx200_learn.errors import ConfigError
-from rx200_learn.robot import default_model, load_robot_model
+from rx200_learn.kinematics import default_model, load_robot_model
 
 PAPER_M = np.array([[1, 0, 0, 0], [0, 1, 0, 424.15], [0, 0, 1, 303.91], [0, 0, 0, 1]], float)
 PAPER_S = np.array([

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rx200_learn.robot.fk import forward, space_jacobian
-from rx200_learn.robot.lie import rot_x, rot_y, rot_z, skew
-from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.kinematics.fk import forward, space_jacobian
+from rx200_learn.kinematics.lie import rot_x, rot_y, rot_z, skew
+from rx200_learn.kinematics.model import RobotModel, default_model
 
 
 def target_pose(position, pitch: float, roll: float = 0.0) -> np.ndarray:

@@ -4,8 +4,8 @@ Millimetres and radians everywhere. The public names live here; each submodule d
 """
 
 from rx200_learn.errors import UnreachableError
-from rx200_learn.robot.calibration import JointOffsetFit, estimate_joint_offsets, suggest_calibration_poses
-from rx200_learn.robot.fk import (
+from rx200_learn.kinematics.calibration import JointOffsetFit, estimate_joint_offsets, suggest_calibration_poses
+from rx200_learn.kinematics.fk import (
     forward,
     forward_batch,
     position_jacobian,
@@ -13,10 +13,10 @@ from rx200_learn.robot.fk import (
     tool_pitch,
     tool_roll,
 )
-from rx200_learn.robot.ik import BatchSolution, inverse, inverse_batch, top_down_roll
-from rx200_learn.robot.model import RobotModel, default_model, load_robot_model
-from rx200_learn.robot.numerical_ik import inverse_numerical, target_pose
-from rx200_learn.robot.timing import (
+from rx200_learn.kinematics.ik import BatchSolution, inverse, inverse_batch, top_down_roll
+from rx200_learn.kinematics.model import RobotModel, default_model, load_robot_model
+from rx200_learn.kinematics.numerical_ik import inverse_numerical, target_pose
+from rx200_learn.kinematics.timing import (
     Segment,
     Trajectory,
     fast_move_time,

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rx200_learn.robot.model import PaperTiming, RobotModel, default_model
+from rx200_learn.kinematics.model import PaperTiming, RobotModel, default_model
 
 
 def paper_move_time(q0, q1, timing: PaperTiming | None = None) -> tuple[float, float]:

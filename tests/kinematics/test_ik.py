@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from rx200_learn.errors import UnreachableError
-from rx200_learn.robot import (
+from rx200_learn.kinematics import (
     default_model,
     forward,
     inverse,
@@ -17,7 +17,7 @@ from rx200_learn.robot import (
     tool_roll,
     top_down_roll,
 )
-from rx200_learn.robot.lie import wrap_angle
+from rx200_learn.kinematics.lie import wrap_angle
 
 M = default_model()
 LO, HI = M.joint_lower, M.joint_upper

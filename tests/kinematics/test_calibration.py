@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rx200_learn.robot import estimate_joint_offsets, forward, suggest_calibration_poses
+from rx200_learn.kinematics import estimate_joint_offsets, forward, suggest_calibration_poses
 
 DEG = np.pi / 180
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from rx200_learn.robot import default_model, forward, forward_batch, position_jacobian, space_jacobian
+from rx200_learn.kinematics import default_model, forward, forward_batch, position_jacobian, space_jacobian
 
 M = default_model()
 

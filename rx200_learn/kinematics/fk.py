@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rx200_learn.robot.lie import adjoint, screw_exp
-from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.kinematics.lie import adjoint, screw_exp
+from rx200_learn.kinematics.model import RobotModel, default_model
 
 
 def _check_q(q: np.ndarray, n: int) -> np.ndarray:

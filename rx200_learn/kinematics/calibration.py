@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rx200_learn.robot.fk import forward, position_jacobian
-from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.kinematics.fk import forward, position_jacobian
+from rx200_learn.kinematics.model import RobotModel, default_model
 
 #: Joints whose zero offset moves the tool point (all but wrist_rotate).
 OBSERVABLE_JOINTS = (0, 1, 2, 3)

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rx200_learn.robot import default_model, fast_move_time, paper_move_time, plan_fast, plan_paper
+from rx200_learn.kinematics import default_model, fast_move_time, paper_move_time, plan_fast, plan_paper
 
 M = default_model()
 K = M.timing.seconds_per_radian

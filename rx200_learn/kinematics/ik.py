@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rx200_learn.errors import UnreachableError
-from rx200_learn.robot.lie import wrap_angle
-from rx200_learn.robot.model import RobotModel, default_model
+from rx200_learn.kinematics.lie import wrap_angle
+from rx200_learn.kinematics.model import RobotModel, default_model
 
 #: Branch order used as the default preference: (waist flipped?, elbow up?).
 BRANCHES = ((False, True), (False, False), (True, True), (True, False))
