@@ -231,6 +231,9 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
             raise ConfigError("--env_state=truth is for policies without images (its training view drops the videos)")
         if "observation.images." not in flags["policy.input_features"]:
             trainer = "rx200_learn.training.memory"  # lerobot-train, the frame table in memory (~10x faster reads)
+            # batches come from tensors in this process: loader workers would only add their start-up (80 s for a
+            # fine-tune's first batch with lerobot-train's default of 4 here) and inter-process copies
+            flags.setdefault("num_workers", "0")
             if own.get("print_command") != "true":
                 from rx200_learn.training.views import lowdim_view
 

@@ -296,6 +296,16 @@ def test_inputs_choose_what_the_policy_sees(tmp_path):
     view = Path(flags["dataset.root"])
     assert view == Path(f"{out}.lowdim_dataset") and (view / "meta" / "info.json").is_file()
     assert "observation.images.overhead" not in json.loads((view / "meta" / "info.json").read_text())["features"]
+    # frames in memory: no loader workers unless asked for (no preset here, so lerobot-train's default would be 4)
+    _, flags = build_command([f"--dataset.root={sample}", "--policy.type=vqbet", "--inputs=state",
+                              f"--output_dir={out}_w"])
+    assert flags["num_workers"] == "0"
+    _, flags = build_command([f"--dataset.root={sample}", "--policy.type=vqbet", "--inputs=state", "--num_workers=2",
+                              f"--output_dir={out}_w2"])
+    assert flags["num_workers"] == "2"
+    _, flags = build_command([f"--dataset.root={sample}", "--policy.type=vqbet", "--inputs=images,state",
+                              f"--output_dir={out}_wi"])
+    assert "num_workers" not in flags  # video decoding: lerobot-train's own default
     with pytest.raises(ConfigError, match="matches no observation"):
         build_command([f"--dataset.root={sample}", "--policy.type=act", "--inputs=state,lidar",
                        f"--output_dir={out}"])
