@@ -24,6 +24,7 @@ The score and success are judged from the simulator's truth; scripted experts se
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import math
 from typing import Any
@@ -36,6 +37,7 @@ from rx200_learn.envs.registration import extra_task_path, load_class
 from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_size
 from rx200_learn.envs.tool_state import check_near_field, tool_state
 from rx200_learn.schema import CAMERA
+from rx200_learn.sim.camera_realism import RealismProfile
 from rx200_learn.sim.world import Randomization, SimConfig, SimWorld
 from rx200_learn.tasks.base import Episode, Task, TaskError, TaskResult, observe_world
 from rx200_learn.vision.object_state import SLOT_FIELDS, STREAM_SIZE, ObjectStatePerception
@@ -130,7 +132,8 @@ class RX200Env(gym.Env):
                  include_depth: bool = False, render_mode: str | None = "rgb_array", reward: str = "delta",
                  max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
                  randomization: Randomization | None = None, render_pixels: bool = True, obs_crop: bool = False,
-                 env_state: str = "perceived", tool_state: bool | None = None, near_field: bool = False):
+                 env_state: str = "perceived", tool_state: bool | None = None, near_field: bool = False,
+                 realism: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                              f"{render_mode!r}")
@@ -160,15 +163,19 @@ class RX200Env(gym.Env):
         self.metadata = {**type(self).metadata, "render_fps": control_hz}
         cfg = SimConfig(obs_width=int(obs_width), obs_height=int(obs_height), obs_crop=bool(obs_crop),
                         shadows=bool(shadows), multisample=int(multisample),
-                        randomization=randomization or Randomization())
+                        randomization=randomization or Randomization(), realism=_flag("realism", realism))
         self.world = SimWorld(cfg)
         physics_hz = 1.0 / self.world.model.opt.timestep
         if self.control_hz > physics_hz:
             self.world.close()
             raise ValueError(f"control_hz={control_hz} exceeds the physics rate ({physics_hz:g} Hz)")
         self.observation_space, self.action_space = self._spaces()
-        self.perception = ObjectStatePerception(self.world.board, self.world.camera.intrinsics, max_blocks) \
-            if self.env_state == "perceived" else None
+        self.perception = None
+        if self.env_state == "perceived":
+            intrinsics, distortion = self.world.camera.intrinsics, None
+            if self.world.config.realism:  # a distorted lens: K and distortion from a checkerboard, as a user would
+                intrinsics, distortion = checkerboard_intrinsics(self.world.realism)
+            self.perception = ObjectStatePerception(self.world.board, intrinsics, max_blocks, distortion=distortion)
         self._goal = np.zeros(self.goal_size, np.float32)
         self._truth: np.ndarray | None = None
         self._perception_rng = np.random.default_rng(0)
@@ -313,6 +320,23 @@ class RX200Env(gym.Env):
     def _info(self, result: TaskResult) -> dict[str, Any]:
         return {"is_success": bool(result.success), "score": float(result.score), "reason": str(result.reason),
                 "task": self.task_description, "truth_state": self._truth}
+
+
+def _flag(name: str, value) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+@functools.lru_cache(maxsize=4)
+def checkerboard_intrinsics(profile: RealismProfile, views: int = 15, seed: int = 0):
+    """(Intrinsics, distortion (5,)) from ``views`` checkerboard views rendered through ``profile``'s camera (once
+    per process and profile: the lens does not change between episodes)."""
+    from rx200_learn.sim.checkerboard import render_checkerboard_views
+    from rx200_learn.vision.calibration import calibrate_intrinsics
+
+    ic = calibrate_intrinsics(render_checkerboard_views(views, np.random.default_rng(seed), realism=profile))
+    return ic.intrinsics, ic.distortion
 
 
 _ENV_KWARGS = frozenset(inspect.signature(RX200Env.__init__).parameters) - {"self"}

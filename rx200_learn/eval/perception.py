@@ -11,6 +11,12 @@ the truth, per axis.
 
 The camera is calibrated first from the AprilTags of the empty board (``--camera=calibrated``, the default), as
 a user would; ``--camera=oracle`` uses the simulator's true pose instead (for ablations).
+
+``--realism=true`` renders the camera as imperfect as the real L515 (rx200_learn.sim.camera_realism: lens
+distortion, colour noise and drift, compression, time-of-flight depth noise, holes and flying pixels). The
+calibrated camera then takes its intrinsics and distortion from a checkerboard calibration (15 rendered views through
+the same camera) before the AprilTags, as a user of a distorted camera would; the oracle camera carries the true
+distortion.
 """
 
 from __future__ import annotations
@@ -48,6 +54,8 @@ class PerceptionEvalConfig:
     camera: str = "calibrated"  # calibrated (from the AprilTags) | oracle (the simulator's true pose)
     repeats: int = 1  # frames per size (grid) or per height (stacks), fresh yaws and noise each
     tag_family: str | None = None
+    realism: bool = False  # the L515-like imperfect camera (lens, colour and depth effects)
+    checkerboard_views: int = 15  # --realism with --camera=calibrated: views for the intrinsics calibration
 
 
 def grid_points() -> list[tuple[float, float]]:
@@ -56,7 +64,8 @@ def grid_points() -> list[tuple[float, float]]:
 
 def _world(cfg: PerceptionEvalConfig) -> SimWorld:
     rnd = Randomization(lighting=0.35) if cfg.randomize else Randomization()
-    return SimWorld(SimConfig(pool_large=60, pool_small=60, tag_family=cfg.tag_family, randomization=rnd))
+    return SimWorld(SimConfig(pool_large=60, pool_small=60, tag_family=cfg.tag_family, randomization=rnd,
+                              realism=cfg.realism))
 
 
 def _camera(world: SimWorld, cfg: PerceptionEvalConfig, seed: int) -> tuple[CameraModel, dict]:
@@ -66,10 +75,22 @@ def _camera(world: SimWorld, cfg: PerceptionEvalConfig, seed: int) -> tuple[Came
     from rx200_learn.vision.calibration import calibrate
 
     t0 = time.perf_counter()
-    cal = calibrate(world.render_rgb(), world.board, world.camera.intrinsics)
+    intrinsics, distortion, info = world.camera.intrinsics, None, {"source": "calibrated"}
+    if cfg.realism:
+        from rx200_learn.sim.checkerboard import render_checkerboard_views
+        from rx200_learn.vision.calibration import calibrate_intrinsics
+
+        views = render_checkerboard_views(cfg.checkerboard_views, np.random.default_rng([seed, 7]),
+                                          realism=world.realism)
+        ic = calibrate_intrinsics(views)
+        intrinsics, distortion = ic.intrinsics, ic.distortion
+        info["checkerboard"] = {"views": ic.n_views, "rms_px": ic.rms_px, "K": intrinsics.K.tolist(),
+                                "distortion": np.asarray(distortion).tolist(),
+                                "true_distortion": list(world.realism.distortion)}
+    cal = calibrate(world.render_rgb(), world.board, intrinsics, distortion)
     dt, dr = cal.camera_pose_error(world.camera_model())
-    info = {"source": "calibrated", "seconds": time.perf_counter() - t0, "pose_error_mm": dt, "pose_error_deg": dr,
-            "reprojection_rms_px": cal.reprojection_rms_px}
+    info.update({"seconds": time.perf_counter() - t0, "pose_error_mm": dt, "pose_error_deg": dr,
+                 "reprojection_rms_px": cal.reprojection_rms_px})
     return cal.camera, info
 
 
@@ -226,6 +247,9 @@ def run(cfg: PerceptionEvalConfig) -> dict:
         raise ValueError(f"--camera must be calibrated or oracle, got {cfg.camera!r}")
     if cfg.repeats < 1:
         raise ValueError(f"--repeats must be >= 1, got {cfg.repeats}")
+    if cfg.realism and cfg.camera == "calibrated" and cfg.checkerboard_views < 3:
+        raise ValueError(f"--checkerboard_views must be >= 3 (the intrinsics calibration under --realism), got "
+                         f"{cfg.checkerboard_views}")
     check_writable("--output_dir", cfg.output_dir)
     t0 = time.perf_counter()
     result = run_grid(cfg) if cfg.protocol == "grid" else run_stacks(cfg)

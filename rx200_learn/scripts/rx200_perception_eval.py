@@ -2,6 +2,7 @@
 
     rx200-perception-eval --protocol=grid --seed=0 --output_dir=DIR [--randomize=true] [--repeats=2]
     rx200-perception-eval --protocol=stacks --seed=0 --output_dir=DIR
+    rx200-perception-eval --protocol=grid --realism=true   # the camera as imperfect as the real L515
 
 The work is done in ``rx200_learn.eval.perception``.
 """

@@ -3,21 +3,23 @@
 A standalone MJCF (no arm, no workspace): the overhead camera (``mjcf.camera_xml``), a headlight and one
 directional light (no shadows), and the checkerboard as a thin textured box on a mocap body whose +z face is the
 pattern plane (board frame: origin at the pattern centre, x along the long side, z out of the printed face).
-MuJoCo renders an ideal pinhole camera, so the true lens distortion of these views is zero. mm and rad in the
-API; metres only in the MJCF.
+MuJoCo renders an ideal pinhole camera, so the true lens distortion of these views is zero, unless a
+``RealismProfile`` is given: then each view is rendered wide enough, warped through the profile's lens and degraded
+like the workspace camera's frames (rx200_learn.sim.camera_realism). mm and rad in the API; metres only in the MJCF.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import mujoco
 import numpy as np
 
 from rx200_learn.schema import CAMERA
-from rx200_learn.sim import mjcf
+from rx200_learn.sim import camera_realism, mjcf
+from rx200_learn.sim.camera_realism import RealismProfile
 from rx200_learn.vision.camera import CameraModel, load_camera
 
 
@@ -113,17 +115,27 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 class CheckerboardScene:
-    """Renders the checkerboard at given poses through the overhead camera (at ``width`` x ``height``)."""
+    """Renders the checkerboard at given poses through the overhead camera (at ``width`` x ``height``); with
+    ``realism``, through that profile's lens and sensor (noise drawn from ``rng``)."""
 
     def __init__(self, board: Checkerboard | None = None, camera: CameraModel | None = None,
-                 width: int = 1280, height: int = 720, multisample: int = 4):
+                 width: int = 1280, height: int = 720, multisample: int = 4,
+                 realism: RealismProfile | None = None, rng: np.random.Generator | None = None):
         self.board = board or Checkerboard()
         cam = camera or load_camera()
         self.camera = cam.at_resolution(width, height)
+        self.realism = realism
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        render_camera = self.camera
+        if realism is not None:
+            self.camera = replace(self.camera, distortion=realism.distortion)
+            self._maps = camera_realism.lens_maps(self.camera.intrinsics, realism)
+            self._draw = realism.draw_episode(self._rng)
+            render_camera = replace(self.camera, intrinsics=self._maps.render, distortion=(0.0,) * 5)
         ok, png = cv2.imencode(".png", self.board.texture())
         if not ok:
             raise RuntimeError("could not encode the checkerboard texture")
-        xml = checkerboard_xml(self.board, self.camera, multisample)
+        xml = checkerboard_xml(self.board, render_camera, multisample)
         self.model = mujoco.MjModel.from_xml_string(xml, {"checker.png": png.tobytes()})
         self.data = mujoco.MjData(self.model)
         self._mocap = self.model.body("checkerboard").mocapid[0]
@@ -193,16 +205,21 @@ class CheckerboardScene:
         self.data.mocap_quat[self._mocap] = quat
         mujoco.mj_forward(self.model, self.data)  # kinematics and camera poses (mj_camlight)
         self._renderer.update_scene(self.data, camera=CAMERA)
-        return self._renderer.render()
+        rgb = self._renderer.render()
+        if self.realism is None:
+            return rgb
+        rgb = camera_realism.warp_colour(rgb, self._maps)
+        return camera_realism.degrade_colour(rgb, self.realism, self._draw, self._rng, self._maps.radius2)
 
 
 def render_checkerboard_views(n: int, rng: np.random.Generator, width: int = 1280, height: int = 720, *,
-                              board: Checkerboard | None = None, camera: CameraModel | None = None
-                              ) -> list[np.ndarray]:
+                              board: Checkerboard | None = None, camera: CameraModel | None = None,
+                              realism: RealismProfile | None = None) -> list[np.ndarray]:
     """``n`` RGB (H, W, 3) uint8 views of the checkerboard (default 10 x 7 squares of 25 mm, 9 x 6 inner
     corners) at random poses, each showing the whole board: 0.4-1.0 m from the camera, tilted up to 45 deg.
-    The camera defaults to rx200_learn/configs/scene/camera.yaml; its true distortion is zero."""
+    The camera defaults to rx200_learn/configs/scene/camera.yaml; its true distortion is zero, or ``realism``'s
+    (whose sensor effects then apply too, their noise drawn from the same ``rng``)."""
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
-    with CheckerboardScene(board, camera, width, height) as scene:
+    with CheckerboardScene(board, camera, width, height, realism=realism, rng=rng) as scene:
         return [scene.render(scene.sample_pose(rng)) for _ in range(n)]

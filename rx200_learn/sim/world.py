@@ -19,7 +19,8 @@ import numpy as np
 
 from rx200_learn.kinematics.model import RobotModel, default_model
 from rx200_learn.schema import CAMERA
-from rx200_learn.sim import mjcf
+from rx200_learn.sim import camera_realism, mjcf
+from rx200_learn.sim.camera_realism import EpisodeDraw, RealismProfile
 from rx200_learn.sim.layout import Layout, PlacedBlock
 from rx200_learn.sim.params import (
     BlockCatalog,
@@ -73,6 +74,10 @@ class SimConfig:
     multisample: int = 0  # MSAA samples (0 = off)
     tag_family: str | None = None  # None: rx200_learn/configs/scene/board.yaml's family
     depth_noise: bool = True
+    # True: the camera as imperfect as the real L515 (lens distortion, colour noise, exposure and white-balance
+    # drift, vignetting, compression; time-of-flight depth noise, flying pixels, holes, misalignment, scale error:
+    # rx200_learn.sim.camera_realism); its depth model replaces depth_noise's. False: the ideal rendered camera.
+    realism: bool = False
     board_px_per_mm: float = 2.0
     pool_large: int = 12
     pool_small: int = 12
@@ -105,8 +110,11 @@ class SimWorld:
     def __init__(self, config: SimConfig | None = None, robot: RobotModel | None = None,
                  params: SimParams | None = None, catalog: BlockCatalog | None = None,
                  board: BoardSpec | None = None, camera: CameraModel | None = None,
-                 depth: DepthNoise | None = None):
+                 depth: DepthNoise | None = None, realism: RealismProfile | None = None):
         self.config = config or SimConfig()
+        if not isinstance(self.config.realism, bool):
+            raise ValueError(f"SimConfig.realism must be True or False, got {self.config.realism!r}")
+        self.realism = realism or RealismProfile()  # used when config.realism is True
         self.robot = robot or default_model()
         self.params = params or default_sim_params()
         self.catalog = catalog or default_block_catalog()
@@ -165,6 +173,7 @@ class SimWorld:
         self._active: list[int] = []  # pool slot of each layout block
         self._rng = np.random.default_rng(0)
         self._camera_now = self.camera
+        self._episode_draw = EpisodeDraw()
         _LIVE_WORLDS.add(self)
 
     # ------------------------------------------------------------------------------------------- episode
@@ -191,6 +200,8 @@ class SimWorld:
         d.ctrl[self._grip_act] = finger
         self._assign_slots(layout)
         self._randomize()
+        if self.config.realism:
+            self._episode_draw = self.realism.draw_episode(self._rng)
         self._backgrounds = {}
         mujoco.mj_forward(m, d)
 
@@ -271,7 +282,8 @@ class SimWorld:
         T[:3, 3] = m.cam_pos[i] * 1000.0
         H = np.linalg.inv(T)
         H.setflags(write=False)
-        return CameraModel(self.camera.intrinsics, H)
+        dist = self.realism.distortion if self.config.realism else self.camera.distortion
+        return CameraModel(self.camera.intrinsics, H, dist)
 
     # -------------------------------------------------------------------------------------------- control
     def _finger_target(self, command: float) -> float:
@@ -385,10 +397,14 @@ class SimWorld:
             cache[(width, height)] = r
         return r
 
-    def render_rgb(self, width: int | None = None, height: int | None = None) -> np.ndarray:
-        """Overhead colour image (H, W, 3) uint8; default the 1280x720 colour stream."""
+    def render_rgb(self, width: int | None = None, height: int | None = None,
+                   rng: np.random.Generator | None = None) -> np.ndarray:
+        """Overhead colour image (H, W, 3) uint8; default the 1280x720 colour stream. With ``realism`` the noise is
+        drawn from ``rng`` (default: the world's own stream, seeded at reset)."""
         k = self.camera.intrinsics
         w, h = (k.width, k.height) if width is None else (width, height)
+        if self.config.realism:
+            return self._realistic(k.scaled(w, h), rng or self._rng, depth=False)[0]
         r = self._renderer(w, h, depth=False)
         r.update_scene(self.data, camera=self._cam_id)
         return r.render()
@@ -419,6 +435,8 @@ class SimWorld:
         rendered at obs_width x obs_height (the pixels of the centre crop of the 16:9 render, without rendering the
         columns cut away: 25 % fewer pixels at 320x240)."""
         c = self.config
+        if c.realism:
+            return self._realistic(self.observation_intrinsics(), self._rng, depth=False)[0]
         if not c.obs_crop:
             return self._render_composited(c.obs_width, c.obs_height)[0]
         with self._camera_as(self.observation_intrinsics()):
@@ -449,6 +467,8 @@ class SimWorld:
     def render_observation_depth(self) -> np.ndarray:
         """Depth (obs_height, obs_width) uint16 mm aligned with ``render_observation`` (rendered the same way)."""
         c = self.config
+        if c.realism:
+            return self._realistic(self.observation_intrinsics(), self._rng, colour=False)[1]
         if not c.obs_crop:
             return self.render_depth(c.obs_width, c.obs_height)
         with self._camera_as(self.observation_intrinsics()):
@@ -460,6 +480,9 @@ class SimWorld:
         is drawn from ``rng`` (default: the world's own stream, seeded at reset)."""
         k = self.camera.intrinsics
         w, h = (k.width, k.height) if width is None else (width, height)
+        if self.config.realism:
+            return self._realistic(k.scaled(w, h), rng or self._rng, colour=False,
+                                   noise=self.config.depth_noise if noise is None else noise)[1]
         r = self._renderer(w, h, depth=True)
         r.update_scene(self.data, camera=self._cam_id)
         z = r.render().astype(np.float64) * 1000.0
@@ -470,10 +493,32 @@ class SimWorld:
                     ) -> tuple[np.ndarray, np.ndarray]:
         """``(render_rgb(width, height), render_depth(width, height, rng=rng))`` from one composited render (the
         depth read from the colour pass's depth buffer: the same values as the depth pass)."""
+        if self.config.realism:
+            return self._realistic(self.camera.intrinsics.scaled(width, height), rng or self._rng)
         rgb, raw = self._render_composited(width, height)
         z = _metric_depth(raw, self.model, False).astype(np.float64) * 1000.0
         noisy = self.config.depth_noise
         return rgb, depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
+
+    def _realistic(self, k: Intrinsics, rng: np.random.Generator, colour: bool = True, depth: bool = True,
+                   noise: bool = True) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The realism profile's colour (H, W, 3) uint8 and depth (H, W) uint16 mm of a ``k`` frame (None where not
+        asked for): a pinhole render wide enough for the lens, warped through it, then degraded (colour first,
+        then depth, from ``rng``). ``noise=False``: the depth warped and misaligned but not degraded."""
+        maps = camera_realism.lens_maps(k, self.realism)
+        with self._camera_as(maps.render):
+            rgb, raw = self._render_composited(k.width, k.height)
+        clean = camera_realism.warp_colour(rgb, maps)
+        out_rgb = out_depth = None
+        if colour:
+            out_rgb = camera_realism.degrade_colour(clean, self.realism, self._episode_draw, rng, maps.radius2)
+        if depth:
+            z = camera_realism.warp_depth(_metric_depth(raw, self.model, False) * np.float32(1000.0), maps)
+            if noise:
+                out_depth = camera_realism.degrade_depth(z, self.realism, rng, clean.max(axis=2))
+            else:
+                out_depth = depth_to_uint16(z, self.depth_model, None)
+        return out_rgb, out_depth
 
     def _render_composited(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
         """The overhead camera's colour (H, W, 3) uint8 and raw depth buffer (H, W) float32 (reversed z: larger is

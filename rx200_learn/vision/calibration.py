@@ -12,7 +12,7 @@ import math
 import os
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from functools import cached_property
 from pathlib import Path
@@ -259,7 +259,8 @@ def _apply_h(H: np.ndarray, pts) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Calibration:
-    """The result of the one-click Calibrate: the camera (K and world -> camera, mm), distortion (5,), the
+    """The result of the one-click Calibrate: the camera (K, world -> camera in mm and the distortion), the
+    distortion (5,) again as an array, the
     tags' reprojection errors (px), and the rectified top-down view of the board plane z = 0:
     ``homography`` (3, 3) maps undistorted image pixels to rectified pixels of a ``rectified_size``
     (width, height) image at ``px_per_mm``; ``world_to_rectified`` (3, 3) maps board (x, y, 1) mm to them."""
@@ -359,7 +360,7 @@ def calibrate(image: np.ndarray, board: BoardSpec, intrinsics: Intrinsics, disto
     dist = _distortion(distortion)
     dets = detect_tags(grey, board.tags.family, quad_decimate=quad_decimate)
     ext = calibrate_extrinsics(dets, board.tags, intrinsics, dist, min_tags=min_tags, max_rms_px=max_rms_px)
-    camera = CameraModel(intrinsics, ext.world_to_camera)
+    camera = CameraModel(intrinsics, ext.world_to_camera, tuple(dist))
     (x0, x1), (y0, y1) = board.x_range, board.y_range
     A, size = _world_to_rectified((x0 - margin_mm, x1 + margin_mm), (y0 - margin_mm, y1 + margin_mm), px_per_mm)
     return Calibration(camera, _readonly(dist), ext.reprojection_rms_px, ext.reprojection_max_px,
@@ -433,8 +434,8 @@ def load_calibration(path: str | Path) -> Calibration:
     ids = r.raw("tag_ids")
     if not isinstance(ids, list) or not all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in ids):
         raise r.error("tag_ids", "a list of non-negative integers", ids)
-    camera = parse_camera(data, path)
     dist = r.array("distortion", (5,))
+    camera = replace(parse_camera(data, path), distortion=tuple(dist))
     rep = r.section("reprojection")
     rep.keys_exactly(("rms_px", "max_px"))
     rms, mx = rep.number("rms_px"), rep.number("max_px")

@@ -13,8 +13,7 @@ from rx200_learn.configio import ConfigReader, config_path, load_yaml_mapping
 
 @dataclass(frozen=True)
 class Intrinsics:
-    """K of a width x height image (pixels). Distortion is not modelled here (the L515 colour stream is
-    rectified)."""
+    """K of a width x height image (pixels). The lens distortion, when there is one, is ``CameraModel``'s."""
 
     width: int
     height: int
@@ -58,12 +57,62 @@ class Intrinsics:
         return crop, render_w, render_h, x0, y0
 
 
+NO_DISTORTION = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def apply_distortion(xy: np.ndarray, distortion) -> np.ndarray:
+    """Normalised pinhole coordinates (..., 2) -> distorted normalised coordinates (OpenCV's k1, k2, p1, p2, k3)."""
+    k1, k2, p1, p2, k3 = (float(v) for v in distortion)
+    xy = np.asarray(xy, float)
+    x, y = xy[..., 0], xy[..., 1]
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return np.stack([xd, yd], -1)
+
+
+def undistort_normalised(xy_d, distortion, iterations: int = 20) -> np.ndarray:
+    """Inverse of ``apply_distortion`` by fixed-point iteration (as OpenCV's undistortPoints)."""
+    xy_d = np.asarray(xy_d, float)
+    k1, k2, p1, p2, k3 = (float(v) for v in distortion)
+    x, y = xy_d[..., 0].copy(), xy_d[..., 1].copy()
+    for _ in range(iterations):
+        r2 = x * x + y * y
+        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        x = (xy_d[..., 0] - dx) / radial
+        y = (xy_d[..., 1] - dy) / radial
+    return np.stack([x, y], -1)
+
+
 @dataclass(frozen=True)
 class CameraModel:
-    """Intrinsics plus the world -> camera transform (4, 4), mm."""
+    """Intrinsics plus the world -> camera transform (4, 4), mm, and the lens distortion (OpenCV's k1, k2, p1, p2,
+    k3 on normalised coordinates, so the same at every resolution; zeros: a pinhole / rectified stream)."""
 
     intrinsics: Intrinsics
     world_to_camera: np.ndarray
+    distortion: tuple[float, ...] = NO_DISTORTION
+
+    def __post_init__(self):
+        d = tuple(float(v) for v in np.asarray(self.distortion, float).ravel())
+        if len(d) != 5 or not all(np.isfinite(d)):
+            raise ValueError(f"distortion must be 5 finite coefficients (k1, k2, p1, p2, k3), got "
+                             f"{self.distortion!r}")
+        object.__setattr__(self, "distortion", d)
+
+    @property
+    def has_distortion(self) -> bool:
+        return any(v != 0.0 for v in self.distortion)
+
+    def normalised(self, uv) -> np.ndarray:
+        """Image pixels (..., 2) -> undistorted normalised coordinates (x / z, y / z) in the camera frame."""
+        uv = np.asarray(uv, float)
+        k = self.intrinsics
+        xy = np.stack([(uv[..., 0] - k.cx) / k.fx, (uv[..., 1] - k.cy) / k.fy], -1)
+        return undistort_normalised(xy, self.distortion) if self.has_distortion else xy
 
     @cached_property
     def camera_to_world(self) -> np.ndarray:
@@ -84,15 +133,23 @@ class CameraModel:
         pc = p @ self.world_to_camera[:3, :3].T + self.world_to_camera[:3, 3]
         z = pc[..., 2]
         k = self.intrinsics
-        uv = np.stack([k.fx * pc[..., 0] / z + k.cx, k.fy * pc[..., 1] / z + k.cy], -1)
-        return uv, z
+        if not self.has_distortion:
+            uv = np.stack([k.fx * pc[..., 0] / z + k.cx, k.fy * pc[..., 1] / z + k.cy], -1)
+            return uv, z
+        xy = apply_distortion(np.stack([pc[..., 0] / z, pc[..., 1] / z], -1), self.distortion)
+        return np.stack([k.fx * xy[..., 0] + k.cx, k.fy * xy[..., 1] + k.cy], -1), z
 
     def backproject(self, uv, depth) -> np.ndarray:
-        """Pixels (..., 2) with depth along the optical axis (...,) mm -> world points (..., 3) mm."""
+        """Pixels (..., 2) with depth along the optical axis (...,) mm -> world points (..., 3) mm (pixels
+        undistorted first where the camera has a distortion)."""
         uv = np.asarray(uv, float)
         z = np.asarray(depth, float)
         k = self.intrinsics
-        pc = np.stack([(uv[..., 0] - k.cx) / k.fx * z, (uv[..., 1] - k.cy) / k.fy * z, z], -1)
+        if self.has_distortion:
+            xy = self.normalised(uv)
+            pc = np.stack([xy[..., 0] * z, xy[..., 1] * z, z], -1)
+        else:
+            pc = np.stack([(uv[..., 0] - k.cx) / k.fx * z, (uv[..., 1] - k.cy) / k.fy * z, z], -1)
         T = self.camera_to_world
         return pc @ T[:3, :3].T + T[:3, 3]
 

@@ -116,13 +116,18 @@ def default_detection_params() -> DetectionParams:
 
 class _RayMaps:
     """Per-pixel ray directions of a camera in the world frame, scaled so that world = origin + depth * D
-    (depth along the optical axis, mm). Computed once per camera and resolution."""
+    (depth along the optical axis, mm; pixels undistorted through the camera's lens model). Computed once per
+    camera and resolution."""
 
     def __init__(self, camera: CameraModel):
         k = camera.intrinsics
         T = camera.camera_to_world
         u, v = np.meshgrid(np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64))
-        xc, yc = (u - k.cx) / k.fx, (v - k.cy) / k.fy
+        if camera.has_distortion:  # each pixel's ray through the lens model (undistorted once per camera)
+            xy = camera.normalised(np.stack([u, v], -1))
+            xc, yc = xy[..., 0], xy[..., 1]
+        else:
+            xc, yc = (u - k.cx) / k.fx, (v - k.cy) / k.fy
         R = T[:3, :3]
         self.D = [R[i, 0] * xc + R[i, 1] * yc + R[i, 2] for i in range(3)]  # each (H, W)
         self.origin = T[:3, 3].copy()
@@ -134,7 +139,7 @@ _RAY_CACHE: dict[tuple, _RayMaps] = {}
 
 
 def _ray_maps(camera: CameraModel) -> _RayMaps:
-    key = (camera.intrinsics, camera.world_to_camera.tobytes())
+    key = (camera.intrinsics, camera.world_to_camera.tobytes(), camera.distortion)
     maps = _RAY_CACHE.get(key)
     if maps is None:
         if len(_RAY_CACHE) > 8:

@@ -267,14 +267,16 @@ class ObjectStatePerception:
     ``intrinsics``: the colour stream the tags are found on (e.g. 1280x720); the cubes are detected on
     ``stream_size`` (the same optics scaled). Per episode: ``start_episode(colour)`` (calibrates on the first call,
     or again with ``recalibrate=True``), then ``observe(step, joints, gripper, frames)`` every control step, where
-    ``frames()`` returns (colour, depth) at ``stream_size`` and is called only on the steps that look."""
+    ``frames()`` returns (colour, depth) at ``stream_size`` and is called only on the steps that look.
+    ``distortion``: the colour lens's coefficients (from a checkerboard calibration; None: a rectified stream)."""
 
     def __init__(self, board: BoardSpec, intrinsics: Intrinsics, max_blocks: int = 16,
                  stream_size: tuple[int, int] = STREAM_SIZE, every: int = DETECT_EVERY,
-                 params: TrackerParams | None = None):
+                 params: TrackerParams | None = None, distortion=None):
         if not (isinstance(every, int) and every >= 1):
             raise ValueError(f"every must be a positive number of control steps, got {every!r}")
         self.board, self.intrinsics = board, intrinsics
+        self.distortion = None if distortion is None else np.asarray(distortion, float)  # the lens's (k1 k2 p1 p2 k3)
         self.stream_size, self.every = (int(stream_size[0]), int(stream_size[1])), every
         intrinsics.scaled(*self.stream_size)  # fail early on a size of another aspect
         self.tracker = ObjectTracker(max_blocks, params)
@@ -291,7 +293,7 @@ class ObjectStatePerception:
             if colour is None:
                 raise PerceptionError("the perceived object state needs a colour frame of the board to calibrate on")
             try:
-                self.calibration = calibrate(colour, self.board, self.intrinsics)
+                self.calibration = calibrate(colour, self.board, self.intrinsics, self.distortion)
             except (CalibrationError, ValueError) as exc:
                 raise PerceptionError(f"cannot calibrate the camera for the perceived object state: {exc}. Make "
                                       f"sure the board's AprilTags are in view and unobstructed at the start of an "
