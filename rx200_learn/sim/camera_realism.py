@@ -166,14 +166,14 @@ def lens_maps(k: Intrinsics, profile: RealismProfile) -> LensMaps:
     u, v = np.meshgrid(np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64))
     xy_d = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy], -1)
     xy = undistort_normalised(xy_d, profile.distortion)
-    # shrink the focal lengths until every undistorted ray lands inside the render (one pixel of margin)
+    # shrink the focal lengths (only) as far as needed for every undistorted ray to land inside the render
     s = 1.0
     for axis, f, c, n in ((0, k.fx, k.cx, k.width), (1, k.fy, k.cy, k.height)):
-        lo, hi = xy[..., axis].min(), xy[..., axis].max()
-        if lo < 0:
-            s = min(s, (c - 1.0) / (-lo * f))
-        if hi > 0:
-            s = min(s, (n - 2.0 - c) / (hi * f))
+        lo, hi = xy[..., axis].min() * f, xy[..., axis].max() * f
+        if lo < -c:
+            s = min(s, c / -lo)
+        if hi > n - 1 - c:
+            s = min(s, (n - 1 - c) / hi)
     render = Intrinsics(k.width, k.height, float(k.fx * s), float(k.fy * s), k.cx, k.cy)
     mx = (xy[..., 0] * render.fx + render.cx).astype(np.float32)
     my = (xy[..., 1] * render.fy + render.cy).astype(np.float32)
@@ -197,11 +197,14 @@ def warp_colour(rgb: np.ndarray, maps: LensMaps) -> np.ndarray:
     return cv2.remap(rgb, maps.colour_x, maps.colour_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
-def warp_depth(z_mm: np.ndarray, maps: LensMaps) -> np.ndarray:
-    """The pinhole depth seen through the lens, misaligned by the depth offset (nearest: no depth is invented
-    between surfaces here; edge mixing is ``degrade_depth``'s)."""
-    return cv2.remap(np.asarray(z_mm, np.float32), maps.depth_x, maps.depth_y, cv2.INTER_NEAREST,
-                     borderMode=cv2.BORDER_REPLICATE)
+def warp_depth(z_mm: np.ndarray, maps: LensMaps, edge_jump_mm: float = 8.0) -> np.ndarray:
+    """The pinhole depth seen through the lens, misaligned by the depth offset: bilinear on smooth surfaces,
+    nearest where the neighbours differ by more than ``edge_jump_mm`` (no depth is invented between surfaces here;
+    edge mixing is ``degrade_depth``'s)."""
+    z = np.asarray(z_mm, np.float32)
+    near = cv2.remap(z, maps.depth_x, maps.depth_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+    smooth = cv2.remap(z, maps.depth_x, maps.depth_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return np.where(np.abs(smooth - near) > edge_jump_mm, near, smooth)
 
 
 # ---------------------------------------------------------------------------------------------------- colour

@@ -513,7 +513,8 @@ class SimWorld:
         if colour:
             out_rgb = camera_realism.degrade_colour(clean, self.realism, self._episode_draw, rng, maps.radius2)
         if depth:
-            z = camera_realism.warp_depth(_metric_depth(raw, self.model, False) * np.float32(1000.0), maps)
+            z = camera_realism.warp_depth(_metric_depth(raw, self.model, False) * np.float32(1000.0), maps,
+                                          self.realism.edge_jump_mm)
             if noise:
                 out_depth = camera_realism.degrade_depth(z, self.realism, rng, clean.max(axis=2))
             else:
