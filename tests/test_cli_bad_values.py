@@ -36,6 +36,8 @@ CASES: list[tuple[str, list[str]]] = [
     ("rx200-perception-eval", ["--repeats=abc"]),
     ("rx200-perception-eval", ["--repeats=0", "--output_dir={OUT}/pe"]),
     ("rx200-perception-eval", ["--output_dir={IN}/blocker/pe"]),
+    ("rx200-perception-eval", ["--realism=maybe"]),
+    ("rx200-perception-eval", ["--realism=true", "--checkerboard_views=2", "--output_dir={OUT}/pe"]),
     ("rx200-calibrate", ["--views=abc"]),
     ("rx200-calibrate", ["--intrinsics=checkerboard", "--views=0", "--output_dir={OUT}/cal"]),
     ("rx200-calibrate", ["--output_dir={IN}/blocker/cal"]),

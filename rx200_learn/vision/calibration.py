@@ -260,8 +260,8 @@ def _apply_h(H: np.ndarray, pts) -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class Calibration:
     """The result of the one-click Calibrate: the camera (K, world -> camera in mm and the distortion), the
-    distortion (5,) again as an array, the
-    tags' reprojection errors (px), and the rectified top-down view of the board plane z = 0:
+    distortion (5,) again as an array, the tags' reprojection errors (px), and the rectified top-down view of the
+    board plane z = 0:
     ``homography`` (3, 3) maps undistorted image pixels to rectified pixels of a ``rectified_size``
     (width, height) image at ``px_per_mm``; ``world_to_rectified`` (3, 3) maps board (x, y, 1) mm to them."""
 

@@ -367,8 +367,8 @@ def _heights(p: DetectionParams) -> np.ndarray:
 
 def z_face_distance(camera: CameraModel, x: float, y: float, z: float) -> float:
     """Distance (mm) along the optical axis from the camera to a world point."""
-    _, depth = camera.project(np.array([[x, y, z]]))
-    return float(depth[0])
+    H = camera.world_to_camera
+    return float(H[2, 0] * x + H[2, 1] * y + H[2, 2] * z + H[2, 3])
 
 
 def _block(colour, size, edge, pos, yaw, side, camera, conf) -> Block:

@@ -265,3 +265,23 @@ def test_realism_frames_are_seeded_and_measurably_different(world, realistic_wor
     assert np.abs(depth_r - depth_i)[both].mean() > 1.0
     assert realistic_world.camera_model().distortion == RealismProfile().distortion
     assert first[2].shape == (180, 320, 3) and first[3].shape == (180, 320)
+
+
+def test_the_env_kwarg_turns_realism_on_and_perception_undistorts():
+    from rx200_learn.envs.rx200_env import make_env
+
+    with pytest.raises(ValueError, match="realism"):
+        make_env("pick_and_sort", realism="yes")
+    env = make_env("pick_and_sort", realism=True, render_pixels=False)
+    try:
+        env.reset(seed=3)
+        u = env.unwrapped
+        assert u.world.config.realism
+        assert u.perception.camera.has_distortion  # the checkerboard's estimate, used to calibrate and detect
+        assert abs(u.perception.camera.distortion[0] - RealismProfile().k1) < 0.01
+        slots = u.perception.tracker.slots_array().reshape(-1, 5)
+        for b in u.world.block_states():
+            gap = np.min(np.linalg.norm(slots[:, :2] - b.position[:2], axis=1))
+            assert gap < 3.0
+    finally:
+        env.close()
