@@ -5,7 +5,8 @@ board, print the result and save it.
 Writes calibration.yaml (load it with rx200_learn.vision.calibration.load_calibration, or as a camera config
 with rx200_learn.vision.camera.load_camera), tags.png (detections drawn) and rectified.png (the top-down board).
 ``--intrinsics=factory`` (default) uses K from rx200_learn/configs/scene/camera.yaml, as the paper did; ``checkerboard``
-first calibrates K and distortion from ``--views`` rendered checkerboard poses.
+first calibrates K and distortion from ``--views`` rendered checkerboard poses. ``--realism=true`` (with
+``checkerboard``) renders the camera as imperfect as the real L515, lens distortion included.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ class CalibrateConfig:
     views: int = 15  # checkerboard views for --intrinsics=checkerboard
     seed: int = 0
     tag_family: str | None = None  # default: rx200_learn/configs/scene/board.yaml
+    realism: bool = False  # sim: the L515-like imperfect camera (needs --intrinsics=checkerboard: a distorted lens)
 
 
 def _draw_tags(rgb: np.ndarray, cal) -> np.ndarray:
@@ -54,6 +56,9 @@ def run(cfg: CalibrateConfig) -> dict:
         raise RX200Error(f"--intrinsics must be factory or checkerboard, got {cfg.intrinsics!r}")
     from rx200_learn.vision.calibration import calibrate, save_calibration
 
+    if cfg.realism and (cfg.backend != "sim" or cfg.intrinsics != "checkerboard"):
+        raise RX200Error("--realism=true renders a distorted lens: use it with --backend=sim "
+                         "--intrinsics=checkerboard (the factory K has no distortion)")
     if cfg.intrinsics == "checkerboard" and cfg.views < 3:
         raise RX200Error(f"--views={cfg.views}: checkerboard intrinsics need at least 3 views")
     out = Path(cfg.output_dir)
@@ -91,14 +96,15 @@ def _calibrate_sim(cfg: CalibrateConfig, result: dict):
     from rx200_learn.sim import Layout, SimConfig, SimWorld
     from rx200_learn.vision.calibration import calibrate, calibrate_intrinsics
 
-    with SimWorld(SimConfig(tag_family=cfg.tag_family)) as world:
+    with SimWorld(SimConfig(tag_family=cfg.tag_family, realism=cfg.realism)) as world:
         world.reset(Layout(), seed=cfg.seed)
         rgb = world.render_rgb()
         intr, dist = world.camera.intrinsics, None
         if cfg.intrinsics == "checkerboard":
             from rx200_learn.sim.checkerboard import render_checkerboard_views
 
-            views = render_checkerboard_views(cfg.views, np.random.default_rng(cfg.seed))
+            views = render_checkerboard_views(cfg.views, np.random.default_rng(cfg.seed),
+                                              realism=world.realism if cfg.realism else None)
             ic = calibrate_intrinsics(views)
             intr, dist = ic.intrinsics, ic.distortion
             result["checkerboard"] = {"views": ic.n_views, "rms_px": ic.rms_px,

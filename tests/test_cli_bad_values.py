@@ -41,6 +41,7 @@ CASES: list[tuple[str, list[str]]] = [
     ("rx200-calibrate", ["--views=abc"]),
     ("rx200-calibrate", ["--intrinsics=checkerboard", "--views=0", "--output_dir={OUT}/cal"]),
     ("rx200-calibrate", ["--output_dir={IN}/blocker/cal"]),
+    ("rx200-calibrate", ["--realism=true", "--output_dir={OUT}/cal"]),
     ("rx200-calibrate", ["--backend=real", "--output_dir={OUT}/cal"]),
     ("rx200-eval", ["--episodes=abc"]),
     ("rx200-eval", ["--workers=abc"]),
