@@ -28,6 +28,8 @@ COLOURS = ("red", "orange", "yellow", "green", "blue", "violet")
 TOP_FACE_TOL = 5.0  # mm below the region's top that still counts as the top face
 HEIGHT_TOL = 3.5  # mm: a cube's top face lies this close to a sum of cube edges
 FOOTPRINT_TOL = 6.0  # mm the region's footprint may exceed its top face (depth noise at the edges)
+FOOTPRINT_QUANTILE = 0.01  # the footprint's extent is measured between this quantile and 1 - it (robust to the
+# few mixed near/far depth returns at the region's silhouette, "flying pixels")
 FOOTPRINT_BAND = 15.0  # mm below the top over which the footprint is measured (less than one cube edge)
 
 
@@ -244,6 +246,12 @@ def stack_heights(edges, max_height: float = 300.0) -> np.ndarray:
     return np.array(sorted(out - {0.0}))
 
 
+def _extent(values: np.ndarray) -> float:
+    """Extent (mm) of values between their FOOTPRINT_QUANTILE and 1 - FOOTPRINT_QUANTILE quantiles."""
+    lo, hi = np.quantile(values, (FOOTPRINT_QUANTILE, 1.0 - FOOTPRINT_QUANTILE))
+    return float(hi - lo)
+
+
 def _outline_yaw(xy: np.ndarray) -> float:
     """Yaw (rad, in [-pi/4, pi/4)) of a square outline: length-weighted circular mean of 4x its edge angles."""
     hull = cv2.convexHull(xy.astype(np.float32)).reshape(-1, 2).astype(float)
@@ -298,12 +306,13 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
         rejected.append(Rejection(colour, pos, f"top face at {z_face:.1f} mm is no stack height of cubes", shape))
         return
     # the region's footprint down to FOOTPRINT_BAND below the top (side faces included) must match the top face:
-    # curved tops do not; a same-coloured block underneath (its face 25 or 38 mm lower) is left out
+    # curved tops do not; a same-coloured block underneath (its face 25 or 38 mm lower) is left out; the extent
+    # leaves out the outermost FOOTPRINT_QUANTILE of the points on each side (flying pixels)
     c, s_ = math.cos(math.radians(ang)), math.sin(math.radians(ang))
     band = z >= z_top - FOOTPRINT_BAND
     fx, fy = px[band] - cx, py[band] - cy
     along, across = fx * c + fy * s_, -fx * s_ + fy * c
-    foot = np.array([np.ptp(along), np.ptp(across)]) + px_mm
+    foot = np.array([_extent(along), _extent(across)]) + px_mm
     if np.max(foot - [rw, rh]) > FOOTPRINT_TOL:
         rejected.append(Rejection(colour, pos, "footprint larger than the top face (curved or sloped top)",
                                   "elongated" if max(foot) / max(min(foot), 1e-6) > 1.5 else "round"))
