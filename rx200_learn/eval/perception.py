@@ -36,6 +36,7 @@ from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, Randomization, SimCo
 from rx200_learn.sim.params import COLOURS
 from rx200_learn.vision.camera import CameraModel
 from rx200_learn.vision.detection import detect_blocks
+from rx200_learn.vision.frame_correction import correct_depth
 from rx200_learn.vision.reconstruction import pixel_to_world
 
 GRID_X = tuple(range(-400, 401, 100))
@@ -171,6 +172,7 @@ def run_stacks(cfg: PerceptionEvalConfig) -> dict:
                 world.step(0.2)
                 depth = world.render_depth()
                 det = detect_blocks(world.render_rgb(), depth, camera, world.board)
+                depth = correct_depth(depth, camera, world.board)  # as the detector does
                 states = world.block_states()
                 for x, y in STACK_SPOTS:
                     on_spot = [s for s in states if math.hypot(s.position[0] - x, s.position[1] - y) < 20]

@@ -1,0 +1,108 @@
+"""Per-frame corrections of an RGB-D frame against the board, the one thing of known shape and colour in view.
+
+Depth: the empty parts of the board lie on the calibrated plane z = 0, so each frame's depth can be fitted to it.
+``fit_board_depth`` samples pixels whose rays hit the board, keeps those whose measured depth is near the depth of
+the plane (the board, not the cubes or the arm standing on it), and fits true = scale * measured + offset by least
+squares, rejecting outliers (flying pixels, the grid lines' noisier returns) by their median absolute deviation.
+That removes a time-of-flight sensor's range scale error and offset, and the part of the camera pose's error along
+the optical axis. A correction that moves no depth on the board by ``DEPTH_DEADBAND_MM`` or more (an exact camera, a
+depth already on the plane to within its 1 mm quantisation) is not applied: ``correct_depth`` then returns the
+frame itself.
+
+Nothing here knows about the simulator: the same call runs on RealSense frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rx200_learn.vision.board import BoardSpec
+from rx200_learn.vision.camera import CameraModel
+
+DEPTH_STRIDE = 8  # px between sampled pixels (1280x720: ~14 000 samples)
+DEPTH_BOARD_MARGIN = 20.0  # mm inside the board's edge for a sample's ray-board intersection
+DEPTH_NEAR_PLANE_MM = 10.0  # |measured - plane depth| for a first-pass board sample (a cube's top is >= 25 mm up)
+DEPTH_MIN_SAMPLES = 200  # fewer board samples than this (the board hidden): no correction
+DEPTH_DEADBAND_MM = 0.5  # a correction smaller than this everywhere on the board is not applied
+MAX_SCALE_ERROR = 0.05  # a fitted scale further than this from 1 is no sensor error: no correction
+
+
+@dataclass(frozen=True)
+class DepthCorrection:
+    """corrected depth = scale * measured + offset (mm), from ``n`` board samples (residual ``rms_mm``);
+    ``max_change_mm``: the largest change it makes over the sampled board depths."""
+
+    scale: float
+    offset: float
+    n: int
+    rms_mm: float
+    max_change_mm: float
+
+    def apply(self, depth: np.ndarray) -> np.ndarray:
+        """The corrected depth (H, W) float32 mm; 0 (no return) stays 0."""
+        d = np.asarray(depth, np.float32)
+        return np.where(d > 0, d * np.float32(self.scale) + np.float32(self.offset), np.float32(0.0))
+
+
+_SAMPLE_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _board_samples(camera: CameraModel, board: BoardSpec, shape: tuple[int, int]):
+    """(rows, cols, plane depth) of the sampled pixels whose rays meet the board (cached per camera and board)."""
+    key = (camera.intrinsics, camera.world_to_camera.tobytes(), camera.distortion, board, shape)
+    hit = _SAMPLE_CACHE.get(key)
+    if hit is not None:
+        return hit
+    if len(_SAMPLE_CACHE) > 8:
+        _SAMPLE_CACHE.clear()
+    h, w = shape
+    v, u = np.mgrid[DEPTH_STRIDE // 2:h:DEPTH_STRIDE, DEPTH_STRIDE // 2:w:DEPTH_STRIDE]
+    u, v = u.ravel(), v.ravel()
+    xy = camera.normalised(np.stack([u, v], -1).astype(np.float64))
+    T = camera.camera_to_world
+    rays = np.stack([xy[:, 0], xy[:, 1], np.ones(len(u))], 1) @ T[:3, :3].T  # world = origin + depth * ray
+    origin = T[:3, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d0 = -origin[2] / rays[:, 2]
+    ok = np.isfinite(d0) & (d0 > 0)
+    px = origin[0] + d0 * rays[:, 0]
+    py = origin[1] + d0 * rays[:, 1]
+    ok &= board.contains(px, py, DEPTH_BOARD_MARGIN)
+    hit = (v[ok], u[ok], d0[ok])
+    _SAMPLE_CACHE[key] = hit
+    return hit
+
+
+def fit_board_depth(depth: np.ndarray, camera: CameraModel, board: BoardSpec) -> DepthCorrection | None:
+    """The depth correction that puts the frame's empty board on z = 0 (module docstring); None where too little
+    of the board is seen or the fit is no plausible sensor error."""
+    depth = np.asarray(depth)
+    rows, cols, d0 = _board_samples(camera, board, depth.shape)
+    d = depth[rows, cols].astype(np.float64)
+    keep = (d > 0) & (np.abs(d - d0) < DEPTH_NEAR_PLANE_MM)
+    scale, offset = 1.0, 0.0
+    for _ in range(3):
+        if keep.sum() < DEPTH_MIN_SAMPLES:
+            return None
+        A = np.stack([d[keep], np.ones(int(keep.sum()))], 1)
+        (scale, offset), *_ = np.linalg.lstsq(A, d0[keep], rcond=None)
+        r = scale * d + offset - d0
+        mad = float(np.median(np.abs(r[keep])))
+        keep = (d > 0) & (np.abs(r) < max(3.0 * 1.4826 * mad, 1.0))
+    if keep.sum() < DEPTH_MIN_SAMPLES or abs(scale - 1.0) > MAX_SCALE_ERROR:
+        return None
+    r = scale * d[keep] + offset - d0[keep]
+    dk = d[keep]
+    change = max(abs((scale - 1.0) * float(dk.min()) + offset), abs((scale - 1.0) * float(dk.max()) + offset))
+    return DepthCorrection(float(scale), float(offset), int(keep.sum()), float(np.sqrt(np.mean(r ** 2))), change)
+
+
+def correct_depth(depth: np.ndarray, camera: CameraModel, board: BoardSpec) -> np.ndarray:
+    """The frame's depth fitted to the board's plane (float32 mm, 0 = no return), or ``depth`` itself where the
+    correction would be under ``DEPTH_DEADBAND_MM`` or cannot be fitted."""
+    corr = fit_board_depth(depth, camera, board)
+    if corr is None or corr.max_change_mm < DEPTH_DEADBAND_MM:
+        return depth
+    return corr.apply(depth)
