@@ -28,6 +28,8 @@ from rx200_learn.vision.frame_correction import correct_depth
 
 COLOURS = ("red", "orange", "yellow", "green", "blue", "violet")
 TOP_FACE_TOL = 5.0  # mm below the region's top that still counts as the top face
+TOP_FACE_NOISE_RANGE = 2.563  # the 10-90 % range of Gaussian noise in sigmas: the band for noisier depth
+NOISE_MAX_D2_MM = 15.0  # second differences of depth larger than this are edges, not noise
 HEIGHT_TOL = 3.5  # mm: a cube's top face lies this close to a sum of cube edges
 FOOTPRINT_TOL = 6.0  # mm the region's footprint may exceed its top face (depth noise at the edges)
 FOOTPRINT_QUANTILE = 0.01  # the footprint's extent is measured between this quantile and 1 - it (robust to the
@@ -266,6 +268,18 @@ def _outline_yaw(xy: np.ndarray) -> float:
     return (yaw + math.pi / 4) % (math.pi / 2) - math.pi / 4
 
 
+def _depth_noise(d: np.ndarray, valid: np.ndarray) -> float:
+    """1-sigma depth noise (mm) of a region from the second differences along rows of its valid pixels (a plane's
+    slope cancels; differences over NOISE_MAX_D2_MM, depth edges, are left out); 0 with too few pixels."""
+    d2 = d[:, 2:] - 2.0 * d[:, 1:-1] + d[:, :-2]
+    d2 = np.abs(d2[valid[:, 2:] & valid[:, 1:-1] & valid[:, :-2]])
+    d2 = d2[d2 < NOISE_MAX_D2_MM]
+    if len(d2) < 20:
+        return 0.0
+    # for Gaussian noise of sigma s the second difference has sigma sqrt(6) s and mean |.| sqrt(6) s sqrt(2 / pi)
+    return float(np.mean(d2)) / math.sqrt(6.0) * math.sqrt(math.pi / 2.0)
+
+
 def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks, rejected) -> None:
     """Lift one coloured region (mask over the image box at x0, y0) into the world and classify it."""
     h, w = mask.shape
@@ -278,7 +292,10 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
     dv = d[valid]
     z = maps.origin[2] + dv * maps.D[2][box][valid]
     z_top = float(np.partition(z, int(0.9 * (n_valid - 1)))[int(0.9 * (n_valid - 1))])
-    keep = z >= z_top - TOP_FACE_TOL
+    # the band below the top must hold the face's own depth noise: where its 10-90 % range is wider than
+    # TOP_FACE_TOL, a fixed band would keep only the face's upper half and read it high
+    noise_z = _depth_noise(d, valid) * abs(float(np.median(maps.D[2][box][valid])))
+    keep = z >= z_top - max(TOP_FACE_TOL, TOP_FACE_NOISE_RANGE * noise_z)
     zk = z[keep]
     z_face = float(np.partition(zk, len(zk) // 2)[len(zk) // 2])
     # the top face's outline from its points' own world positions (side-face pixels near the top edge land
