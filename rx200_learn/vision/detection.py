@@ -1,8 +1,9 @@
 """Block detection from an aligned RGB-D frame: the paper's HSV pipeline, measured in world millimetres.
 
-Per colour (Table I thresholds, rx200_learn/configs/vision/detection.yaml): HSV threshold -> median filter -> contours.
-Each region is lifted into the world with the depth image (first fitted to the board's plane,
-rx200_learn.vision.frame_correction); the top face is the part within a few mm of the
+The frame is first fitted to the board (rx200_learn.vision.frame_correction: depth to its plane, colour to its
+white balance). Per colour (Table I thresholds, rx200_learn/configs/vision/detection.yaml): HSV threshold -> median
+filter -> contours.
+Each region is lifted into the world with the depth image; the top face is the part within a few mm of the
 region's highest points (the tilted camera also sees side faces of the same colour), its outline is intersected
 with the plane of the face, and minAreaRect, area and shape filters run there, in mm, not in pixels. Cubes get a
 size class from the face's edge, a yaw modulo 90 deg, the height of the face and a stack level; other shapes
@@ -24,7 +25,7 @@ import numpy as np
 from rx200_learn.configio import ConfigReader, config_path, load_yaml_mapping
 from rx200_learn.vision.board import BoardSpec
 from rx200_learn.vision.camera import CameraModel
-from rx200_learn.vision.frame_correction import correct_depth
+from rx200_learn.vision.frame_correction import correct_colour, correct_depth
 
 COLOURS = ("red", "orange", "yellow", "green", "blue", "violet")
 TOP_FACE_TOL = 5.0  # mm below the region's top that still counts as the top face
@@ -191,6 +192,7 @@ def detect_blocks(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, board
         raise ValueError(f"camera is {k.width}x{k.height} but the image is {rgb.shape[1]}x{rgb.shape[0]}; use "
                          f"camera.at_resolution(...)")
     depth = correct_depth(depth, camera, board)  # the empty board fitted to z = 0 (the frame itself if on it)
+    rgb = correct_colour(rgb, depth, camera, board)  # white-balanced on the board (the frame itself if it is)
     maps = _ray_maps(camera)
     if maps.workspace is None or maps.board is not board:
         maps.workspace, maps.board = workspace_mask(camera, board, rgb.shape[:2]), board

@@ -9,6 +9,13 @@ the optical axis. A correction that moves no depth on the board by ``DEPTH_DEADB
 depth already on the plane to within its 1 mm quantisation) is not applied: ``correct_depth`` then returns the
 frame itself.
 
+Colour: the board's colour is known (``BoardSpec.colour``), so the same board samples give the camera's white
+balance. ``board_colour_gains`` takes the per-channel medians of the bright, unsaturated board samples on the plane
+(not the grid lines, tags or cubes) and the channel gains that bring their ratios to the board's own, keeping the
+mean brightness; ``normalise_colour`` applies them (a lookup table per channel). Gains all within
+``COLOUR_DEADBAND`` of 1 (a camera whose white balance already matches) are not applied: the frame itself is
+returned.
+
 Nothing here knows about the simulator: the same call runs on RealSense frames.
 """
 
@@ -16,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from rx200_learn.vision.board import BoardSpec
@@ -26,6 +34,10 @@ DEPTH_BOARD_MARGIN = 20.0  # mm inside the board's edge for a sample's ray-board
 DEPTH_NEAR_PLANE_MM = 10.0  # |measured - plane depth| for a first-pass board sample (a cube's top is >= 25 mm up)
 DEPTH_MIN_SAMPLES = 200  # fewer board samples than this (the board hidden): no correction
 DEPTH_DEADBAND_MM = 0.5  # a correction smaller than this everywhere on the board is not applied
+COLOUR_MIN_VALUE = 100  # a board sample darker than this (grid lines, tags, shadows) is left out (8-bit max of RGB)
+COLOUR_MAX_SATURATION = 0.25  # ... and one more saturated than this ((max - min) / max: a cube, not the board)
+COLOUR_DEADBAND = 0.01  # gains all within this of 1 are not applied
+MAX_COLOUR_GAIN = 0.3  # a gain further than this from 1 is no white-balance error: no correction
 MAX_SCALE_ERROR = 0.05  # a fitted scale further than this from 1 is no sensor error: no correction
 
 
@@ -106,3 +118,39 @@ def correct_depth(depth: np.ndarray, camera: CameraModel, board: BoardSpec) -> n
     if corr is None or corr.max_change_mm < DEPTH_DEADBAND_MM:
         return depth
     return corr.apply(depth)
+
+
+def board_colour_gains(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, board: BoardSpec
+                       ) -> np.ndarray | None:
+    """(R, G, B) gains that give the board's samples the board's own colour ratios at their mean brightness
+    (module docstring); None where too little of the board is seen or a gain is implausible."""
+    rgb = np.asarray(rgb)
+    rows, cols, d0 = _board_samples(camera, board, rgb.shape[:2])
+    d = np.asarray(depth)[rows, cols].astype(np.float64)
+    px = rgb[rows, cols].astype(np.float64)
+    vmax, vmin = px.max(1), px.min(1)
+    keep = (d > 0) & (np.abs(d - d0) < DEPTH_NEAR_PLANE_MM) & (vmax >= COLOUR_MIN_VALUE)
+    keep &= (vmax - vmin) <= COLOUR_MAX_SATURATION * vmax
+    if keep.sum() < DEPTH_MIN_SAMPLES:
+        return None
+    measured = np.median(px[keep], axis=0)
+    ref = np.asarray(board.colour, np.float64)
+    gains = ref / ref.mean() * measured.mean() / np.maximum(measured, 1.0)
+    if np.any(np.abs(gains - 1.0) > MAX_COLOUR_GAIN):
+        return None
+    return gains
+
+
+def normalise_colour(rgb: np.ndarray, gains) -> np.ndarray:
+    """The (H, W, 3) uint8 frame with each channel multiplied by its gain (rounded, clipped to 0..255)."""
+    lut = np.clip(np.rint(np.arange(256, dtype=np.float64)[:, None] * np.asarray(gains, np.float64)[None]), 0, 255)
+    return cv2.LUT(np.ascontiguousarray(rgb), lut.astype(np.uint8).reshape(256, 1, 3))
+
+
+def correct_colour(rgb: np.ndarray, depth: np.ndarray, camera: CameraModel, board: BoardSpec) -> np.ndarray:
+    """The frame white-balanced on the board (``board_colour_gains``), or ``rgb`` itself where the gains are all
+    within ``COLOUR_DEADBAND`` of 1 or cannot be estimated."""
+    gains = board_colour_gains(rgb, depth, camera, board)
+    if gains is None or np.all(np.abs(gains - 1.0) < COLOUR_DEADBAND):
+        return rgb
+    return normalise_colour(rgb, gains)
