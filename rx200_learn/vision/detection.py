@@ -254,9 +254,12 @@ def stack_heights(edges, max_height: float = 300.0) -> np.ndarray:
 
 
 def _extent(values: np.ndarray) -> float:
-    """Extent (mm) of values between their FOOTPRINT_QUANTILE and 1 - FOOTPRINT_QUANTILE quantiles."""
-    lo, hi = np.quantile(values, (FOOTPRINT_QUANTILE, 1.0 - FOOTPRINT_QUANTILE))
-    return float(hi - lo)
+    """Extent (mm) of values between their FOOTPRINT_QUANTILE and 1 - FOOTPRINT_QUANTILE quantiles (order
+    statistics, no interpolation)."""
+    n = len(values)
+    k = int(FOOTPRINT_QUANTILE * (n - 1))
+    part = np.partition(values, (k, n - 1 - k))
+    return float(part[n - 1 - k] - part[k])
 
 
 def _outline_yaw(xy: np.ndarray) -> float:
@@ -296,7 +299,7 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
     z_top = float(np.partition(z, int(0.9 * (n_valid - 1)))[int(0.9 * (n_valid - 1))])
     # the band below the top must hold the face's own depth noise: where its 10-90 % range is wider than
     # TOP_FACE_TOL, a fixed band would keep only the face's upper half and read it high
-    noise_z = _depth_noise(d, valid) * abs(float(np.median(maps.D[2][box][valid])))
+    noise_z = _depth_noise(d, valid) * abs(float(np.mean(maps.D[2][box][valid])))
     keep = z >= z_top - max(TOP_FACE_TOL, TOP_FACE_NOISE_RANGE * noise_z)
     zk = z[keep]
     z_face = float(np.partition(zk, len(zk) // 2)[len(zk) // 2])
