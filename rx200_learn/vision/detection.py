@@ -275,7 +275,9 @@ def _outline_yaw(xy: np.ndarray) -> float:
 
 def _depth_noise(d: np.ndarray, valid: np.ndarray) -> float:
     """1-sigma depth noise (mm) of a region from the second differences along rows of its valid pixels (a plane's
-    slope cancels; differences over NOISE_MAX_D2_MM, depth edges, are left out); 0 with too few pixels."""
+    slope cancels; differences over NOISE_MAX_D2_MM, depth edges, are left out); 0 with too few pixels. The fixed
+    cut also trims the tails of strong noise: at 3.5 mm it reads about 15 % low, and the band is that much
+    narrower than the 10-90 % range (a wider band takes in more of the side faces the camera sees at a slant)."""
     d2 = d[:, 2:] - 2.0 * d[:, 1:-1] + d[:, :-2]
     d2 = np.abs(d2[valid[:, 2:] & valid[:, 1:-1] & valid[:, :-2]])
     d2 = d2[d2 < NOISE_MAX_D2_MM]
