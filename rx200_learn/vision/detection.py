@@ -302,13 +302,21 @@ def _measure_region(mask, x0, y0, depth, maps, colour, camera, board, p, blocks,
     # the band below the top must hold the face's own depth noise: where its 10-90 % range is wider than
     # TOP_FACE_TOL, a fixed band would keep only the face's upper half and read it high
     noise_z = _depth_noise(d, valid) * abs(float(np.mean(maps.D[2][box][valid])))
-    keep = z >= z_top - max(TOP_FACE_TOL, TOP_FACE_NOISE_RANGE * noise_z)
+    noisy = TOP_FACE_NOISE_RANGE * noise_z > TOP_FACE_TOL
+    keep = z >= z_top - (TOP_FACE_NOISE_RANGE * noise_z if noisy else TOP_FACE_TOL)
     zk = z[keep]
     z_face = float(np.partition(zk, len(zk) // 2)[len(zk) // 2])
     # the top face's outline from its points' own world positions (side-face pixels near the top edge land
     # on the edge, not beyond it as their rays would on the face's plane)
     px = maps.origin[0] + dv * maps.D[0][box][valid]
     py = maps.origin[1] + dv * maps.D[1][box][valid]
+    if noisy:
+        # nothing of a cube lies above its top face: a point read above it is noise that also moved it along its
+        # ray, toward the camera; it goes back along the ray to the face's plane (points below keep their own)
+        t = (z_face - maps.origin[2]) / maps.D[2][box][valid]
+        up = keep & (z > z_face)
+        px = np.where(up, maps.origin[0] + t * maps.D[0][box][valid], px)
+        py = np.where(up, maps.origin[1] + t * maps.D[1][box][valid], py)
     xy = np.stack([px[keep], py[keep]], 1).astype(np.float32)
     if len(xy) < 5:
         return
