@@ -6,8 +6,8 @@ one colour per row, random yaw; per colour and size: average / max position erro
 detection rate, false positives, and a heatmap like the paper's Fig. 7. Grid points under the sleeping arm
 (x = 0, y < 100: its base, folded upper arm and gripper) are skipped.
 stacks (the paper's reconstruction test): stacks of 0, 1, 2, 4, 6 small cubes at five spots; the world point
-of the stack's top (pixel + median depth of a 5x5 patch -> world, like hovering the cursor in the GUI) against
-the truth, per axis.
+of the stack's top (pixel + median depth of a 5x5 patch -> world, like hovering the cursor in the GUI; the depth
+fitted to the board's plane first, as the detector does) against the truth, per axis.
 
 The camera is calibrated first from the AprilTags of the empty board (``--camera=calibrated``, the default), as
 a user would; ``--camera=oracle`` uses the simulator's true pose instead (for ablations).

@@ -98,8 +98,13 @@ def fit_board_depth(depth: np.ndarray, camera: CameraModel, board: BoardSpec) ->
     for _ in range(3):
         if keep.sum() < DEPTH_MIN_SAMPLES:
             return None
-        A = np.stack([d[keep], np.ones(int(keep.sum()))], 1)
-        (scale, offset), *_ = np.linalg.lstsq(A, d0[keep], rcond=None)
+        x, y = d[keep], d0[keep]  # least squares y = scale x + offset, in closed form
+        xm, ym = float(x.mean()), float(y.mean())
+        sxx = float(np.dot(x - xm, x - xm))
+        if sxx <= 0.0:  # one depth everywhere: no scale to fit
+            return None
+        scale = float(np.dot(x - xm, y - ym)) / sxx
+        offset = ym - scale * xm
         r = scale * d + offset - d0
         mad = float(np.median(np.abs(r[keep])))
         keep = (d > 0) & (np.abs(r) < max(3.0 * 1.4826 * mad, 1.0))
