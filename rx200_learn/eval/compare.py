@@ -46,6 +46,13 @@ def episode_limit(folder: str | Path) -> float | None:
     return json.loads((Path(folder) / "eval_info.json").read_text()).get("config", {}).get("max_episode_seconds")
 
 
+def camera_realism(folder: str | Path) -> bool:
+    """Whether the run used rx200-eval --realism=true (the L515-like imperfect camera; runs from before the flag:
+    false)."""
+    config = json.loads((Path(folder) / "eval_info.json").read_text()).get("config", {})
+    return bool(config.get("realism", False))
+
+
 def _reason(text: str) -> str:
     """A failure reason with its numbers blanked, so that like failures count together."""
     text = text.split(";")[0]
@@ -61,6 +68,10 @@ def compare(folders: list[str | Path]) -> dict:
         if episode_limit(f) != episode_limit(folders[0]):
             raise CompareError(f"{f} ran with --max_episode_seconds={episode_limit(f)}, {folders[0]} with "
                                f"{episode_limit(folders[0])} (None: the task's own limit); compare runs of one limit")
+        if camera_realism(f) != camera_realism(folders[0]):
+            raise CompareError(f"{f} ran with --realism={str(camera_realism(f)).lower()}, {folders[0]} with "
+                               f"--realism={str(camera_realism(folders[0])).lower()} (true: the L515-like imperfect "
+                               f"camera); compare runs of one camera")
         names = [r["label"] for r in runs]
         if label in names:
             label = f"{label} ({Path(f).name})"

@@ -47,6 +47,9 @@ class EvalConfig:
     # the episode time limit (simulated s; default: each task's own, e.g. 60 s for click_to_grab): a shorter one
     # makes a quick check of a policy; results with different limits are not comparable (merge refuses them)
     max_episode_seconds: float | None = None
+    # the sim camera as imperfect as the real L515 (rx200_learn.sim.camera_realism: lens, colour and depth effects);
+    # false: the ideal rendered camera. Runs with and without it are not comparable (merge refuses to mix them)
+    realism: bool = False
 
 
 def _levels(value, where: str) -> list[int]:
@@ -116,13 +119,16 @@ def suite_cells(cfg: EvalConfig) -> list[tuple[str, int]]:
     limit = cfg.max_episode_seconds
     if limit is not None and not (isinstance(limit, (int, float)) and math.isfinite(limit) and limit > 0):
         raise ConfigError(f"--max_episode_seconds must be a number of seconds > 0, got {limit!r}")
+    if not isinstance(cfg.realism, bool):
+        raise ConfigError(f"--realism must be true or false, got {cfg.realism!r}")
     return cells
 
 
 def _run_chunk(task: str, level: int, seeds: list[int], spec: PolicySpec, video_dir: str | None,
                video_seeds: tuple[int, ...], env_state: str = "perceived",
-               max_episode_seconds: float | None = None) -> list[dict]:
-    """Worker: one env and one policy, several seeds of one cell (``max_episode_seconds``: None = the task's)."""
+               max_episode_seconds: float | None = None, realism: bool = False) -> list[dict]:
+    """Worker: one env and one policy, several seeds of one cell (``max_episode_seconds``: None = the task's;
+    ``realism``: the L515-like imperfect camera)."""
     import gymnasium as gym
 
     import rx200_learn  # noqa: F401  (registers the envs)
@@ -131,7 +137,8 @@ def _run_chunk(task: str, level: int, seeds: list[int], spec: PolicySpec, video_
     from rx200_learn.eval.video import VideoWriter
 
     limit = {} if max_episode_seconds is None else {"max_episode_seconds": float(max_episode_seconds)}
-    env = gym.make(env_id(task), level=level, **spec.env_kwargs(env_state), **limit)
+    camera = {"realism": True} if realism else {}
+    env = gym.make(env_id(task), level=level, **spec.env_kwargs(env_state), **limit, **camera)
     out = []
     try:
         make_policy = spec.factory(env)
@@ -192,11 +199,11 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
             for t, lv, ss in jobs:
                 for s in ss:
                     done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds, cfg.env_state,
-                                    cfg.max_episode_seconds))
+                                    cfg.max_episode_seconds, cfg.realism))
         else:
             with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
                 futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state,
-                                    cfg.max_episode_seconds) for t, lv, ss in jobs]
+                                    cfg.max_episode_seconds, cfg.realism) for t, lv, ss in jobs]
                 for f in as_completed(futs):
                     done(f.result())
     finally:
@@ -272,7 +279,7 @@ def write_results(out: Path, result: dict) -> None:
 def merge(folders: list[str], cfg: EvalConfig) -> dict:
     """One result from several finished runs of the same policy on disjoint (task, level, seed) episodes (e.g. cells
     split across processes or machines)."""
-    records, labels, limits, seen = [], set(), set(), set()
+    records, labels, limits, cameras, seen = [], set(), set(), set(), set()
     for f in folders:
         info, eps = Path(f) / "eval_info.json", Path(f) / "episodes.jsonl"
         if not info.is_file() or not eps.is_file():
@@ -280,6 +287,7 @@ def merge(folders: list[str], cfg: EvalConfig) -> dict:
         meta = json.loads(info.read_text())
         labels.add(meta.get("policy"))
         limits.add(meta.get("config", {}).get("max_episode_seconds"))
+        cameras.add(bool(meta.get("config", {}).get("realism", False)))
         for line in eps.read_text().splitlines():
             r = json.loads(line)
             key = (r["task"], r["level"], r["seed"])
@@ -292,7 +300,11 @@ def merge(folders: list[str], cfg: EvalConfig) -> dict:
     if len(limits) != 1:
         raise ConfigError(f"--merge: the folders ran with different --max_episode_seconds "
                           f"{sorted(map(str, limits))} (None: the task's own limit); merge runs of one limit only")
+    if len(cameras) != 1:
+        raise ConfigError("--merge: some folders ran with --realism=true (the L515-like imperfect camera) and some "
+                          "with the ideal camera; merge runs of one camera only")
     cfg.max_episode_seconds = limits.pop()
+    cfg.realism = cameras.pop()
     records.sort(key=lambda r: (r["task"], r["level"], r["seed"]))
     result = summarise(cfg, records, 0.0)
     result["policy"], result["merged_from"] = labels.pop(), list(folders)

@@ -149,6 +149,35 @@ def test_merge_combines_disjoint_runs_and_refuses_overlaps(tmp_path):
     assert compared.returncode == 2 and "--max_episode_seconds" in compared.stderr, compared.stderr
 
 
+def test_realism_is_recorded_and_runs_of_both_cameras_are_not_merged_or_compared(tmp_path):
+    """--realism=true builds the env with the L515-like camera and says so in eval_info's config; merge and
+    rx200-compare refuse a run of the ideal camera beside it."""
+    for name, seed, realism in (("ideal", 3, "false"), ("real", 4, "true")):
+        eval_cli("--policy.type=hold", "--task=click_to_grab", "--episodes=1", f"--seed={seed}",
+                 "--max_episode_seconds=2", f"--realism={realism}", f"--output_dir={tmp_path / name}")
+    configs = [json.loads((tmp_path / n / "eval_info.json").read_text())["config"] for n in ("ideal", "real")]
+    assert [c["realism"] for c in configs] == [False, True]
+    mixed = eval_cli(f"--merge={tmp_path / 'ideal'},{tmp_path / 'real'}", f"--output_dir={tmp_path / 'm'}",
+                     check=False)
+    assert mixed.returncode == 2 and "--realism=true" in mixed.stderr and not (tmp_path / "m").exists()
+    compared = subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_compare",
+                               f"--folders={tmp_path / 'ideal'},{tmp_path / 'real'}",
+                               f"--output_dir={tmp_path / 'cmp'}"], capture_output=True, text=True, cwd=ROOT)
+    assert compared.returncode == 2 and "--realism=true" in compared.stderr, compared.stderr
+    assert not (tmp_path / "cmp").exists()
+
+
+def test_realism_reaches_the_env(monkeypatch):
+    from rx200_learn.eval.run import _run_chunk
+
+    made, make = [], gym.make
+    monkeypatch.setattr(gym, "make", lambda *a, **kw: made.append(make(*a, **kw)) or made[-1])
+    for realism in (False, True):
+        got = _run_chunk("click_to_grab", 1, [0], PolicySpec(type="hold"), None, (), "truth", 0.1, realism)
+        assert len(got) == 1 and got[0]["steps"] == 3
+    assert [e.unwrapped.world.config.realism for e in made] == [False, True]
+
+
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
 def test_a_stop_signal_ends_rx200_eval_as_ctrl_c_does(tmp_path, sig):
     """A service manager's SIGTERM or a closed terminal's SIGHUP: exit 130, no eval_info.json (no partial result
