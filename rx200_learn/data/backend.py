@@ -11,6 +11,8 @@ from rx200_learn.errors import ConfigError
 
 BACKENDS = ("sim", "real")
 REAL_BACKEND = "rx200_learn.hardware.backend:RealArmBackend"
+REAL_REALISM = ("--realism=true simulates the real camera's imperfections; --backend=real records the real camera "
+                "itself: drop --realism (or use --backend=sim)")
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,7 @@ class BackendSpec:
     port: str | None = None  # real arm: the U2D2's serial port (None: the backend's default, $RX200_PORT)
     robot_id: str | None = None  # real arm: LeRobot calibration id (None: $RX200_ROBOT_ID or rx200)
     env_state: str | None = "perceived"  # perceived | truth (sim only; rx200_learn.envs.state_layout) | None (real)
+    realism: bool = False  # sim: the L515-like imperfect camera (rx200_learn.sim.camera_realism); real: refused
 
 
 def make_backend(spec: BackendSpec, clock=None):
@@ -45,8 +48,12 @@ def make_backend(spec: BackendSpec, clock=None):
               "env_state": spec.env_state}
         if spec.max_episode_seconds is not None:
             kw["max_episode_seconds"] = float(spec.max_episode_seconds)
+        if spec.realism:
+            kw["realism"] = True
         return gym.make(env_id(spec.task), **kw)
     if spec.type == "real":
+        if spec.realism:
+            raise ConfigError(REAL_REALISM)
         try:
             from rx200_learn.hardware.backend import RealArmBackend
         except ImportError as exc:

@@ -112,6 +112,18 @@ def check_same_env_state(sources: list[Path]) -> None:
                           f"same --env_state (perceived or truth)")
 
 
+def check_same_camera(sources: list[Path]) -> None:
+    """ConfigError when some datasets were recorded with --realism=true (the L515-like imperfect camera) and some
+    with the ideal one (their episode records' ``realism``; records without it: the ideal camera)."""
+    from rx200_learn.errors import ConfigError
+
+    kinds = {str(src): any(bool(r.get("realism", False)) for r in read_records(src)) for src in sources}
+    if len(set(kinds.values())) > 1:
+        listed = ", ".join(f"{k} ({'realism' if v else 'ideal camera'})" for k, v in kinds.items())
+        raise ConfigError(f"cannot merge datasets recorded with and without the realism camera: {listed}. Record "
+                          f"them with the same --realism")
+
+
 def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped: list[dict] | None = None) -> int:
     """Append the datasets ``parts`` (in the order given) to the dataset at ``root`` (created when absent) and
     delete them; episode records are renumbered in the merged order, dropped-episode records joined. Returns
@@ -127,6 +139,7 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
         return 0
     sources = ([root] if is_dataset(root) else []) + full
     check_same_env_state(sources)
+    check_same_camera(sources)
     work.mkdir(parents=True, exist_ok=True)
     merged = work / f"merged-{uuid.uuid4().hex[:8]}"
     if len(sources) == 1 and sources[0] != root:

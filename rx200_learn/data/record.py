@@ -28,7 +28,7 @@ from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from rx200_learn.data.backend import BACKENDS, BackendSpec, make_backend
+from rx200_learn.data.backend import BACKENDS, REAL_REALISM, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.integrity import check_dataset, read_info
 from rx200_learn.data.merge import compact, merge_into
@@ -70,6 +70,9 @@ class RecordConfig:
     # observation.environment_state: perceived (the object state the camera pipeline sees; the truth is kept under
     # truth.environment_state for analysis) | truth (the simulator's block poses: an ablation)
     env_state: str = "perceived"
+    # sim: the camera as imperfect as the real L515 (rx200_learn.sim.camera_realism); every episode record says
+    # which camera made it, and a dataset holds one kind only (resume and merge refuse the other)
+    realism: bool = False
     obs_height: int = 180  # camera image (pixels); a 4:3 size such as 240x320 is centre-cropped from 16:9
     obs_width: int = 320
     episode_seconds: float | None = None  # time limit per episode (s); default the task's
@@ -164,6 +167,10 @@ def plan(cfg: RecordConfig) -> Plan:
         check_env_state(cfg.env_state)
     except ConfigError as exc:
         raise ConfigError(f"--{exc}") from None
+    if not isinstance(cfg.realism, bool):
+        raise ConfigError(f"--realism must be true or false, got {cfg.realism!r}")
+    if cfg.realism and cfg.backend == "real":
+        raise ConfigError(REAL_REALISM)
     crop = _crop_for(cfg.obs_width, cfg.obs_height)
     _check_encoder(d.vcodec, d.preset)
     if not d.root:
@@ -193,7 +200,7 @@ def plan(cfg: RecordConfig) -> Plan:
             raise ConfigError("--ray_address needs Ray: pip install 'ray>=2.40'") from None
     env_state = cfg.env_state if cfg.backend == "sim" or d.environment_state else None  # real: perceive if recorded
     spec = BackendSpec(cfg.backend, cfg.task, cfg.level, cfg.obs_width, cfg.obs_height, d.fps, d.include_depth,
-                       crop, cfg.episode_seconds, cfg.port, cfg.robot_id, env_state)
+                       crop, cfg.episode_seconds, cfg.port, cfg.robot_id, env_state, cfg.realism)
     sim_state = cfg.backend == "sim" and d.environment_state
     features = dataset_features(cfg.obs_height, cfg.obs_width, _env_state_names(cfg, cfg.env_state) if
                                 d.environment_state else None, _env_state_names(cfg, "truth") if sim_state and
@@ -201,6 +208,8 @@ def plan(cfg: RecordConfig) -> Plan:
     if cfg.resume and is_dataset(root):
         check_dataset(root)  # a damaged dataset is refused before anything is recorded into it
         _check_compatible(root, features, d.fps)
+    if cfg.resume:
+        _check_same_camera(cfg.realism, [root, failures_root, *_shard_dirs(work / "shards")])
     return Plan(root, failures_root, work, features, spec, importlib.metadata.version("rx200-learn"))
 
 
@@ -266,6 +275,22 @@ def _check_compatible(root: Path, features: dict, fps: int) -> None:
                           f"(same task, image size, depth and environment_state needed)")
 
 
+def _shard_dirs(shards: Path) -> list[Path]:
+    return sorted(d for d in shards.iterdir() if d.is_dir()) if shards.is_dir() else []
+
+
+def _check_same_camera(realism: bool, roots: list[Path]) -> None:
+    """ConfigError when a dataset (or a shard an interrupted run left) under ``roots`` holds episodes recorded with
+    the other camera (their records' ``realism``; records without it: the ideal camera)."""
+    for root in roots:
+        recs = read_records(root) + read_records(root, "meta/rx200_dropped.jsonl")
+        if any(bool(r.get("realism", False)) != realism for r in recs):
+            theirs = "with --realism=true (the L515-like imperfect camera)" if not realism else \
+                "with the ideal camera (--realism=false)"
+            raise ConfigError(f"--resume=true: {root} was recorded {theirs}; resume with "
+                              f"--realism={str(not realism).lower()}, or record into another folder")
+
+
 # ---------------------------------------------------------------------------------------------------- jobs
 def _record_of(outcome, cfg: RecordConfig, plan_: Plan, source_name: str, index: int) -> dict:
     return {"seed": outcome.seed, "index": index, "task": cfg.task, "level": cfg.level,
@@ -300,7 +325,9 @@ def run_job(job: Job, queue=None, clock=None) -> list[dict]:
     cache = _datasets_cache(job.work / "hf-datasets-cache")  # metadata loads of staging copies stay in work/
     source = cfg.source.build()
     source.task, source.level = cfg.task, cfg.level
-    backend = source.wrap(make_backend(p.backend, clock))
+    made = make_backend(p.backend, clock)
+    realism = _uses_realism(made)
+    backend = source.wrap(made)
     store = _store(job.root, job.work, cfg, p)
     failures = _store(job.failures_root, job.work, cfg, p, "-failures") if cfg.keep_failures else None
     sim = cfg.backend == "sim"
@@ -314,7 +341,7 @@ def run_job(job: Job, queue=None, clock=None) -> list[dict]:
                 continue
             outcome = run_episode(backend, lambda s=seed, i=index: source.policy(backend, s, i), seed,
                                   cfg.dataset.fps, p.features, store.add_frame, source.settle_steps, post_success)
-            rec = {**_record_of(outcome, cfg, p, source.name, index), **source.episode_info()}
+            rec = {**_record_of(outcome, cfg, p, source.name, index), "realism": realism, **source.episode_info()}
             t = time.perf_counter()
             if outcome.success or not sim:
                 rec = store.commit(rec)
@@ -339,6 +366,12 @@ def run_job(job: Job, queue=None, clock=None) -> list[dict]:
             _close_all(backend.close, store.close, failures.close if failures is not None else None, source.close,
                        cache.close, lock.close)
     return out
+
+
+def _uses_realism(backend) -> bool:
+    """Whether the backend's camera is the sim's realism profile (the real arm: False, its camera is real)."""
+    world = getattr(getattr(backend, "unwrapped", backend), "world", None)
+    return bool(world is not None and world.config.realism)
 
 
 def _close_all(*closers) -> None:

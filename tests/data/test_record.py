@@ -236,6 +236,36 @@ def test_a_recording_keeps_the_truth_beside_the_perceived_state(recorded, record
     np.testing.assert_allclose(env[:, 80:84], tru[:, 80:84], atol=3.0)  # the goal, located through the camera
 
 
+def test_a_realism_recording_says_so_and_refuses_the_other_camera(recorded, tmp_path, capsys):
+    """--realism=true through two workers: every record says the workers' envs had the profile, the recording json
+    too; resuming or merging with the ideal camera is refused before anything changes; the real arm refuses it."""
+    from rx200_learn.data.merge import check_same_camera
+
+    root = tmp_path / "realism"
+    s = record(small_config(root, episodes=2, realism=True, workers=2))
+    assert s["episodes_in_dataset"] == s["kept"] == 2
+    assert [r["realism"] for r in read_records(root)] == [True, True]
+    assert [r["realism"] for r in read_records(recorded[0])] == [False, False]
+    runs = json.loads((root / "meta" / "rx200_recording.json").read_text())["runs"]
+    assert runs[-1]["config"]["realism"] is True
+    before = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    args = ["--task=click_to_grab", "--level=1", "--obs_height=36", "--obs_width=64", "--episodes=3",
+            "--progress=false", f"--dataset.root={root}", "--dataset.repo_id=local/test", "--resume=true"]
+    assert record_main([*args, "--realism=false"]) == 2
+    assert "was recorded with --realism=true" in capsys.readouterr().err
+    assert {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()} == before
+    assert not (tmp_path / "realism.rx200-work").exists()
+    with pytest.raises(ConfigError, match=r"recorded with the ideal camera \(--realism=false\); resume with "
+                                          r"--realism=false"):
+        plan(small_config(recorded[0], resume=True, realism=True))
+    check_same_camera([root, root])
+    with pytest.raises(ConfigError, match=r"with and without the realism camera: .*\(ideal camera\), .*\(realism\)"):
+        check_same_camera([recorded[0], root])
+    with pytest.raises(ConfigError, match="--backend=real records the real camera itself"):
+        plan(small_config(tmp_path / "real", backend="real", realism=True))
+    assert not (tmp_path / "real").exists()
+
+
 def test_workers_fork_only_from_a_process_without_a_gl_display_or_other_threads():
     import subprocess
     import sys
