@@ -61,6 +61,21 @@ def test_builtin_task_config():
     assert cfg.features["environment_state"].shape[0] >= 5 * MAX_BLOCKS
 
 
+def test_realism_reaches_the_gym_kwargs_and_the_env():
+    import gymnasium as gym
+
+    assert RX200EnvConfig(task="click_to_grab").gym_kwargs["realism"] is False
+    cfg = RX200EnvConfig(task="click_to_grab", obs_width=64, obs_height=36, env_state="truth", realism=True)
+    assert cfg.gym_kwargs["realism"] is True
+    env = gym.make(cfg.gym_id, **cfg.gym_kwargs)
+    try:
+        assert env.unwrapped.world.config.realism is True
+    finally:
+        env.close()
+    with pytest.raises(ConfigError, match="env.realism must be true or false"):
+        RX200EnvConfig(task="click_to_grab", realism="maybe")
+
+
 def test_bad_task_is_a_config_error():
     with pytest.raises(ConfigError, match="unknown rx200 task 'nope'"):
         RX200EnvConfig(task="nope")
@@ -99,17 +114,20 @@ from lerobot.configs.eval import EvalPipelineConfig
 @parser.wrap()
 def main(cfg: EvalPipelineConfig):
     e = cfg.env
-    print(type(e).__name__, e.gym_id, e.level, e.fps, e.randomization.lighting, e.gym_kwargs["randomization"].lighting)
+    print(type(e).__name__, e.gym_id, e.level, e.fps, e.randomization.lighting, e.gym_kwargs["randomization"].lighting,
+          e.gym_kwargs["realism"])
 
 assert "rx200_learn.envs.lerobot_config" not in sys.modules
 main()
 """
     args = ["--env.discover_packages_path=rx200_learn.envs", "--env.type=rx200", f"--env.task={REACH}",
-            "--env.level=2", "--env.fps=10", "--env.randomization.lighting=0.2", "--output_dir=unused"]
+            "--env.level=2", "--env.fps=10", "--env.randomization.lighting=0.2", "--env.realism=true",
+            "--output_dir=unused"]
     out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
                          env=stock_tasks_env(), cwd=HERE)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.split()[-6:] == ["RX200EnvConfig", "rx200_learn/TestReach-v0", "2", "10", "0.2", "0.2"]
+    assert out.stdout.split()[-7:] == ["RX200EnvConfig", "rx200_learn/TestReach-v0", "2", "10", "0.2", "0.2",
+                                       "True"]
 
 
 @pytest.mark.slow
