@@ -19,9 +19,11 @@ from rx200_learn.vision.reconstruction import pixel_to_world
 
 
 class Camera(Protocol):
-    """An RGB-D camera: colour (H, W, 3) uint8 and aligned depth (H, W) uint16 mm, at its intrinsics' size."""
+    """An RGB-D camera: colour (H, W, 3) uint8 and aligned depth (H, W) uint16 mm, at its intrinsics' size;
+    ``distortion``: the colour lens's (k1, k2, p1, p2, k3), or None for a rectified stream."""
 
     intrinsics: Intrinsics
+    distortion: np.ndarray | None
 
     def colour(self) -> np.ndarray: ...
 
@@ -33,7 +35,11 @@ class SimCamera:
 
     def __init__(self, world):
         self._world = world
-        self.intrinsics = world.camera.intrinsics
+        self.intrinsics, self.distortion = world.camera.intrinsics, None
+        if world.config.realism:  # a distorted lens: K and distortion from a checkerboard, as the env's perception
+            from rx200_learn.envs.rx200_env import checkerboard_intrinsics
+
+            self.intrinsics, self.distortion = checkerboard_intrinsics(world.realism)
 
     def colour(self) -> np.ndarray:
         return self._world.render_rgb()
@@ -54,7 +60,9 @@ class CameraPerception:
     @property
     def camera(self) -> CameraModel:
         if self.calibration is None:
-            self.calibration = calibrate(self.camera_source.colour(), self.board, self.camera_source.intrinsics)
+            source = self.camera_source
+            self.calibration = calibrate(source.colour(), self.board, source.intrinsics,
+                                         getattr(source, "distortion", None))
         return self.calibration.camera
 
     def look(self) -> tuple[list[Block], np.ndarray]:

@@ -6,6 +6,7 @@ once, by a pool of two processes, and each test checks its own result.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 
@@ -86,3 +87,23 @@ def test_the_expert_can_use_the_oracle_for_ablations():
 def test_wilson_interval():
     lo, hi = wilson_interval(95, 100)
     assert lo == pytest.approx(0.8882, abs=1e-3) and hi == pytest.approx(0.9785, abs=1e-3)
+
+
+def test_the_expert_sees_every_cube_through_the_realism_profiles_lens():
+    """Under the realism profile the expert's camera carries the checkerboard calibration's K and lens distortion
+    (as the env's perceived state does): one look finds every cube of the layout within a few mm."""
+    from scripted_experts.perception import CameraPerception, SimCamera
+
+    env = gym.make(env_id("pick_and_sort"), level=1, render_pixels=False, realism=True)
+    try:
+        env.reset(seed=0)
+        world = env.unwrapped.world
+        camera = SimCamera(world)
+        assert camera.distortion is not None and abs(camera.distortion[0]) > 0.01  # the estimated radial term
+        blocks, _ = CameraPerception(camera, world.board).look()
+        truth = [s.position for s in world.block_states() if s.block.spec.kind == "cube"]
+    finally:
+        env.close()
+    assert len(blocks) == len(truth)
+    for p in truth:  # each true cube has a detection within 6 mm (xy): the grid protocol's worst is 4.5 mm
+        assert min(math.hypot(b.position[0] - p[0], b.position[1] - p[1]) for b in blocks) < 6.0

@@ -103,6 +103,8 @@ class RX200L515(_base.RealSenseCamera):
 class L515Source:
     """The L515 as the expert's Camera: full-size colour and the aligned depth (mm) of the same frame pair."""
 
+    distortion = None  # the colour stream as the device delivers it, rectified
+
     def __init__(self, camera: RX200L515):
         self.camera = camera
         self._depth: np.ndarray | None = None
