@@ -14,8 +14,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("rx200_learn", "scripted_experts")
 LAYERS: list[tuple[str, ...]] = [
-    ("rx200_learn.errors", "rx200_learn.configio", "rx200_learn.schema", "rx200_learn.stops", "rx200_learn.kinematics",
-     "rx200_learn.vision"),
+    ("rx200_learn.errors", "rx200_learn.configio", "rx200_learn.schema", "rx200_learn.stops", "rx200_learn.cpu",
+     "rx200_learn.kinematics", "rx200_learn.vision"),
     ("rx200_learn.sim",),
     ("rx200_learn.tasks",),
     ("rx200_learn.envs",),

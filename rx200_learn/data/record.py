@@ -28,6 +28,7 @@ from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from rx200_learn.cpu import share_cpu
 from rx200_learn.data.backend import BACKENDS, REAL_REALISM, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.integrity import check_dataset, read_info
@@ -525,7 +526,7 @@ def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[d
     sink = _Callback(bar, records)
     with ctx.Manager() as manager:
         queue = manager.Queue()
-        pool = ProcessPoolExecutor(cfg.workers, mp_context=ctx)
+        pool = ProcessPoolExecutor(cfg.workers, mp_context=ctx, initializer=share_cpu, initargs=(cfg.workers,))
         try:
             futures = [pool.submit(run_job, job, queue) for job in jobs]
             pending = set(futures)

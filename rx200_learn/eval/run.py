@@ -23,6 +23,7 @@ import yaml
 from tqdm import tqdm
 
 from rx200_learn.configio import yaml_problem
+from rx200_learn.cpu import share_cpu
 from rx200_learn.errors import ConfigError
 from rx200_learn.eval.metrics import wilson_interval
 from rx200_learn.policies.factory import PolicySpec
@@ -201,7 +202,8 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
                     done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds, cfg.env_state,
                                     cfg.max_episode_seconds, cfg.realism))
         else:
-            with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
+            with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=share_cpu,
+                                     initargs=(cfg.workers,)) as pool:
                 futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state,
                                     cfg.max_episode_seconds, cfg.realism) for t, lv, ss in jobs]
                 for f in as_completed(futs):

@@ -1,0 +1,20 @@
+"""The CPU shared by the platform's parallel worker processes (rx200-eval and rx200-record ``--workers``)."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+
+def share_cpu(workers: int) -> int:
+    """Give this worker process, one of ``workers`` running at once, its share of the cores for torch's intra-op
+    threads: max(1, cores // workers), returned. Torch's default, every core in every worker, oversubscribes the CPU:
+    OpenMP's threads spin waiting on one another, and a state ACT's step took 340 ms instead of 6 ms in each of two
+    evaluation workers on 2 cores beside another job. An ``OMP_NUM_THREADS`` the user set is kept."""
+    if "OMP_NUM_THREADS" in os.environ:
+        return int(os.environ["OMP_NUM_THREADS"])
+    threads = max(1, (os.cpu_count() or 1) // max(1, int(workers)))
+    os.environ["OMP_NUM_THREADS"] = str(threads)  # torch imported later in this process reads it
+    if "torch" in sys.modules:  # already imported (a forked worker): set it directly
+        sys.modules["torch"].set_num_threads(threads)
+    return threads
