@@ -1,9 +1,16 @@
 """Test-wide settings: offline, headless, no state written outside tmp dirs."""
 
 import os
+import signal
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+# A suite started in the background by a non-interactive shell (`make test &`) inherits SIGINT ignored, so Python
+# never turns it into KeyboardInterrupt, here or in the commands the tests start: the stop tests' Ctrl-C would do
+# nothing. Ctrl-C means what it means at a terminal (children then start with the default action).
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import pytest  # noqa: E402
 
