@@ -16,6 +16,7 @@ from pathlib import Path
 
 from rx200_learn.errors import RX200Error
 from rx200_learn.eval.metrics import paired, wilson_interval
+from rx200_learn.eval.run import run_conditions
 
 
 @dataclass
@@ -41,18 +42,6 @@ def load_result(folder: str | Path) -> tuple[str, list[dict]]:
     return label, [json.loads(line) for line in eps.read_text().splitlines() if line.strip()]
 
 
-def episode_limit(folder: str | Path) -> float | None:
-    """The run's rx200-eval --max_episode_seconds (None: each task's own limit)."""
-    return json.loads((Path(folder) / "eval_info.json").read_text()).get("config", {}).get("max_episode_seconds")
-
-
-def camera_realism(folder: str | Path) -> bool:
-    """Whether the run used rx200-eval --realism=true (the L515-like imperfect camera; runs from before the flag:
-    false)."""
-    config = json.loads((Path(folder) / "eval_info.json").read_text()).get("config", {})
-    return bool(config.get("realism", False))
-
-
 def _reason(text: str) -> str:
     """A failure reason with its numbers blanked, so that like failures count together."""
     text = text.split(";")[0]
@@ -62,15 +51,17 @@ def _reason(text: str) -> str:
 def compare(folders: list[str | Path]) -> dict:
     if len(folders) < 1:
         raise CompareError("give at least one rx200-eval output folder (--folders=A,B)")
-    runs = []
+    runs, first = [], None
     for f in folders:
         label, eps = load_result(f)
-        if episode_limit(f) != episode_limit(folders[0]):
-            raise CompareError(f"{f} ran with --max_episode_seconds={episode_limit(f)}, {folders[0]} with "
-                               f"{episode_limit(folders[0])} (None: the task's own limit); compare runs of one limit")
-        if camera_realism(f) != camera_realism(folders[0]):
-            raise CompareError(f"{f} ran with --realism={str(camera_realism(f)).lower()}, {folders[0]} with "
-                               f"--realism={str(camera_realism(folders[0])).lower()} (true: the L515-like imperfect "
+        cond = run_conditions(json.loads((Path(f) / "eval_info.json").read_text()))
+        first = first or cond
+        if cond["max_episode_seconds"] != first["max_episode_seconds"]:
+            raise CompareError(f"{f} ran with --max_episode_seconds={cond['max_episode_seconds']}, {folders[0]} with "
+                               f"{first['max_episode_seconds']} (None: the task's limit); compare runs of one limit")
+        if cond["realism"] != first["realism"]:
+            raise CompareError(f"{f} ran with --realism={str(cond['realism']).lower()}, {folders[0]} with "
+                               f"--realism={str(first['realism']).lower()} (true: the L515-like imperfect "
                                f"camera); compare runs of one camera")
         names = [r["label"] for r in runs]
         if label in names:

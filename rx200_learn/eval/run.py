@@ -278,18 +278,24 @@ def write_results(out: Path, result: dict) -> None:
     (out / "eval_table.md").write_text(table(result) + "\n")
 
 
+def run_conditions(info: dict) -> dict:
+    """What must agree for two rx200-eval runs (their eval_info.json) to be combined or compared: the episode limit
+    (None: each task's own) and the camera (realism; runs from before these flags: None and False)."""
+    config = info.get("config", {})
+    return {"max_episode_seconds": config.get("max_episode_seconds"), "realism": bool(config.get("realism", False))}
+
+
 def merge(folders: list[str], cfg: EvalConfig) -> dict:
     """One result from several finished runs of the same policy on disjoint (task, level, seed) episodes (e.g. cells
     split across processes or machines)."""
-    records, labels, limits, cameras, seen = [], set(), set(), set(), set()
+    records, labels, conditions, seen = [], set(), [], set()
     for f in folders:
         info, eps = Path(f) / "eval_info.json", Path(f) / "episodes.jsonl"
         if not info.is_file() or not eps.is_file():
             raise ConfigError(f"--merge: {f} is not a finished rx200-eval run (no eval_info.json / episodes.jsonl)")
         meta = json.loads(info.read_text())
         labels.add(meta.get("policy"))
-        limits.add(meta.get("config", {}).get("max_episode_seconds"))
-        cameras.add(bool(meta.get("config", {}).get("realism", False)))
+        conditions.append(run_conditions(meta))
         for line in eps.read_text().splitlines():
             r = json.loads(line)
             key = (r["task"], r["level"], r["seed"])
@@ -299,14 +305,14 @@ def merge(folders: list[str], cfg: EvalConfig) -> dict:
             records.append(r)
     if len(labels) != 1:
         raise ConfigError(f"--merge: the folders hold different policies {sorted(map(str, labels))}")
+    limits = {c["max_episode_seconds"] for c in conditions}
     if len(limits) != 1:
         raise ConfigError(f"--merge: the folders ran with different --max_episode_seconds "
                           f"{sorted(map(str, limits))} (None: the task's own limit); merge runs of one limit only")
-    if len(cameras) != 1:
+    if len({c["realism"] for c in conditions}) != 1:
         raise ConfigError("--merge: some folders ran with --realism=true (the L515-like imperfect camera) and some "
                           "with the ideal camera; merge runs of one camera only")
-    cfg.max_episode_seconds = limits.pop()
-    cfg.realism = cameras.pop()
+    cfg.max_episode_seconds, cfg.realism = conditions[0]["max_episode_seconds"], conditions[0]["realism"]
     records.sort(key=lambda r: (r["task"], r["level"], r["seed"]))
     result = summarise(cfg, records, 0.0)
     result["policy"], result["merged_from"] = labels.pop(), list(folders)
