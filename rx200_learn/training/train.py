@@ -185,6 +185,8 @@ def cosine_flags(peak_lr: str, steps: str | None) -> dict[str, str]:
 def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     """(the command to run, the merged flags); ConfigError for anything that would fail later."""
     cli = _parse(argv)
+    if cli.get("resume") == "true" and "config_path" in cli:
+        return _resume_command(cli)
     own = {k: cli.pop(k) for k in OWN if k in cli}
     preset = own.get("preset")
     if preset is None and "policy.type" in cli:
@@ -253,6 +255,38 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     if own.get("print_command", "false") == "true":
         flags["print_command"] = "true"
     return cmd, flags
+
+
+def _resume_command(cli: dict[str, str]) -> tuple[list[str], dict[str, str]]:
+    """``--resume=true --config_path=OUT/checkpoints/last/pretrained_model/train_config.json``: lerobot-train goes on
+    from the run's last checkpoint with the run's own configuration (its dataset, its training view, its output
+    folder); other flags would change the run midway, so they are refused."""
+    import json
+
+    extra = sorted(set(cli) - {"resume", "config_path", "print_command"})
+    if extra:
+        raise ConfigError(f"--resume=true --config_path=... goes on with the saved run's own settings; drop "
+                          f"{', '.join('--' + k for k in extra)}")
+    path = Path(cli["config_path"])
+    try:
+        saved = json.loads(path.read_text())
+        root, out = saved["dataset"]["root"], saved["output_dir"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"--config_path={path}: not a lerobot-train checkpoint's train_config.json ({exc}); it is "
+                          f"OUT/checkpoints/last/pretrained_model/train_config.json of the run to go on with") from None
+    if not root or not (Path(root) / "meta" / "info.json").is_file():
+        raise ConfigError(f"--config_path={path}: the run's dataset {root!r} is gone (no meta/info.json); record it "
+                          f"again or start a new run")
+    if not (Path(out) / "checkpoints" / "last").exists():
+        raise ConfigError(f"--config_path={path}: the run's output folder {out!r} has no checkpoints/last to go on "
+                          f"from")
+    # a training view (no videos, its frames in memory) trains with the in-memory frame table as it did at the start
+    trainer = "rx200_learn.training.memory" if str(root).endswith(".lowdim_dataset") else \
+        "lerobot.scripts.lerobot_train"
+    flags = {"dataset.root": str(root), "output_dir": str(out), "resume": "true", "config_path": str(path)}
+    if cli.get("print_command") == "true":
+        flags["print_command"] = "true"
+    return [sys.executable, "-m", trainer, f"--config_path={path}", "--resume=true"], flags
 
 
 def _check_ints(flags: dict[str, str]) -> None:

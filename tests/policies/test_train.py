@@ -346,3 +346,30 @@ def test_env_state_truth_trains_on_the_truth_a_perceived_recording_keeps(tmp_pat
     with pytest.raises(ConfigError, match="needs truth.environment_state"):
         build_command([f"--dataset.root={ROOT / 'datasets' / 'rx200_sample'}", "--preset=act_state_cpu",
                        f"--output_dir={out}", "--print_command=true", "--inputs=state", "--env_state=truth"])
+
+
+def test_resume_goes_on_with_the_saved_runs_own_settings(tmp_path):
+    """`--resume=true --config_path=...` (what an interrupted run prints) needs no other flag: the dataset, the
+    training view and the output folder come from the run's train_config.json."""
+    import json
+
+    root = fake_dataset(tmp_path)
+    view = tmp_path / "out.lowdim_dataset"
+    view.mkdir()
+    (view / "meta").mkdir()
+    (view / "meta" / "info.json").write_text((root / "meta" / "info.json").read_text())
+    out = tmp_path / "out"
+    (out / "checkpoints" / "000002" / "pretrained_model").mkdir(parents=True)
+    (out / "checkpoints" / "last").symlink_to("000002")
+    config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    config.write_text(json.dumps({"dataset": {"root": str(view)}, "output_dir": str(out)}))
+    cmd, flags = build_command(["--resume=true", f"--config_path={config}"])
+    assert cmd[1:] == ["-m", "rx200_learn.training.memory", f"--config_path={config}", "--resume=true"]
+    assert flags["output_dir"] == str(out) and flags["dataset.root"] == str(view)
+    with pytest.raises(ConfigError, match="drop --steps"):
+        build_command(["--resume=true", f"--config_path={config}", "--steps=5"])
+    with pytest.raises(ConfigError, match="not a lerobot-train checkpoint"):
+        build_command(["--resume=true", f"--config_path={tmp_path / 'nope.json'}"])
+    config.write_text(json.dumps({"dataset": {"root": str(tmp_path / "gone")}, "output_dir": str(out)}))
+    with pytest.raises(ConfigError, match="dataset .* is gone"):
+        build_command(["--resume=true", f"--config_path={config}"])
