@@ -17,22 +17,28 @@ How a frame is made (``SimWorld`` with ``SimConfig(realism=True)``):
    time-of-flight noise growing with range and with darker surfaces, flying pixels and holes at depth edges, holes
    on dark and on saturated (specular) pixels, random dropouts, range limits.
 
-Not modelled yet: motion blur during arm motion, and the extrinsic calibration's own error (tag print scale, a
-tilted board).
+4. Motion blur (``motion_blur``): the moving layer of the render (the arm and the blocks) smeared along the tool
+   point's image motion over the colour exposure. One motion for the whole layer (the tool's, the fastest point of
+   the arm), so links nearer the base are blurred a little more than they would be; the depth is left sharp.
+
+The setup (``SetupDraw``, one draw per simulated world from ``setup_seed``): what the extrinsic calibration cannot
+see. The tags are rendered at their printed size and taped-down positions (the calibration still assumes the
+nominal ones), and the arm's base is tilted against the board's plane (the world frame the calibration finds).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import cv2
 import numpy as np
 
+from rx200_learn.vision.board import TagLayout
 from rx200_learn.vision.camera import Intrinsics, apply_distortion, undistort_normalised
 
-__all__ = ["EpisodeDraw", "LensMaps", "RealismProfile", "apply_distortion", "degrade_colour", "degrade_depth",
-           "lens_maps", "undistort_normalised"]
+__all__ = ["EpisodeDraw", "LensMaps", "RealismProfile", "SetupDraw", "apply_distortion", "degrade_colour",
+           "degrade_depth", "lens_maps", "motion_blur", "undistort_normalised"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +96,17 @@ class RealismProfile:
     # --- depth-to-colour alignment [DS]: the depth is reprojected onto the colour camera with the factory
     # depth-colour extrinsics, whose error leaves the aligned depth a fraction of a pixel off.
     depth_offset_px: tuple[float, float] = (0.35, -0.25)  # (x, y) px at 1280x720
+    # --- colour: motion blur [ISP]. The sensor integrates light over its exposure; under indoor lab light the auto
+    # exposure runs at about 10 ms (a multiple of the mains flicker period), so a tool moving at 0.3 m/s smears 3 mm
+    # (2-3 px at 1280x720 from 1 m).
+    exposure_ms: float = 10.0  # colour exposure time; 0: no motion blur
+    # --- the setup [PAPER]: the extrinsic calibration's own error. The tags come off an office printer a fraction
+    # of a percent off scale (one printer, one scale for all) and are taped down by hand; the arm's base plate does
+    # not sit exactly in the board's plane. One draw per simulated world: a lab's setup stays between episodes.
+    tag_scale_sigma: float = 0.004  # 1-sigma relative print-scale error of the tags (0.4 %: 0.16 mm on 40 mm)
+    tag_placement_mm: float = 0.5  # 1-sigma per axis of each tag centre's offset from its nominal position, mm
+    base_tilt_deg: float = 0.2  # 1-sigma per horizontal axis of the arm base's tilt against the board, deg
+    setup_seed: int = 0  # seeds the setup's draw (another seed: another lab)
 
     def __post_init__(self):
         for f in fields(self):
@@ -98,7 +115,8 @@ class RealismProfile:
             if not all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in vals):
                 raise ValueError(f"RealismProfile.{f.name} must be finite numbers, got {v!r}")
         for name in ("exposure_sigma", "exposure_jitter", "white_balance_sigma", "read_noise_dn", "shot_noise_gain",
-                     "depth_noise_at_1m", "depth_dark_noise", "edge_jump_mm", "min_range_mm"):
+                     "depth_noise_at_1m", "depth_dark_noise", "edge_jump_mm", "min_range_mm", "exposure_ms",
+                     "tag_scale_sigma", "tag_placement_mm", "base_tilt_deg"):
             if getattr(self, name) < 0:
                 raise ValueError(f"RealismProfile.{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("vignetting", "flying_pixel_rate", "edge_hole_rate", "dark_hole_rate", "specular_hole_rate",
@@ -113,6 +131,10 @@ class RealismProfile:
             raise ValueError("RealismProfile.max_range_mm must exceed min_range_mm")
         if len(self.depth_offset_px) != 2:
             raise ValueError(f"RealismProfile.depth_offset_px must be (x, y) px, got {self.depth_offset_px!r}")
+        if not isinstance(self.setup_seed, int) or self.setup_seed < 0:
+            raise ValueError(f"RealismProfile.setup_seed must be an int >= 0, got {self.setup_seed!r}")
+        if self.tag_scale_sigma >= 0.1:
+            raise ValueError(f"RealismProfile.tag_scale_sigma must be below 0.1, got {self.tag_scale_sigma}")
         if abs(self.depth_scale_error) >= 0.5:
             raise ValueError(f"RealismProfile.depth_scale_error must be within +-0.5, got {self.depth_scale_error}")
 
@@ -126,6 +148,43 @@ class RealismProfile:
         exposure = math.exp(float(rng.normal(0.0, self.exposure_sigma)))
         wb = 1.0 + rng.normal(0.0, self.white_balance_sigma, 3)
         return EpisodeDraw(exposure, tuple(float(g) for g in np.clip(wb, 0.5, 1.5)))
+
+
+    def draw_setup(self, n_tags: int) -> SetupDraw:
+        """The setup's errors for ``n_tags`` tags, from ``setup_seed`` (the same for every world of a profile)."""
+        rng = np.random.default_rng(self.setup_seed)
+        scale = 1.0 + float(rng.normal(0.0, self.tag_scale_sigma))
+        offsets = rng.normal(0.0, self.tag_placement_mm, (n_tags, 2))
+        tilt = rng.normal(0.0, math.radians(self.base_tilt_deg), 2)
+        return SetupDraw(scale, tuple((float(x), float(y)) for x, y in offsets),
+                         (float(tilt[0]), float(tilt[1]), 0.0))
+
+
+@dataclass(frozen=True)
+class SetupDraw:
+    """The physical setup's errors: the printed tags' scale, each tag centre's offset (x, y) mm from its nominal
+    position (in the layout's tag order), and the arm base's tilt against the board as a rotation vector (rad,
+    about the board's x and y axes)."""
+
+    tag_scale: float = 1.0
+    tag_offsets: tuple[tuple[float, float], ...] = ()
+    base_tilt: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def printed_tags(self, tags: TagLayout) -> TagLayout:
+        """The tags as they lie on the board: scaled by the print and moved by the taping."""
+        if len(self.tag_offsets) != len(tags.positions):
+            raise ValueError(f"SetupDraw has {len(self.tag_offsets)} tag offsets for {len(tags.positions)} tags")
+        moved = tuple((x + dx, y + dy) for (x, y), (dx, dy) in zip(tags.positions, self.tag_offsets, strict=True))
+        return replace(tags, size=tags.size * self.tag_scale, positions=moved)
+
+    def base_quaternion(self) -> np.ndarray:
+        """The arm base's orientation in the board's frame, MuJoCo's (w, x, y, z)."""
+        v = np.asarray(self.base_tilt, float)
+        angle = float(np.linalg.norm(v))
+        if angle == 0.0:
+            return np.array([1.0, 0.0, 0.0, 0.0])
+        axis = v / angle
+        return np.array([math.cos(angle / 2), *(math.sin(angle / 2) * axis)])
 
 
 @dataclass(frozen=True)
@@ -208,6 +267,24 @@ def warp_depth(z_mm: np.ndarray, maps: LensMaps, edge_jump_mm: float = 8.0) -> n
 
 
 # ---------------------------------------------------------------------------------------------------- colour
+
+def motion_blur(rgb: np.ndarray, moving: np.ndarray, shift_px) -> np.ndarray:
+    """The (H, W, 3) uint8 frame exposed while its moving layer (``moving``: (H, W) bool, the arm and the blocks)
+    moved by ``shift_px`` (dx, dy) px up to now: each pixel within reach of the layer is the mean of the frame
+    along the shift (where the layer was over the exposure), the others are left as they are."""
+    dx, dy = (float(v) for v in shift_px)
+    length = math.hypot(dx, dy)
+    if length < 0.5 or not moving.any():
+        return rgb
+    n = math.ceil(length)
+    kernel = np.zeros((2 * n + 1, 2 * n + 1), np.float32)
+    for t in np.linspace(0.0, 1.0, 4 * n + 1):  # out(x) = mean over the exposure of now(x + t * shift)
+        kernel[round(n + t * dy), round(n + t * dx)] += 1.0
+    kernel /= kernel.sum()
+    reach = cv2.filter2D(moving.astype(np.float32), -1, kernel, borderType=cv2.BORDER_CONSTANT) > 0
+    blurred = cv2.filter2D(rgb, -1, kernel, borderType=cv2.BORDER_REPLICATE)
+    return np.where(reach[..., None], blurred, rgb)
+
 
 def degrade_colour(rgb: np.ndarray, profile: RealismProfile, episode: EpisodeDraw, rng: np.random.Generator,
                    radius2: np.ndarray | None = None) -> np.ndarray:

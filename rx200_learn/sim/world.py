@@ -11,7 +11,7 @@ import atexit
 import math
 import weakref
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import mujoco
@@ -20,7 +20,7 @@ import numpy as np
 from rx200_learn.kinematics.model import RobotModel, default_model
 from rx200_learn.schema import CAMERA
 from rx200_learn.sim import camera_realism, mjcf
-from rx200_learn.sim.camera_realism import EpisodeDraw, RealismProfile
+from rx200_learn.sim.camera_realism import EpisodeDraw, RealismProfile, SetupDraw
 from rx200_learn.sim.layout import Layout, PlacedBlock
 from rx200_learn.sim.params import (
     BlockCatalog,
@@ -33,7 +33,7 @@ from rx200_learn.sim.params import (
 )
 from rx200_learn.sim.textures import board_texture
 from rx200_learn.vision.board import BoardSpec, load_board
-from rx200_learn.vision.camera import CameraModel, Intrinsics, load_camera
+from rx200_learn.vision.camera import NO_DISTORTION, CameraModel, Intrinsics, load_camera
 
 _LIVE_WORLDS: weakref.WeakSet = weakref.WeakSet()
 PARKED_GROUP = 5  # geom group of the parked pool bodies, which MuJoCo's default visual options do not draw
@@ -124,7 +124,12 @@ class SimWorld:
         self.observation_intrinsics()  # fail early on a bad aspect
         c = self.config
         self.pool = mjcf.default_pool(c.pool_large, c.pool_small, c.pool_each_distractor)
-        texture = board_texture(self.board, c.board_px_per_mm)
+        # with realism the tags are drawn as printed and taped down (the setup's draw); self.board, what vision
+        # calibrates with, keeps the nominal layout
+        self.setup = self.realism.draw_setup(len(self.board.tags.ids)) if c.realism else SetupDraw(
+            tag_offsets=tuple((0.0, 0.0) for _ in self.board.tags.ids))
+        drawn = replace(self.board, tags=self.setup.printed_tags(self.board.tags)) if c.realism else self.board
+        texture = board_texture(drawn, c.board_px_per_mm)
         ok, png = cv2.imencode(".png", cv2.cvtColor(texture, cv2.COLOR_RGB2BGR))
         assets = {"rx200.xml": mjcf.robot_xml(self.robot, self.params).encode(), "board.png": png.tobytes()}
         xml = mjcf.scene_xml(self.board, self.camera, self.params, self.catalog, self.pool,
@@ -138,6 +143,8 @@ class SimWorld:
         self._arm_act = np.array([m.actuator(n).id for n in self.robot.joint_names])
         self._grip_act = m.actuator("gripper").id
         self._tool_site = m.site("tool").id
+        if c.realism:  # the arm's base tilted against the board's plane (the world frame)
+            m.body_quat[m.body("base_link").id] = self.setup.base_quaternion()
         self._cam_id = m.camera(CAMERA).id
         self._cam_pos0 = m.cam_pos[self._cam_id].copy()
         self._cam_quat0 = m.cam_quat[self._cam_id].copy()
@@ -507,7 +514,9 @@ class SimWorld:
         then depth, from ``rng``). ``noise=False``: the depth warped and misaligned but not degraded."""
         maps = camera_realism.lens_maps(k, self.realism)
         with self._camera_as(maps.render):
-            rgb, raw = self._render_composited(k.width, k.height)
+            rgb, raw, moving = self._render_layers(k.width, k.height)
+        if colour and moving is not None and self.realism.exposure_ms > 0:
+            rgb = camera_realism.motion_blur(rgb, moving, self._tool_image_motion(maps.render))
         clean = camera_realism.warp_colour(rgb, maps)
         out_rgb = out_depth = None
         if colour:
@@ -521,15 +530,30 @@ class SimWorld:
                 out_depth = depth_to_uint16(z, self.depth_model, None)
         return out_rgb, out_depth
 
+    def _tool_image_motion(self, k: Intrinsics) -> tuple[float, float]:
+        """(dx, dy) px: how far the tool point moved in a pinhole ``k`` image of the overhead camera over the
+        realism profile's colour exposure, up to now (from its linear velocity)."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._tool_site, vel, 0)
+        now = self.data.site_xpos[self._tool_site] * 1000.0  # mm
+        before = now - vel[3:] * self.realism.exposure_ms  # m/s x ms = mm
+        cam = replace(self._camera_now, intrinsics=k, distortion=NO_DISTORTION)
+        uv, _ = cam.project(np.stack([before, now]))
+        return float(uv[1, 0] - uv[0, 0]), float(uv[1, 1] - uv[0, 1])
+
     def _render_composited(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        return self._render_layers(width, height)[:2]
+
+    def _render_layers(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The overhead camera's colour (H, W, 3) uint8 and raw depth buffer (H, W) float32 (reversed z: larger is
         nearer), made as the moving geoms (arm, blocks) over the static table and board rendered once per episode
         and size. The same pixels as one render of everything (no shadows and no multisampling, so each pixel is
         its nearest geom's colour): the table and the board cover the image and cost half of a render in software
-        OpenGL. With shadows or multisampling on, or before the first reset, it is one render."""
+        OpenGL. The third value is the moving geoms' pixels (H, W) bool. With shadows or multisampling on, or before
+        the first reset, it is one render and the moving pixels are not known (None)."""
         c = self.config
         if c.shadows or c.multisample or self._backgrounds is None:
-            return self._render_pass(width, height, None)
+            return (*self._render_pass(width, height, None), None)
         m, i = self.model, self._cam_id
         key = (width, height, *m.cam_resolution[i], *m.cam_intrinsic[i])
         background = self._backgrounds.get(key)
@@ -537,7 +561,7 @@ class SimWorld:
             background = self._backgrounds[key] = self._render_pass(width, height, self._static_only)
         rgb, raw = self._render_pass(width, height, self._moving_only)
         nearer = raw > background[1]
-        return np.where(nearer[..., None], rgb, background[0]), np.where(nearer, raw, background[1])
+        return np.where(nearer[..., None], rgb, background[0]), np.where(nearer, raw, background[1]), nearer
 
     def _render_pass(self, width: int, height: int, option: mujoco.MjvOption | None
                      ) -> tuple[np.ndarray, np.ndarray]:

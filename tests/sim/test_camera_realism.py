@@ -11,12 +11,15 @@ from rx200_learn.sim import BlockSpec, Layout, PlacedBlock, SimConfig, SimWorld
 from rx200_learn.sim.camera_realism import (
     EpisodeDraw,
     RealismProfile,
+    SetupDraw,
     degrade_colour,
     degrade_depth,
     lens_maps,
+    motion_blur,
     warp_colour,
     warp_depth,
 )
+from rx200_learn.vision.board import load_board
 from rx200_learn.vision.calibration import calibrate_intrinsics
 from rx200_learn.vision.camera import CameraModel, Intrinsics, apply_distortion, load_camera
 
@@ -207,9 +210,50 @@ def test_distortion_round_trips_through_the_calibration():
     assert abs(ic.distortion[0] - p.k1) < 0.01
 
 
+def test_motion_blur_smears_the_moving_layer_along_its_motion_only():
+    img = np.zeros((60, 80, 3), np.uint8)
+    img[20:40, 30:40] = 255  # a bright link, 10 px wide
+    img[5:8, 5:8] = 200  # a static mark on the board
+    moving = np.zeros((60, 80), bool)
+    moving[20:40, 30:40] = True
+    out = motion_blur(img, moving, (6.0, 0.0))  # moved 6 px to the right during the exposure
+    assert np.array_equal(out[5:8, 5:8], img[5:8, 5:8])  # out of the layer's reach: untouched
+    row = out[30, :, 0].astype(int)
+    assert row[24:30].min() > 0 and row[24] < row[29]  # a trail where the link was, fading to where it began
+    assert row[41] == 0 and row[33] == 255 and row[38] < 255  # nothing ahead; covered all along: kept
+    assert abs(int(out[30].astype(int).sum()) - int(img[30].astype(int).sum())) < 3 * 255 * 0.05  # light kept
+    assert np.array_equal(motion_blur(img, moving, (0.2, 0.1)), img)  # still: no blur
+    assert np.array_equal(motion_blur(img, np.zeros_like(moving), (6.0, 0.0)), img)
+
+
+def test_the_setup_draw_moves_the_printed_tags_and_tilts_the_arm_base():
+    from rx200_learn.kinematics.fk import forward
+
+    p = RealismProfile()
+    a, b = p.draw_setup(4), p.draw_setup(4)
+    assert a == b and a != RealismProfile(setup_seed=1).draw_setup(4)  # one lab per seed
+    board = load_board()
+    printed = a.printed_tags(board.tags)
+    assert printed.size == pytest.approx(board.tags.size * a.tag_scale) and printed.size != board.tags.size
+    gaps = np.linalg.norm(np.subtract(printed.positions, board.tags.positions), axis=1)
+    assert 0 < gaps.max() < 5 * p.tag_placement_mm
+    assert 0 < np.degrees(np.linalg.norm(a.base_tilt)) < 5 * p.base_tilt_deg
+    assert RealismProfile(tag_scale_sigma=0, tag_placement_mm=0, base_tilt_deg=0).draw_setup(4) == SetupDraw(
+        1.0, ((0.0, 0.0),) * 4, (0.0, 0.0, 0.0))
+    # in the world: the tool is where the nominal kinematics put it, turned by the base's tilt
+    with SimWorld(SimConfig(realism=True)) as w:
+        w.reset(_layout(), seed=0)
+        tool = w.tool_pose()[:3, 3]
+        nominal = forward(w.joint_positions(), w.robot)[:3, 3]
+        angle = np.linalg.norm(a.base_tilt)
+        assert 0.2 * angle * np.linalg.norm(nominal) < np.linalg.norm(tool - nominal) < 2 * angle * np.linalg.norm(
+            nominal) + 0.1
+
+
 def test_bad_profile_values_are_refused():
     for kw in ({"vignetting": 1.5}, {"jpeg_quality": 0}, {"read_noise_dn": -1.0}, {"k1": float("nan")},
-               {"flying_pixel_rate": 0.8, "edge_hole_rate": 0.5}, {"depth_offset_px": (0.1,)}):
+               {"flying_pixel_rate": 0.8, "edge_hole_rate": 0.5}, {"depth_offset_px": (0.1,)},
+               {"exposure_ms": -1.0}, {"base_tilt_deg": -0.1}, {"setup_seed": -1}, {"tag_scale_sigma": 0.5}):
         with pytest.raises(ValueError, match="RealismProfile"):
             RealismProfile(**kw)
     with pytest.raises(ValueError, match="realism"):
