@@ -1,15 +1,18 @@
-"""The expert's task x level grid as a Markdown table (benchmarks/results/expert), from rx200-eval outputs (camera
-and oracle runs).
+"""The expert's task x level grid as a Markdown table (benchmarks/results/expert), from rx200-eval outputs (camera,
+realism-profile camera and oracle runs).
 
     rx200-eval --policy.type=expert --task=all --level=all --episodes=30 --seed=0 --workers=2 \\
         --output_dir=outputs/eval_grid_camera
     rx200-eval --policy.type=expert --policy.oracle=true --task=all --level=all --episodes=10 --seed=0 \\
         --workers=2 --output_dir=outputs/eval_grid_oracle
+    rx200-eval --policy.type=expert --realism=true --task=all --level=all --episodes=10 --seed=0 --workers=2 \\
+        --output_dir=outputs/eval_grid_realism
     python benchmarks/expert_grid.py --camera=outputs/eval_grid_camera --oracle=outputs/eval_grid_oracle \\
-        --output=outputs/benchmarks/expert_grid.json
+        --realism=outputs/eval_grid_realism --output=outputs/benchmarks/expert_grid.json
 
-Prints a Markdown table (success % with Wilson 95 % interval per cell, camera and oracle, mean / max simulated
-episode time against the task's limit) and writes the same numbers as JSON.
+Prints a Markdown table (success % with Wilson 95 % interval per cell: the ideal camera, the realism profile's camera
+and the oracle; mean / max simulated episode time of the camera run against the task's limit) and writes the same
+numbers as JSON.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rx200_learn.errors import ConfigError, fail, parse_config
+from rx200_learn.eval.run import run_conditions
 
 PROG = "benchmarks/expert_grid.py"
 
@@ -32,6 +36,7 @@ class ExpertGridConfig:
 
     camera: str = ""  # rx200-eval output folder of the camera run (required)
     oracle: str = ""  # rx200-eval output folder of the oracle run ("": no oracle columns)
+    realism: str = ""  # rx200-eval output folder of a camera run with --realism=true ("": no realism columns)
     output: str = "outputs/benchmarks/expert_grid.json"  # the grid's JSON file
 
 
@@ -51,15 +56,22 @@ def cell(info: dict, task: str, level: int) -> dict | None:
     return info["per_group"].get(f"{task}/level{level}")
 
 
-def grid(camera: dict, oracle: dict | None) -> dict:
-    out = {"cells": [], "overall_camera": camera["overall"], "overall_oracle": oracle["overall"] if oracle else None}
+def grid(camera: dict, oracle: dict | None, realism: dict | None = None) -> dict:
+    if realism is not None and not run_conditions(realism)["realism"]:
+        raise ConfigError("--realism: that rx200-eval run used the ideal camera; give a run with --realism=true")
+    if run_conditions(camera)["realism"]:
+        raise ConfigError("--camera: that rx200-eval run used the realism profile; give it as --realism and the "
+                          "ideal camera's run as --camera")
+    out = {"cells": [], "overall_camera": camera["overall"], "overall_oracle": oracle["overall"] if oracle else None,
+           "overall_realism": realism["overall"] if realism else None}
     for task in TASK_ORDER:
         for level in (1, 2, 3, 4):
             c = cell(camera, task, level)
             if c is None:
                 continue
             o = cell(oracle, task, level) if oracle else None
-            out["cells"].append({"task": task, "level": level, "camera": c, "oracle": o})
+            r = cell(realism, task, level) if realism else None
+            out["cells"].append({"task": task, "level": level, "camera": c, "realism": r, "oracle": o})
     return out
 
 
@@ -68,17 +80,20 @@ def _pc(c: dict, digits: int = 1) -> str:
     return f"{c['pc_success']:.{digits}f} ({lo:.{digits}f}-{hi:.{digits}f})"
 
 
+def _cols(c: dict | None, digits: int) -> str:
+    return "- | -" if c is None else f"{_pc(c, digits)} | {c['n_episodes']}"
+
+
 def markdown(g: dict) -> str:
-    lines = ["| task | level | camera: success % (Wilson 95 %) | n | oracle: success % | n | sim s mean / max "
-             "| limit |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | level | camera: success % (Wilson 95 %) | n | realism camera: success % | n | oracle: success % "
+             "| n | sim s mean / max | limit |", "|---|---|---|---|---|---|---|---|---|---|"]
     for e in g["cells"]:
-        c, o = e["camera"], e["oracle"]
-        ostr, on = ("-", "-") if o is None else (_pc(o, 0), o["n_episodes"])
-        lines.append(f"| {e['task']} | {e['level']} | {_pc(c)} | {c['n_episodes']} | {ostr} | {on} | "
-                     f"{c['avg_sim_seconds']:.0f} / {c['max_sim_seconds']:.0f} | {c['limit_seconds']:.0f} |")
-    oc, oo = g["overall_camera"], g["overall_oracle"]
-    ostr = f"{_pc(oo)} | {oo['n_episodes']}" if oo else "- | -"
-    lines.append(f"| all | all | {_pc(oc)} | {oc['n_episodes']} | {ostr} | | |")
+        c = e["camera"]
+        lines.append(f"| {e['task']} | {e['level']} | {_cols(c, 1)} | {_cols(e.get('realism'), 0)} | "
+                     f"{_cols(e['oracle'], 0)} | {c['avg_sim_seconds']:.0f} / {c['max_sim_seconds']:.0f} | "
+                     f"{c['limit_seconds']:.0f} |")
+    lines.append(f"| all | all | {_cols(g['overall_camera'], 1)} | {_cols(g.get('overall_realism'), 1)} | "
+                 f"{_cols(g['overall_oracle'], 1)} | | |")
     return "\n".join(lines)
 
 
@@ -87,7 +102,7 @@ def main(argv=None) -> int:
     if not a.camera:
         return fail(PROG, "--camera is required: the rx200-eval output folder of the camera run")
     try:
-        g = grid(load(a.camera), load(a.oracle) if a.oracle else None)
+        g = grid(load(a.camera), load(a.oracle) if a.oracle else None, load(a.realism) if a.realism else None)
     except ConfigError as exc:
         return fail(PROG, exc)
     Path(a.output).parent.mkdir(parents=True, exist_ok=True)

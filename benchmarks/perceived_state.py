@@ -5,7 +5,8 @@ tracker, rx200_learn.vision.object_state) is to the simulator's truth, and what 
         --output=benchmarks/results/perceived_state/perceived_state.json
 
 Expert episodes (the scripted expert through its own camera) of click_to_grab and pick_and_sort at levels 1 and 4
-(``--cells``), seeds ``--seed`` + i, in the env with env_state=perceived. Every control step, the present slots of
+(``--cells``), seeds ``--seed`` + i, in the env with env_state=perceived (``--realism=true``: the L515-like
+imperfect camera for the env and the expert). Every control step, the present slots of
 the perceived state are matched to the truth's cubes (Hungarian on the 3-D distance, gated at GATE_MM); each slot's
 cube is the one it matched first. Per frame and slot, by the slot's flags: seen (detected at the last look),
 occluded (kept from an earlier look), held (following the tool): position error (mm, cube centre) and yaw error (deg,
@@ -50,6 +51,7 @@ class PerceivedStateConfig:
     seed: int = 0  # the first episode's seed (seed + i)
     cells: str = ",".join(CELLS)  # task:level,... (comma-separated)
     workers: int = 1  # worker processes (one core each)
+    realism: bool = False  # the L515-like imperfect camera (rx200_learn.sim.camera_realism) for env and expert
     output: str = "outputs/benchmarks/perceived_state.json"  # the result's JSON file
 
 
@@ -68,7 +70,7 @@ def _yaw_err_deg(a: float, b: float) -> float:
     return abs(math.degrees((a - b + math.pi / 4) % (math.pi / 2) - math.pi / 4))
 
 
-def run_cell(task: str, level: int, seeds: list[int]) -> dict:
+def run_cell(task: str, level: int, seeds: list[int], realism: bool = False) -> dict:
     """Worker: one env, the expert on each seed; per-frame errors and counts."""
     import gymnasium as gym
 
@@ -77,7 +79,7 @@ def run_cell(task: str, level: int, seeds: list[int]) -> dict:
     from rx200_learn.envs.rollout import run_policy
     from scripted_experts.runner import make_expert
 
-    env = gym.make(env_id(task), level=level, render_pixels=False, env_state="perceived")
+    env = gym.make(env_id(task), level=level, render_pixels=False, env_state="perceived", realism=realism)
     u = env.unwrapped
     t0 = time.thread_time()
     env.reset(seed=seeds[0])  # the first reset calibrates: timed apart
@@ -184,7 +186,7 @@ def main(argv=None) -> int:
         cells.append((task, int(level)))
     seeds = list(range(a.seed, a.seed + a.episodes))
     per = math.ceil(len(seeds) / a.workers)
-    jobs = [(t, lv, seeds[i:i + per]) for t, lv in cells for i in range(0, len(seeds), per)]
+    jobs = [(t, lv, seeds[i:i + per], a.realism) for t, lv in cells for i in range(0, len(seeds), per)]
     t0 = time.time()
     load_before = os.getloadavg()
     if a.workers == 1:
@@ -193,7 +195,7 @@ def main(argv=None) -> int:
         with ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as pool:
             results = list(pool.map(run_cell, *zip(*jobs, strict=True)))
     out = {"benchmark": "perceived_state", "machine": platform.machine(), "cpu_count": os.cpu_count(),
-           "workers": a.workers, "load_average_before": [round(x, 2) for x in load_before],
+           "workers": a.workers, "realism": a.realism, "load_average_before": [round(x, 2) for x in load_before],
            "load_average_after": [round(x, 2) for x in os.getloadavg()], "wall_s": round(time.time() - t0, 1),
            "gate_mm": GATE_MM, "cells": {}}
     for t, lv in cells:

@@ -145,7 +145,7 @@ FRESH_CASES: list[tuple[str, list[str]]] = [
 # The benchmark scripts (``python benchmarks/NAME.py``): the flags each one's --help must list (the commands on the
 # results pages use them), and bad values as in CASES
 BENCHMARK_FLAGS: dict[str, list[str]] = {
-    "benchmarks/expert_grid.py": ["--camera", "--oracle", "--output"],
+    "benchmarks/expert_grid.py": ["--camera", "--oracle", "--realism", "--output"],
     "benchmarks/first_grasp.py": ["--policy.type", "--policy.path", "--policy.n_action_steps",
                                   "--policy.temporal_ensemble_coeff", "--episodes", "--seed", "--output"],
     "benchmarks/frame_reads.py": ["--dataset", "--samples", "--chunk", "--output"],
@@ -153,7 +153,7 @@ BENCHMARK_FLAGS: dict[str, list[str]] = {
     "benchmarks/kinematics.py": ["--output", "--n", "--n_single", "--n_numerical", "--seed"],
     "benchmarks/panel_load.py": ["--output", "--clients", "--rounds", "--timeout_s", "--width", "--height",
                                  "--start_timeout_s"],
-    "benchmarks/perceived_state.py": ["--episodes", "--seed", "--cells", "--workers", "--output"],
+    "benchmarks/perceived_state.py": ["--episodes", "--seed", "--cells", "--workers", "--realism", "--output"],
     "benchmarks/perception.py": ["--output", "--repeats"],
     "benchmarks/record.py": ["--output", "--task", "--level", "--episodes", "--seed", "--height", "--width",
                              "--vcodec", "--preset", "--breakdown"],
