@@ -2,12 +2,13 @@
 PY := .venv/bin/python
 export HF_HUB_OFFLINE := 1
 export MUJOCO_GL ?= egl
-# One process by default: on a 2-core machine a second pytest-xdist worker starves the real-time tests (the fake
-# arm's LeRobot recordings missed their frame counts). `make test PYTEST_WORKERS=2` runs the suite on 2 workers, a
-# test file per worker (its module fixtures, e.g. a panel, a Ray head or a trained policy, built once).
-PYTEST_WORKERS ?= 0
-XDIST := $(if $(filter 0,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
-
+# `make test` runs the suite in two passes: first every test but the wall-clock ones on PYTEST_WORKERS pytest-xdist
+# workers (--dist loadgroup: a file's tests on one worker, its module fixtures built once, but for the files
+# tests/conftest.py lets xdist spread), then the wall-clock ones (the fake arm's real-time LeRobot loops, timed stop
+# signals, the live panel) in one process with the machine to themselves: a busy second worker starved them.
+# PYTEST_WORKERS=0 runs everything in one process, in one pass.
+PYTEST_WORKERS ?= 2
+DURATIONS := --durations=25
 .PHONY: setup demo test test-fast lint bench clean
 
 setup:
@@ -20,10 +21,20 @@ lint: setup
 	.venv/bin/ruff check .
 
 test: setup lint
-	$(PY) -m pytest -q $(XDIST)
+ifeq ($(PYTEST_WORKERS),0)
+	$(PY) -m pytest -q $(DURATIONS)
+else
+	$(PY) -m pytest -q $(DURATIONS) -n $(PYTEST_WORKERS) --dist loadgroup -m "not wall_clock"
+	$(PY) -m pytest -q $(DURATIONS) -m wall_clock
+endif
 
 test-fast: setup
-	$(PY) -m pytest -q $(XDIST) -m "not slow"
+ifeq ($(PYTEST_WORKERS),0)
+	$(PY) -m pytest -q -m "not slow"
+else
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup -m "not slow and not wall_clock"
+	$(PY) -m pytest -q -m "not slow and wall_clock"
+endif
 
 bench: setup
 	$(PY) benchmarks/kinematics.py --output=outputs/benchmarks/kinematics.json

@@ -2,6 +2,7 @@
 
 import os
 import signal
+from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -15,6 +16,26 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
 import pytest  # noqa: E402
 
 import rx200_learn.vision.tags  # noqa: E402, F401  (replaces pupil_apriltags' use-after-free destructor)
+
+# Tests that run against the wall clock: the fake arm's real-time LeRobot loops (frames per episode follow the
+# clock), stop signals timed against a running command, the control panel's live page. `make test` runs them in a
+# second pass on their own, after the rest has run on two pytest-xdist workers (a busy second worker starved them).
+WALL_CLOCK_TESTS = ("hardware/", "gui/", "envs/test_lerobot_sim_robot.py", "test_stops.py")
+# Files whose tests are independent commands with no costly module fixture: xdist may spread them over its workers.
+# Every other file's tests stay on one worker (its module fixtures, e.g. a recorded dataset or a pool run of the
+# expert's slow cases, built once).
+SPREAD_FILES = ("test_cli_bad_values.py", "test_cli_smoke.py", "policies/test_train.py")
+TESTS_DIR = Path(__file__).resolve().parent
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist's loadgroup reads the groups
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        rel = Path(item.path).resolve().relative_to(TESTS_DIR).as_posix()
+        if rel.startswith(WALL_CLOCK_TESTS):
+            item.add_marker(pytest.mark.wall_clock)
+        if rel not in SPREAD_FILES:
+            item.add_marker(pytest.mark.xdist_group(rel))
 
 
 @pytest.fixture

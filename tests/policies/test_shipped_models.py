@@ -36,12 +36,14 @@ def test_the_click_to_grab_checkpoint_is_a_lerobot_folder_with_its_card():
 @pytest.mark.slow
 def test_the_click_to_grab_checkpoint_solves_most_episodes_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
     """rx200-eval with no extra flags but the ensembling its card names, then stock lerobot-eval --env.type=rx200
-    with none at all (the env config's defaults give the inputs it was trained on)."""
+    with none at all (the env config's defaults give the inputs it was trained on). Episodes end after 25 s instead
+    of the task's 60 (1 of the 291 successes measured for the results pages took longer): a failure costs less."""
     ours = tmp_path / "ours"
     subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
                     "--policy.type=lerobot", f"--policy.path={C2G}",
                     "--policy.temporal_ensemble_coeff=0.01", "--task=click_to_grab", "--level=1", "--episodes=10",
-                    "--seed=130000", "--workers=2", f"--output_dir={ours}"], check=True, cwd=ROOT,
+                    "--seed=130000", "--workers=2", "--max_episode_seconds=25", f"--output_dir={ours}"], check=True,
+                   cwd=ROOT,
                    capture_output=True)
     info = json.loads((ours / "eval_info.json").read_text())
     successes = sum(info["per_task"][0]["metrics"]["successes"])
@@ -49,6 +51,7 @@ def test_the_click_to_grab_checkpoint_solves_most_episodes_in_rx200_eval_and_sto
     stock = tmp_path / "stock"
     subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={C2G}", "--env.type=rx200",
                     "--env.task=click_to_grab", "--eval.n_episodes=2", "--eval.batch_size=1", "--seed=130000",
-                    "--policy.device=cpu", f"--output_dir={stock}"], check=True, cwd=ROOT, capture_output=True)
+                    "--env.max_episode_seconds=25", "--policy.device=cpu", f"--output_dir={stock}"], check=True,
+                   cwd=ROOT, capture_output=True)
     metrics = json.loads((stock / "eval_info.json").read_text())["per_task"][0]["metrics"]
     assert len(metrics["successes"]) == 2
