@@ -162,6 +162,7 @@ BENCHMARK_FLAGS: dict[str, list[str]] = {
 BENCHMARK_CASES: list[tuple[str, list[str]]] = [
     ("benchmarks/expert_grid.py", ["--camera={IN}/eval_broken"]),
     ("benchmarks/expert_grid.py", ["--oracle={IN}/eval_a"]),
+    ("benchmarks/expert_grid.py", ["--camera={IN}/eval_a", "--realism={IN}/eval_a"]),  # an ideal-camera run
     ("benchmarks/first_grasp.py", ["--episodes=abc"]),
     ("benchmarks/first_grasp.py", ["--policy.type=lerobot", "--policy.path={IN}/ckpt_broken_config"]),
     ("benchmarks/frame_reads.py", ["--dataset={IN}/missing"]),
