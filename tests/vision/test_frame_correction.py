@@ -15,6 +15,7 @@ from rx200_learn.vision.frame_correction import (
     correct_depth,
     fit_board_depth,
     normalise_colour,
+    normalised_grid,
 )
 
 
@@ -64,6 +65,21 @@ def test_a_known_depth_scale_error_and_offset_are_removed(scene):
     before = depth.astype(float) - truth
     assert abs(float(np.mean(before[cube]))) > 4.0  # 0.3 % of ~1 m + 2 mm: the error that was there
     assert np.all(out[depth == 0] == 0)  # no return stays no return
+
+
+def test_a_tilted_calibration_plane_is_removed(scene):
+    """A camera pose a little tilted (the tags' print and placement errors) leaves the board's depth off by a plane
+    in the normalised image coordinates: after the correction the board and the cube tops are back."""
+    cam, board, truth, on_board, cube, _ = scene
+    x, y = normalised_grid(cam, truth.shape)
+    tilted = truth + 3.0 + 14.0 * x - 9.0 * y  # ~6-10 mm at the board's far edges
+    depth = _measured(tilted, on_board, sigma=2.5)
+    corr = fit_board_depth(depth, cam, board)
+    assert corr is not None and corr.max_change_mm > 5.0
+    err = correct_depth(depth, cam, board) - truth
+    assert abs(float(np.mean(err[on_board & ~cube]))) < 0.2
+    assert abs(float(np.mean(err[cube]))) < 0.3
+    assert np.abs(err[on_board & ~cube]).mean() < 2.5  # no tilt left: the mean absolute error is the noise's
 
 
 def test_an_exact_depth_comes_back_untouched(scene):
