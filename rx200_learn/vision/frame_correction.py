@@ -5,13 +5,14 @@ Depth: the empty parts of the board lie on the calibrated plane z = 0, so each f
 the plane (the board, not the cubes or the arm standing on it), and fits true = measured + offset + tilt_x * x +
 tilt_y * y (x, y: the pixel's normalised camera coordinates) by least squares, rejecting outliers (flying pixels,
 the grid lines' noisier returns) by their median absolute deviation. Two errors look like that plane on the board:
-a time-of-flight sensor's range scale error and offset (over the board's range of depths a scale error is nearly a plane:
-tests/vision/test_frame_correction.py puts a 0.3 % one back within 0.2 mm on the board and 0.3 mm on cube tops), and a camera pose from the tags that is a little tilted (tags printed off scale
-or taped off their positions: the board's depth of two planes differs, to first order, by a plane in x, y). Removing
-it makes heights above the board right again; a cube's top, tens of mm nearer than the board, gets the board's
-correction, which is within a few percent of its own. A correction that moves no depth on the board by
-``DEPTH_DEADBAND_MM`` or more (an exact camera, a depth already on the plane to within its 1 mm quantisation) is not
-applied: ``correct_depth`` then returns the frame itself.
+a time-of-flight sensor's range scale error and offset (over the board's range of depths a scale error is nearly a
+plane: tests/vision/test_frame_correction.py puts a 0.3 % one back within 0.2 mm on the board and 0.3 mm on cube
+tops), and a camera pose from the tags that is a little tilted (tags printed off scale or taped off their positions:
+the board's depth of two planes differs, to first order, by a plane in x, y). Removing it makes heights above the
+board right again; a cube's top, tens of mm nearer than the board, gets the board's correction, which is within a
+few percent of its own. A correction that moves no depth on the board by ``DEPTH_DEADBAND_MM`` or more (an exact
+camera, a depth already on the plane to within its 1 mm quantisation) is not applied: ``correct_depth`` then
+returns the frame itself.
 
 Colour: the board's colour is known (``BoardSpec.colour``), so the same board samples give the camera's white
 balance. ``board_colour_gains`` takes the per-channel medians of the bright, unsaturated board samples on the plane
@@ -38,7 +39,7 @@ DEPTH_BOARD_MARGIN = 20.0  # mm inside the board's edge for a sample's ray-board
 DEPTH_NEAR_PLANE_MM = 10.0  # |measured - plane depth| for a colour sample of the board (a cube's top is >= 25 mm up)
 DEPTH_FIRST_PASS_MM = 20.0  # ... for the depth fit's first pass (wider: a tilted pose moves the board's edges ~10 mm)
 DEPTH_MIN_SAMPLES = 200  # fewer board samples than this (the board hidden): no correction
-DEPTH_DEADBAND_MM = 0.5  # a correction smaller than this everywhere on the board is not applied
+DEPTH_DEADBAND_MM = 1.0  # a correction under this everywhere on the board (the depth's 1 mm step) is not applied
 COLOUR_MIN_VALUE = 100  # a board sample darker than this (grid lines, tags, shadows) is left out (8-bit max of RGB)
 COLOUR_MAX_SATURATION = 0.25  # ... and one more saturated than this ((max - min) / max: a cube, not the board)
 COLOUR_DEADBAND = 0.01  # gains all within this of 1 are not applied
