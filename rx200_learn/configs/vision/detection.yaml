@@ -1,8 +1,10 @@
 # Block detection (the paper's Section II-A3 pipeline): HSV thresholds of its Table I (OpenCV units:
 # H 0..180, S and V 0..255), median filter, contours, minAreaRect, area / shape / workspace filters.
+# Orange's V ceiling is 255, not Table I's 200: a ceiling on brightness makes the class depend on the exposure (an
+# auto exposure 8 % brighter put a lit orange face at V 207, and the cube went unseen); hue tells it from yellow.
 hsv_thresholds:
   red:    {min: [150, 0, 0],    max: [185, 255, 255]}
-  orange: {min: [5, 50, 100],   max: [15, 255, 200]}
+  orange: {min: [5, 50, 100],   max: [15, 255, 255]}
   yellow: {min: [15, 100, 100], max: [35, 255, 255]}
   green:  {min: [60, 75, 50],   max: [85, 255, 255]}
   blue:   {min: [100, 25, 75],  max: [110, 255, 255]}
