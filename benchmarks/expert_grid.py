@@ -34,7 +34,7 @@ TASK_ORDER = ("click_to_grab", "teach_and_repeat", "pick_and_sort", "pick_and_st
 class ExpertGridConfig:
     """The expert's task x level grid as a Markdown table, from rx200-eval outputs (camera and oracle runs)."""
 
-    camera: str = ""  # rx200-eval output folder of the camera run (required)
+    camera: str = ""  # rx200-eval output folder of the camera run (this or --realism is required)
     oracle: str = ""  # rx200-eval output folder of the oracle run ("": no oracle columns)
     realism: str = ""  # rx200-eval output folder of a camera run with --realism=true ("": no realism columns)
     output: str = "outputs/benchmarks/expert_grid.json"  # the grid's JSON file
@@ -56,19 +56,21 @@ def cell(info: dict, task: str, level: int) -> dict | None:
     return info["per_group"].get(f"{task}/level{level}")
 
 
-def grid(camera: dict, oracle: dict | None, realism: dict | None = None) -> dict:
+def grid(camera: dict | None, oracle: dict | None, realism: dict | None = None) -> dict:
     if realism is not None and not run_conditions(realism)["realism"]:
         raise ConfigError("--realism: that rx200-eval run used the ideal camera; give a run with --realism=true")
-    if run_conditions(camera)["realism"]:
+    if camera is not None and run_conditions(camera)["realism"]:
         raise ConfigError("--camera: that rx200-eval run used the realism profile; give it as --realism and the "
                           "ideal camera's run as --camera")
-    out = {"cells": [], "overall_camera": camera["overall"], "overall_oracle": oracle["overall"] if oracle else None,
+    base = camera if camera is not None else realism
+    out = {"cells": [], "overall_camera": camera["overall"] if camera else None,
+           "overall_oracle": oracle["overall"] if oracle else None,
            "overall_realism": realism["overall"] if realism else None}
     for task in TASK_ORDER:
         for level in (1, 2, 3, 4):
-            c = cell(camera, task, level)
-            if c is None:
+            if cell(base, task, level) is None:
                 continue
+            c = cell(camera, task, level) if camera else None
             o = cell(oracle, task, level) if oracle else None
             r = cell(realism, task, level) if realism else None
             out["cells"].append({"task": task, "level": level, "camera": c, "realism": r, "oracle": o})
@@ -88,10 +90,10 @@ def markdown(g: dict) -> str:
     lines = ["| task | level | camera: success % (Wilson 95 %) | n | realism camera: success % | n | oracle: success % "
              "| n | sim s mean / max | limit |", "|---|---|---|---|---|---|---|---|---|---|"]
     for e in g["cells"]:
-        c = e["camera"]
-        lines.append(f"| {e['task']} | {e['level']} | {_cols(c, 1)} | {_cols(e.get('realism'), 0)} | "
-                     f"{_cols(e['oracle'], 0)} | {c['avg_sim_seconds']:.0f} / {c['max_sim_seconds']:.0f} | "
-                     f"{c['limit_seconds']:.0f} |")
+        t = e["camera"] or e["realism"]  # the episode times of the camera run, else of the realism run
+        lines.append(f"| {e['task']} | {e['level']} | {_cols(e['camera'], 1)} | {_cols(e.get('realism'), 0)} | "
+                     f"{_cols(e['oracle'], 0)} | {t['avg_sim_seconds']:.0f} / {t['max_sim_seconds']:.0f} | "
+                     f"{t['limit_seconds']:.0f} |")
     lines.append(f"| all | all | {_cols(g['overall_camera'], 1)} | {_cols(g.get('overall_realism'), 1)} | "
                  f"{_cols(g['overall_oracle'], 1)} | | |")
     return "\n".join(lines)
@@ -99,10 +101,12 @@ def markdown(g: dict) -> str:
 
 def main(argv=None) -> int:
     a = parse_config(PROG, ExpertGridConfig, argv)
-    if not a.camera:
-        return fail(PROG, "--camera is required: the rx200-eval output folder of the camera run")
+    if not a.camera and not a.realism:
+        return fail(PROG, "--camera (the rx200-eval output folder of the camera run) or --realism (of a run with "
+                          "--realism=true) is required")
     try:
-        g = grid(load(a.camera), load(a.oracle) if a.oracle else None, load(a.realism) if a.realism else None)
+        g = grid(load(a.camera) if a.camera else None, load(a.oracle) if a.oracle else None,
+                 load(a.realism) if a.realism else None)
     except ConfigError as exc:
         return fail(PROG, exc)
     Path(a.output).parent.mkdir(parents=True, exist_ok=True)
