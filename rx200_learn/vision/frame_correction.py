@@ -76,7 +76,7 @@ def normalised_grid(camera: CameraModel, shape: tuple[int, int]) -> tuple[np.nda
     key = (camera.intrinsics, camera.distortion, shape)
     hit = _GRID_CACHE.get(key)
     if hit is None:
-        if len(_GRID_CACHE) > 8:
+        if len(_GRID_CACHE) > 4:  # a 1280x720 pair is 7 MB
             _GRID_CACHE.clear()
         v, u = np.mgrid[0:shape[0], 0:shape[1]]
         xy = camera.normalised(np.stack([u, v], -1).astype(np.float64)).astype(np.float32)
