@@ -124,11 +124,11 @@ class SimWorld:
         self.observation_intrinsics()  # fail early on a bad aspect
         c = self.config
         self.pool = mjcf.default_pool(c.pool_large, c.pool_small, c.pool_each_distractor)
-        # with realism the tags are drawn as printed and taped down (the setup's draw); self.board, what vision
-        # calibrates with, keeps the nominal layout
-        self.setup = self.realism.draw_setup(len(self.board.tags.ids)) if c.realism else SetupDraw(
-            tag_offsets=tuple((0.0, 0.0) for _ in self.board.tags.ids))
-        drawn = replace(self.board, tags=self.setup.printed_tags(self.board.tags)) if c.realism else self.board
+        # with realism the tags are drawn as printed and taped down and the arm's base is tilted (the setup's draw;
+        # None on the ideal camera); self.board, what vision calibrates with, keeps the nominal layout
+        self.setup: SetupDraw | None = self.realism.draw_setup(len(self.board.tags.ids)) if c.realism else None
+        drawn = self.board if self.setup is None else replace(self.board,
+                                                               tags=self.setup.printed_tags(self.board.tags))
         texture = board_texture(drawn, c.board_px_per_mm)
         ok, png = cv2.imencode(".png", cv2.cvtColor(texture, cv2.COLOR_RGB2BGR))
         assets = {"rx200.xml": mjcf.robot_xml(self.robot, self.params).encode(), "board.png": png.tobytes()}
@@ -143,7 +143,7 @@ class SimWorld:
         self._arm_act = np.array([m.actuator(n).id for n in self.robot.joint_names])
         self._grip_act = m.actuator("gripper").id
         self._tool_site = m.site("tool").id
-        if c.realism:  # the arm's base tilted against the board's plane (the world frame)
+        if self.setup is not None:  # the arm's base tilted against the board's plane (the world frame)
             m.body_quat[m.body("base_link").id] = self.setup.base_quaternion()
         self._cam_id = m.camera(CAMERA).id
         self._cam_pos0 = m.cam_pos[self._cam_id].copy()
