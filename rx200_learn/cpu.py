@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 
@@ -18,3 +19,14 @@ def share_cpu(workers: int) -> int:
     if "torch" in sys.modules:  # already imported (a forked worker): set it directly
         sys.modules["torch"].set_num_threads(threads)
     return threads
+
+
+def stop_workers(pool) -> None:
+    """End a ``concurrent.futures.ProcessPoolExecutor`` now: kill its worker processes (a stop signal reaches the
+    parent only when sent by a service manager, and waiting for the chunks in flight can take minutes), drop the
+    queued jobs, and reap the workers. What the workers committed stays (the recorder's shards are crash-safe, the
+    evaluator's journal holds the finished episodes)."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(Exception):
+            proc.kill()
+    pool.shutdown(wait=True, cancel_futures=True)

@@ -37,9 +37,9 @@ from rx200_learn.kinematics import (
     tool_pitch,
     top_down_roll,
 )
+from rx200_learn.kinematics.pick_place import grasp_height
 from rx200_learn.policies.factory import SHIPPED_CHECKPOINT
 from rx200_learn.sim.params import default_block_catalog
-from rx200_learn.sim.pick_place import grasp_height
 
 
 @dataclass
@@ -73,7 +73,8 @@ def teach_and_repeat_waypoints(cfg: DemoConfig, rng: np.random.Generator) -> lis
     a, b, c = SWAP_A, SWAP_B, (250.0, 75.0)
     ya, yb = rng.uniform(-0.7, 0.7, 2)
     yaws = {a: ya, b: yb, c: 0.0}
-    grasp_z = grasp_height(default_block_catalog().cube_edge["large"])
+    edge = default_block_catalog().cube_edge["large"]
+    grasp_z = grasp_height(edge, edge)
     moves = [(a, c), (b, a), (c, b)]
     m = default_model()
     q_prev = m.sleep_pose

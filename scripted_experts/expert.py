@@ -22,10 +22,16 @@ import numpy as np
 from rx200_learn.errors import UnreachableError
 from rx200_learn.kinematics import default_model, forward_batch, inverse, plan_fast, top_down_roll
 from rx200_learn.kinematics.fk import tool_roll
+from rx200_learn.kinematics.pick_place import (
+    GRASP_FRACTION,
+    grasp_height,
+    release_height,
+    solve_high,
+    vertical_approach,
+)
 from rx200_learn.vision.detection import Block
 from rx200_learn.vision.reconstruction import HeightMap
 
-GRASP_FRACTION = 0.3  # fingertips this fraction of the cube's height above its bottom when grasping
 ARM_AT_SURVEY = ((-55.0, 55.0), (-105.0, 148.0))  # x, y box (mm) the arm itself fills in the frame at the survey pose
 PLACE_DROP_MM = 4.0  # release this far above the measured surface: never press a stack down (depth noise ~2 mm)
 OCCUPIED_MM = 8.0  # a height-map cell this high holds something (depth noise stays below)
@@ -113,27 +119,10 @@ class ScriptedExpert:
         for _ in range(max(1, int(round(seconds * self.config.control_hz)))):
             yield self._action()
 
-    def _ik(self, x, y, z, roll) -> np.ndarray:
-        """Straight down if it reaches, else the steepest tilt that does (high stacks far from the base)."""
-        try:
-            return inverse([x, y, z], -math.pi / 2, roll, q_ref=self._cmd, model=self.robot)[0]
-        except UnreachableError:
-            return inverse([x, y, z], None, roll, q_ref=self._cmd, model=self.robot)[0]
-
     def _ik_high(self, x, y, z_want, z_min, roll) -> np.ndarray:
-        """A waypoint above (x, y) as high as possible in [z_min, z_want] mm: straight down if it reaches, else
-        tilted (the wrist pitch searched toward horizontal)."""
-        z = z_want
-        while True:
-            for pitch in (-math.pi / 2, None):
-                try:
-                    return inverse([x, y, z], pitch, roll, q_ref=self._cmd, model=self.robot)[0]
-                except UnreachableError:
-                    pass
-            if z <= z_min:
-                raise UnreachableError(f"no carry waypoint above ({x:.0f}, {y:.0f}) between {z_min:.0f} and "
-                                       f"{z_want:.0f} mm")
-            z = max(z_min, z - 10.0)
+        """A waypoint above (x, y) as high as reaches in [z_min, z_want] mm (the planner's solve_high from the
+        current command)."""
+        return solve_high(x, y, z_want, z_min, roll, self._cmd, self.robot)
 
     def _obstacles(self) -> np.ndarray:
         """(K, 4) columns to keep clear of: x, y, top z, footprint radius (mm), from the last look + places."""
@@ -281,11 +270,9 @@ class ScriptedExpert:
         c = self.config
         edge = self.edges[b.size]
         x, y, top = b.position
-        z_grip = top - edge + GRASP_FRACTION * edge
         roll = self._jaw_roll(x, y, b.yaw, edge)
-        q_carry = self._ik_high(x, y, top + c.hover_mm, top + c.hover_mm * 0.5, roll)
-        q_above = self._ik(x, y, top + c.hover_mm * 0.5, roll)
-        q_grip = self._ik(x, y, z_grip, roll)
+        q_carry, q_above, q_grip = vertical_approach(x, y, grasp_height(top, edge), top + c.hover_mm * 0.5, roll,
+                                                     self._cmd, self.robot, z_over=top + c.hover_mm)
         self._grip = self._open_for(edge)
         yield from self._transit(q_carry)
         yield from self._move(q_above)
@@ -310,11 +297,10 @@ class ScriptedExpert:
         yaw = b.yaw if m.yaw is None else m.yaw
         below = [b.height for b in self.last_blocks if math.hypot(b.position[0] - px, b.position[1] - py) < 15.0]
         surface = self.perception.surface_height(self.last_depth, px, py, guess=max(below, default=0.0))
-        z_tip = surface + GRASP_FRACTION * edge + PLACE_DROP_MM
         roll = self._jaw_roll(px, py, yaw, edge)
-        q_carry = self._ik_high(px, py, surface + edge + c.hover_mm, surface + edge + c.hover_mm * 0.5, roll)
-        q_above = self._ik(px, py, surface + edge + c.hover_mm * 0.5, roll)
-        q_place = self._ik(px, py, z_tip, roll)
+        q_carry, q_above, q_place = vertical_approach(px, py, release_height(surface, edge, PLACE_DROP_MM),
+                                                      surface + edge + c.hover_mm * 0.5, roll, self._cmd,
+                                                      self.robot, z_over=surface + edge + c.hover_mm)
         yield from self._transit(q_carry, edge)
         yield from self._move(q_above)
         yield from self._move(q_place, c.approach_scale)

@@ -1,12 +1,13 @@
-"""Backends: what a Source drives. ``sim``: the gym env ``rx200_learn/<Task>-v0``; ``real``: the arm through
-``rx200_learn.hardware.backend:RealArmBackend`` (imported only when asked for). Both have reset(seed=None) ->
-(obs, info), step(action) -> (obs, reward, terminated, truncated, info) and close(); the real arm's obs have the
-sim's keys (``environment_state`` perceived from its camera, or left out with env_state None)."""
+"""Which arm a recording or evaluation drives, built from its flags: ``sim``, the gym env
+``rx200_learn/<Task>-v0``; ``real``, the arm through ``rx200_learn.hardware.backend:RealArmBackend`` (imported only
+when asked for). Both are ``rx200_learn.envs.backend.ArmBackend``s (the one backend interface); the real arm's obs
+have the sim's keys (``environment_state`` perceived from its camera, or left out with env_state None)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rx200_learn.envs.backend import ArmBackend
 from rx200_learn.errors import ConfigError
 
 BACKENDS = ("sim", "real")
@@ -34,7 +35,7 @@ class BackendSpec:
     realism: bool = False  # sim: the L515-like imperfect camera (rx200_learn.sim.camera_realism); real: refused
 
 
-def make_backend(spec: BackendSpec, clock=None):
+def make_backend(spec: BackendSpec, clock=None) -> ArmBackend:
     """The backend of a spec; errors say what to change. ``clock``: the real arm's time and sleep
     (``rx200_learn.hardware.motion.Clock``; default the monotonic clock; the tests pass a virtual one)."""
     if spec.type == "sim":
@@ -65,7 +66,3 @@ def make_backend(spec: BackendSpec, clock=None):
                               env_state=spec.env_state, clock=clock)
     raise ConfigError(f"--backend must be one of {list(BACKENDS)}, got {spec.type!r}")
 
-
-def is_sim(backend) -> bool:
-    """True for the simulated env (it has a SimWorld)."""
-    return hasattr(getattr(backend, "unwrapped", backend), "world")

@@ -28,7 +28,7 @@ from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from rx200_learn.cpu import share_cpu
+from rx200_learn.cpu import share_cpu, stop_workers
 from rx200_learn.data.backend import BACKENDS, REAL_REALISM, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
 from rx200_learn.data.integrity import check_dataset, read_info
@@ -540,10 +540,7 @@ def _run_pool(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[d
                 sink.put(queue.get())
             records.sort(key=lambda r: r["index"])
         except BaseException:
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                with contextlib.suppress(Exception):
-                    proc.kill()  # shards are crash-safe: every committed episode stays
-            pool.shutdown(wait=True, cancel_futures=True)
+            stop_workers(pool)  # shards are crash-safe: every committed episode stays
             raise
         pool.shutdown(wait=True)
 

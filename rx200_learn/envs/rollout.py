@@ -71,7 +71,9 @@ def run_policy(env, make_policy: Callable[[], object], seed: int, settle_steps: 
     log = getattr(policy, "log", None)
     if log and not success:
         reason = f"{reason}; policy: {log[-1]}"
-    control_hz = float(getattr(env.unwrapped, "control_hz", env.metadata.get("render_fps", 30)))
-    return EpisodeRecord(int(seed), success, float(info.get("score", 0.0)), steps, steps / control_hz,
+    control_hz = getattr(env.unwrapped, "control_hz", None)
+    if control_hz is None:
+        control_hz = getattr(env, "metadata", {}).get("render_fps", 30)
+    return EpisodeRecord(int(seed), success, float(info.get("score", 0.0)), steps, steps / float(control_hz),
                          time.perf_counter() - t0, reason, int(getattr(policy, "failures", 0)),
                          int(getattr(policy, "moves", 0)))

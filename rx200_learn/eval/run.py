@@ -23,7 +23,7 @@ import yaml
 from tqdm import tqdm
 
 from rx200_learn.configio import yaml_problem
-from rx200_learn.cpu import share_cpu
+from rx200_learn.cpu import share_cpu, stop_workers
 from rx200_learn.errors import ConfigError
 from rx200_learn.eval.metrics import wilson_interval
 from rx200_learn.policies.factory import PolicySpec
@@ -202,12 +202,17 @@ def run(cfg: EvalConfig, journal: Path | None = None) -> dict:
                     done(_run_chunk(t, lv, [s], cfg.policy, video_dir, video_seeds, cfg.env_state,
                                     cfg.max_episode_seconds, cfg.realism))
         else:
-            with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=share_cpu,
-                                     initargs=(cfg.workers,)) as pool:
+            pool = ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=share_cpu,
+                                       initargs=(cfg.workers,))
+            try:
                 futs = [pool.submit(_run_chunk, t, lv, ss, cfg.policy, video_dir, video_seeds, cfg.env_state,
                                     cfg.max_episode_seconds, cfg.realism) for t, lv, ss in jobs]
                 for f in as_completed(futs):
                     done(f.result())
+            except BaseException:
+                stop_workers(pool)  # a stop or a worker's error: not after the chunks in flight (minutes)
+                raise
+            pool.shutdown(wait=True)
     finally:
         bar.close()
         if log:

@@ -1,4 +1,7 @@
-"""What the control panel drives: the simulated arm (a task env) or the real arm, behind one small interface.
+"""What the control panel drives: the simulated arm (a task env) or the real arm. Both are
+``rx200_learn.envs.backend.ArmBackend``s (the episode interface the recorder and the evaluator use: the panel's task
+runs go through it) with frame-level access on top (``PanelBackend``): capture a frame, command joint targets, let
+time pass, for the panel's clicks, teaching and jogging.
 
 Every method is called from the panel's arm-loop thread only (a SimWorld's render context belongs to the thread
 that made it). Units: mm and rad; gripper commands normalised (0 closed .. 1 open).
@@ -12,6 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
+from rx200_learn.envs.backend import ArmBackend
 from rx200_learn.errors import RX200Error
 from rx200_learn.kinematics.model import RobotModel
 from rx200_learn.vision.board import BoardSpec
@@ -24,8 +28,9 @@ class BackendUnavailable(RX200Error):
     """The requested backend cannot be used here (package missing, no arm or camera attached)."""
 
 
-class Backend(Protocol):
-    """An arm + overhead RGB-D camera the panel can drive."""
+class PanelBackend(ArmBackend, Protocol):
+    """An ArmBackend with the frame-level access the panel needs. ``step(action)`` runs one control step of the
+    episode interface; ``advance(dt)`` lets ``dt`` seconds pass with the targets last ``command``-ed."""
 
     name: str
     realtime: bool  # True: time passes on its own (a real arm); False: the loop may run it faster than real time
@@ -46,7 +51,7 @@ class Backend(Protocol):
 
     def command(self, q: np.ndarray, gripper: float) -> None: ...  # joint targets (5,) rad + gripper command
 
-    def step(self, dt: float) -> None: ...  # let dt seconds pass (sim: physics; real: send and wait)
+    def advance(self, dt: float) -> None: ...  # let dt seconds pass (sim: physics; real: send and wait)
 
     def close(self) -> None: ...
 
@@ -124,8 +129,21 @@ class SimBackend:
     def joint_targets(self) -> np.ndarray:
         return self.world.joint_targets()
 
-    def step(self, dt: float) -> None:
+    def advance(self, dt: float) -> None:
         self.world.step(dt)
+
+    @property
+    def unwrapped(self):
+        return self.env.unwrapped
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """A new episode of the current task and level (``seed``: None keeps the scene's seed)."""
+        self.seed = self.seed if seed is None else int(seed)
+        return self.env.reset(seed=self.seed, options=options)
+
+    def step(self, action) -> tuple[dict, float, bool, bool, dict]:
+        """One control step of the task env (judged by its task)."""
+        return self.env.step(action)
 
     def true_camera(self):
         """The simulator's true camera at the panel's resolution (to report the calibration's error only)."""
@@ -222,13 +240,33 @@ class RealBackend:
     def joint_targets(self) -> np.ndarray:
         return self._targets.copy()
 
-    def step(self, dt: float) -> None:
+    def advance(self, dt: float) -> None:
         """Send the targets and read the arm and camera (the backend keeps its own control period). With the
         torque off the targets follow the arm, so turning it on again holds the arm where the hand left it."""
         del dt
         if not self._torque_on:
             self._targets = self.joint_positions()
-        self._obs = self.arm.step(np.append(self._targets, self._grip).astype(np.float32))[0]
+        self.step(np.append(self._targets, self._grip).astype(np.float32))
+
+    @property
+    def unwrapped(self):
+        return self.arm
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """The real arm's reset: to the sleep pose, gripper open (slowly)."""
+        obs, info = self.arm.reset(seed=seed, options=options)
+        self._obs = obs
+        self._targets, self._grip = self.joint_positions(), self.gripper_position()
+        return obs, info
+
+    def step(self, action) -> tuple[dict, float, bool, bool, dict]:
+        """Send one action (5 joint targets rad + gripper) and read the arm and camera; the targets become the
+        panel's."""
+        a = np.asarray(action, np.float32).reshape(6)
+        self._targets, self._grip = a[:5].astype(float), float(a[5])
+        out = self.arm.step(a)
+        self._obs = out[0]
+        return out
 
     def set_torque(self, on: bool) -> None:
         """Torque on (hold where the arm is now) or off (move it by hand to teach)."""
@@ -254,7 +292,7 @@ class RealBackend:
         self.arm.close()
 
 
-def make_backend(name: str, **kwargs) -> SimBackend | RealBackend:
+def make_backend(name: str, **kwargs) -> PanelBackend:
     """``sim`` or ``real``; kwargs go to the backend's constructor."""
     if name == "sim":
         return SimBackend(**kwargs)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rx200_learn.envs.backend import is_sim
 from rx200_learn.errors import ConfigError, RX200Error, check_writable
 from rx200_learn.gui.backend import BackendUnavailable, make_backend
 from rx200_learn.gui.motion import (
@@ -269,7 +270,7 @@ class Controller:
         """Hold the arm for one control period; an arm error (a servo fault) is logged and retried slowly
         instead of ending the loop."""
         try:
-            self.backend.step(self._dt)
+            self.backend.advance(self._dt)
         except (RX200Error, OSError) as exc:
             self.log(f"{self.backend.name}: {exc}", "error")
             self._quit.wait(1.0)
@@ -529,7 +530,7 @@ class Controller:
             if not np.allclose(q, st.q, atol=1e-6):
                 for qk in stage_samples(q, st, hz, b.robot):
                     b.command(qk, grip)
-                    b.step(self._dt)
+                    b.advance(self._dt)
                     self._tick()
             q = st.q
             self._run.mark(st.label)
@@ -537,7 +538,7 @@ class Controller:
                 grip = st.gripper
                 b.command(q, grip)
                 for _ in range(round(GRIP_SECONDS * hz)):
-                    b.step(self._dt)
+                    b.advance(self._dt)
                     self._tick()
                 self._run.mark("close" if grip < 0.5 else "open")
         return self._after(plan)
@@ -818,7 +819,7 @@ class Controller:
         task, level, seed = self._task_args(task, level, seed)
         if mover not in MOVERS:
             raise GuiError(f"mover must be one of {list(MOVERS)}, got {mover!r}")
-        if getattr(b, "env", None) is None:
+        if not is_sim(b):
             if mover != "expert":
                 raise GuiError("the learned skill runs in the simulator only; switch the backend to sim")
             return self._run_task_real(task, level)
@@ -831,9 +832,7 @@ class Controller:
                 self._plan, self._plan_info = None, None  # the expert plans its own moves
             if (task, level) != (b.task_name, b.level):
                 b.reset_scene(task, level, seed)
-            b.seed = seed
-            env = b.env
-            limit = env.unwrapped.max_episode_seconds
+            limit = b.unwrapped.max_episode_seconds
             state = {"grip": None, "first": True}
 
             def on_step(obs, action, info):
@@ -846,16 +845,16 @@ class Controller:
                 if state["grip"] is not None and g != state["grip"]:
                     self._run.mark("close" if g else "open")
                 state["grip"] = g
-                t = env.unwrapped.world.time
+                t = b.unwrapped.world.time
                 with self._lock:
                     self._progress = {"stage": f"sim {t:.1f} / {limit:.0f} s", "fraction": min(t / limit, 1.0),
                                       "score": round(info["score"], 3), "success": bool(info["is_success"])}
                 self._tick()
 
-            policy = lambda: make_expert(env)  # noqa: E731
+            policy = lambda: make_expert(b)  # noqa: E731
             if mover == "skill":
-                policy = self._skill_factory(env)
-            rec = run_policy(env, policy, seed, on_step=on_step)
+                policy = self._skill_factory(b.env)
+            rec = run_policy(b, policy, seed, on_step=on_step)
             with self._lock:
                 self._held = None
             verdict = "success" if rec.success else f"failure: {rec.reason}"
@@ -896,8 +895,7 @@ class Controller:
                 if grip is not None and (action[5] < 0.5) != grip:
                     self._run.mark("close" if action[5] < 0.5 else "open")
                 grip = bool(action[5] < 0.5)
-                b.command(action[:5], float(action[5]))
-                b.step(self._dt)
+                b.step(action)
                 t = b.time - t0
                 with self._lock:
                     self._progress = {"stage": f"{t:.1f} / {limit:.0f} s, {expert.moves} moves",

@@ -12,16 +12,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rx200_learn.errors import RX200Error, UnreachableError
-from rx200_learn.kinematics import forward, inverse, plan_fast, tool_pitch, tool_roll, top_down_roll
+from rx200_learn.kinematics import forward, plan_fast, tool_pitch, tool_roll, top_down_roll
 from rx200_learn.kinematics.model import RobotModel
+from rx200_learn.kinematics.pick_place import Approach, grasp_height, release_height, vertical_approach
 from rx200_learn.vision.detection import Block
-from scripted_experts.expert import GRASP_FRACTION
 
 CUBE_EDGES = {"large": 38.0, "small": 25.0}  # mm
 HOVER_MM = 60.0  # the waypoint above a grasp or place point
 SNAP_MM = 30.0  # a click this close (xy) to a detected cube grabs that cube (its centre, height and yaw)
 APPROACH_SCALE = 0.3  # velocity / acceleration scale of the last approach and the lift
 GRIP_SECONDS = 0.6  # wait after a gripper change
+RELEASE_DROP_MM = 1.5  # a dropped cube is let go this far above the surface
 
 
 class PlanError(RX200Error, ValueError):
@@ -69,15 +70,14 @@ class Plan:
                 "stages": stages}
 
 
-def solve(x: float, y: float, z: float, roll: float, q_ref, robot: RobotModel) -> np.ndarray:
-    """Joints (5,) rad putting the tool at (x, y, z) mm: straight down if it reaches, else the steepest tilt."""
+def approach(x: float, y: float, z_at: float, z_above: float, roll: float, q_ref, robot: RobotModel) -> Approach:
+    """The planner's vertical approach to (x, y, z_at) mm from z_above (each waypoint's IK nearest the one before);
+    PlanError when the arm does not reach."""
     try:
-        return inverse([x, y, z], -math.pi / 2, roll, q_ref=q_ref, model=robot)[0]
-    except UnreachableError:
-        try:
-            return inverse([x, y, z], None, roll, q_ref=q_ref, model=robot)[0]
-        except UnreachableError as exc:
-            raise PlanError(f"({x:.0f}, {y:.0f}, {z:.0f}) mm is out of the arm's reach: {exc}") from exc
+        return vertical_approach(x, y, z_at, z_above, roll, q_ref, robot, chain=True)
+    except UnreachableError as exc:
+        raise PlanError(f"({x:.0f}, {y:.0f}) mm between {z_at:.0f} and {z_above:.0f} mm high is out of the arm's "
+                        f"reach: {exc}") from exc
 
 
 def nearest_block(blocks: list[Block], xy, max_mm: float = SNAP_MM) -> Block | None:
@@ -98,7 +98,7 @@ def plan_grab(point, blocks: list[Block], q_now, robot: RobotModel, hover: float
     if b is not None:
         x, y, top = b.position
         edge = CUBE_EDGES.get(b.size, b.side_mm)
-        z_grip = top - edge + GRASP_FRACTION * edge
+        z_grip = grasp_height(top, edge)
         roll = top_down_roll((x, y), b.yaw)
         note = f"{b.size} {b.colour} cube at ({x:.0f}, {y:.0f}, {top:.0f}) mm, yaw {math.degrees(b.yaw):.0f} deg"
     else:
@@ -106,8 +106,7 @@ def plan_grab(point, blocks: list[Block], q_now, robot: RobotModel, hover: float
         z_grip = max(z - 10.0, 5.0)
         roll = top_down_roll((x, y), 0.0)
         note = f"no cube detected within {SNAP_MM:.0f} mm: grabbing at the clicked point"
-    q_above = solve(x, y, top + hover, roll, q_now, robot)
-    q_grip = solve(x, y, z_grip, roll, q_above, robot)
+    _, q_above, q_grip = approach(x, y, z_grip, top + hover, roll, q_now, robot)
     stages = (Stage("above", q_above), Stage("grasp", q_grip, 0.0, APPROACH_SCALE),
               Stage("lift", q_above, None, APPROACH_SCALE * 1.5))
     return Plan("grab", (x, y, z_grip), stages, b, edge, note)
@@ -119,10 +118,9 @@ def plan_drop(point, surface_mm: float, edge_mm: float | None, q_now, robot: Rob
     the surface (``surface_mm`` high, from depth), open, back up; then out of the camera's way (sleep pose)."""
     x, y = float(point[0]), float(point[1])
     edge = edge_mm or CUBE_EDGES["large"]
-    z_tip = surface_mm + GRASP_FRACTION * edge + 1.5
+    z_tip = release_height(surface_mm, edge, RELEASE_DROP_MM)
     roll = top_down_roll((x, y), yaw)
-    q_above = solve(x, y, surface_mm + edge + hover, roll, q_now, robot)
-    q_place = solve(x, y, z_tip, roll, q_above, robot)
+    _, q_above, q_place = approach(x, y, z_tip, surface_mm + edge + hover, roll, q_now, robot)
     stages = (Stage("above", q_above), Stage("place", q_place, 1.0, APPROACH_SCALE),
               Stage("lift", q_above, None, APPROACH_SCALE * 1.5), Stage("clear the view", robot.sleep_pose))
     return Plan("drop", (x, y, z_tip), stages, None, edge, f"onto a surface {surface_mm:.0f} mm high, then back to "

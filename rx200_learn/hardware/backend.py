@@ -1,4 +1,5 @@
-"""RealArmBackend: the real RX200 + L515 behind the sim env's reset/step/close, for ``rx200-record --backend=real``.
+"""RealArmBackend: the real RX200 + L515 as an ``rx200_learn.envs.backend.ArmBackend`` (the sim env's reset / step /
+close), for ``rx200-record --backend=real`` and the control panel.
 
 Observations have the sim env's keys, shapes and dtypes: ``pixels/overhead`` (H, W, 3) uint8 (a 4:3 size is
 centre-cropped from the camera's 16:9, like the sim's ``obs_crop``), ``agent_pos`` (6,) float32 (5 joints in rad +

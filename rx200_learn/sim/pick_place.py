@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rx200_learn.kinematics import inverse, plan_fast, top_down_roll
+from rx200_learn.kinematics import plan_fast, top_down_roll
+from rx200_learn.kinematics.pick_place import grasp_height, vertical_approach
 from rx200_learn.sim.world import SimWorld
 
 HOVER_MM = 70.0
@@ -33,11 +34,6 @@ class PickPlaceResult:
     sim_time: float  # s
     wall_time: float  # s
     carry_time: float  # s of the fast carry move
-
-
-def grasp_height(edge_mm: float) -> float:
-    """Fingertip height (mm) for a cube of this edge on the board: pads overlap ~70 % of it."""
-    return 0.3 * edge_mm
 
 
 def _follow(world: SimWorld, waypoints, velocity_scale=1.0, record=None) -> float:
@@ -74,19 +70,18 @@ def pick_and_place(world: SimWorld, index: int, place_xy, place_yaw: float = 0.0
     state = world.block_states()[index]
     spec = state.block.spec
     edge = world.catalog.cube_edge[spec.size]
-    zg = grasp_height(edge)
+    zg = grasp_height(edge, edge)  # a cube resting on the board
     x, y = float(state.position[0]), float(state.position[1])
     px, py = float(place_xy[0]), float(place_xy[1])
     q_now = world.joint_positions()
     roll_pick = top_down_roll((x, y), state.yaw)
-    q_above = inverse([x, y, zg + HOVER_MM], -math.pi / 2, roll_pick, q_ref=q_now)[0]
-    q_grasp = inverse([x, y, zg], -math.pi / 2, roll_pick, q_ref=q_above)[0]
+    q_carry, q_above, q_grasp = vertical_approach(x, y, zg, zg + HOVER_MM, roll_pick, q_now, world.robot,
+                                                  z_over=zg + CARRY_MM, chain=True)
     # keep the block's yaw: the jaw's world angle is waist - roll, so shift the roll with the waist
     roll_place = top_down_roll((px, py), state.yaw)
-    q_carry = inverse([x, y, zg + CARRY_MM], None, roll_pick, q_ref=q_above)[0]
-    q_carry_place = inverse([px, py, zg + CARRY_MM], None, roll_place, q_ref=q_carry)[0]
-    q_above_place = inverse([px, py, zg + HOVER_MM + 5], -math.pi / 2, roll_place, q_ref=q_carry_place)[0]
-    q_place = inverse([px, py, zg + 1.0], -math.pi / 2, roll_place, q_ref=q_above_place)[0]
+    q_carry_place, q_above_place, q_place = vertical_approach(px, py, zg + 1.0, zg + HOVER_MM + 5, roll_place,
+                                                              q_carry, world.robot, z_over=zg + CARRY_MM,
+                                                              chain=True)
 
     world.set_gripper(1.0)
     _follow(world, [q_now, q_above])

@@ -79,9 +79,12 @@ def test_check_env_test_task(env):
 
 
 def test_check_env_click_to_grab():
+    from rx200_learn.envs.backend import ArmBackend, is_sim
+
     e = gym.make("rx200_learn/ClickToGrab-v0")
     try:
         assert run_check_env(e) == []
+        assert isinstance(e, ArmBackend) and is_sim(e)  # the one backend interface, as the real arm's
     finally:
         e.close()
 

@@ -201,3 +201,29 @@ def test_a_stop_signal_ends_rx200_eval_as_ctrl_c_does(tmp_path, sig):
     assert not (out / "eval_info.json").exists()
     episodes = [json.loads(line) for line in journal.read_text().splitlines()]
     assert 1 <= len(episodes) < 40
+
+
+def test_a_stop_signal_to_rx200_eval_ends_its_workers_mid_chunk(tmp_path):
+    """SIGTERM to the parent only (as a service manager sends it) while two workers are each in a chunk of ten
+    episodes that run to the 60 s limit (the hold policy), two more chunks queued: the workers are killed and the
+    queue dropped, not waited for (minutes); exit 130, no eval_info.json."""
+    import contextlib
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "eval"
+    proc = subprocess.Popen([sys.executable, "-m", "rx200_learn.scripts.rx200_eval", "--policy.type=hold",
+                             "--task=click_to_grab", "--level=1", "--episodes=40", "--workers=2", "--seed=0",
+                             f"--output_dir={out}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        time.sleep(20)  # the workers started and are in their first chunks
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)  # the four chunks take ~5 min of two cores
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # the workers too, should the test fail
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert not (out / "eval_info.json").exists()

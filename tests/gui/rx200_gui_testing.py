@@ -156,8 +156,8 @@ class FakeRealArm:
         self.closed = False
         FakeRealArm.instances.append(self)
 
-    def reset(self, seed=None):
-        return self.env.reset(seed=0 if seed is None else seed)
+    def reset(self, seed=None, options=None):
+        return self.env.reset(seed=0 if seed is None else seed, options=options)
 
     def step(self, action):
         self.actions += 1

@@ -424,3 +424,35 @@ def test_bad_settings_fail_before_anything_starts(tmp_path):
                           "--camera_height=500", f"--output_dir={tmp_path}"], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 2 and "aspect" in out.stderr, out.stderr
+
+
+def test_both_panel_backends_are_arm_backends(monkeypatch):
+    """The panel's sim and real backends offer the one episode interface (rx200_learn.envs.backend.ArmBackend)
+    with the frame-level access on top. On the sim a step is one control step of the episode (1/30 s, to the
+    physics step); on the real arm it sends one action and makes its targets the panel's."""
+    import rx200_gui_testing
+
+    from rx200_learn.envs.backend import ArmBackend, is_sim
+    from rx200_learn.gui.backend import PanelBackend, SimBackend
+
+    monkeypatch.setattr(gui_backend, "REAL_BACKEND", "rx200_gui_testing:FakeRealArm")
+    sim, real = SimBackend(width=320, height=180), RealBackend(width=320, height=180)
+    try:
+        for b in (sim, real):
+            assert isinstance(b, ArmBackend) and isinstance(b, PanelBackend)
+        assert is_sim(sim) and not is_sim(real)
+        obs, info = sim.reset(seed=3)
+        assert sim.seed == 3 and set(info) >= {"is_success", "score"}
+        t0 = sim.time
+        obs, _, _, _, info = sim.step(np.append(sim.joint_positions(), 1.0).astype(np.float32))
+        assert sim.time - t0 == pytest.approx(1 / 30, abs=2e-3) and obs["agent_pos"].shape == (6,)
+        real.reset(seed=0)
+        target = real.joint_positions() + np.array([0.05, 0, 0, 0, 0])
+        n = rx200_gui_testing.FakeRealArm.instances[-1].actions
+        real.step(np.append(target, 0.0).astype(np.float32))
+        assert rx200_gui_testing.FakeRealArm.instances[-1].actions == n + 1
+        np.testing.assert_allclose(real.joint_targets(), target, atol=1e-6)
+        assert real.gripper_command() == 0.0
+    finally:
+        sim.close()
+        real.close()

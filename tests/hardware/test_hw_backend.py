@@ -52,6 +52,13 @@ def test_observations_have_the_sim_envs_keys(backend_of, fake_arm, vclock, board
         b.step(np.full(6, np.nan))
 
 
+def test_the_real_arm_is_an_arm_backend(backend_of):
+    from rx200_learn.envs.backend import ArmBackend, is_sim
+
+    b = backend_of(env_state=None, task="click_to_grab")
+    assert isinstance(b, ArmBackend) and not is_sim(b) and b.unwrapped is b
+
+
 def test_env_state_none_keeps_the_observations_without_the_state(backend_of):
     b = backend_of(env_state=None, task="click_to_grab")  # no clicks needed without environment_state
     obs, _ = b.reset()

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import draccus
 
-from rx200_learn.data.backend import is_sim
+from rx200_learn.envs.backend import is_sim
 from rx200_learn.envs.rollout import SETTLE_STEPS
 from rx200_learn.errors import ConfigError
 

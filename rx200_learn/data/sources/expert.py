@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rx200_learn.data.backend import is_sim
 from rx200_learn.data.sources.base import Source, SourceConfig
+from rx200_learn.envs.backend import is_sim
 from rx200_learn.errors import ConfigError
 
 
