@@ -2,8 +2,8 @@
 offline-safe defaults and presets from configs/train/.
 
 ``build_command(argv)`` takes ``--key=value`` arguments: its own (``OWN``: --preset, --print_command,
---num_processes, --inputs, --cosine_lr, --env_state) and every other flag, which goes to lerobot-train unchanged
-(hence a parser of its own rather than draccus). Precedence: the command line > the preset >
+--num_processes, --inputs, --cosine_lr, --env_state, --env_state_norm) and every other flag, which goes to
+lerobot-train unchanged (hence a parser of its own rather than draccus). Precedence: the command line > the preset >
 the built-in defaults (no backbone download, no hub push, no trackio, PyAV video decoding, device auto).
 ``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
 the dataset without its videos (OUT.lowdim_dataset, rx200_learn.training.views), decodes no frames and holds the
@@ -36,7 +36,8 @@ DEFAULTS = {
     "trackio.enable": "false",
     "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
 }
-OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr", "env_state")
+OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr", "env_state", "env_state_norm")
+ENV_STATE_NORMS = ("identity", "mean_std")  # --env_state_norm: LeRobot's default for ENV features, or mean/std
 COSINE_WARMUP_STEPS = 300  # --cosine_lr: linear warm-up (at most a tenth of the run), then cosine decay
 COSINE_FLOOR = 0.01  # --cosine_lr: the learning rate decays to this fraction of the peak by the last step
 INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.environment_state",
@@ -167,6 +168,26 @@ def _holds_truth(root: str | Path) -> bool:
         feats[ENV_STATE_KEY].get("names")) == "truth"
 
 
+def env_state_normalization(policy_type: str) -> str:
+    """--policy.normalization_mapping as JSON: the policy type's own mapping plus mean/std for ENV features
+    (observation.environment_state; LeRobot leaves them unnormalised by default). The training view floors their
+    std (rx200_learn.training.views.ENV_STD_FLOOR)."""
+    import dataclasses
+    import json
+
+    import lerobot.policies  # noqa: F401  (registers the policy types)
+    from lerobot.configs.policies import PreTrainedConfig
+
+    try:
+        cls = PreTrainedConfig.get_choice_class(policy_type)
+    except KeyError as exc:
+        raise ConfigError(f"--policy.type={policy_type!r} is not a LeRobot policy type") from exc
+    field = {f.name: f for f in dataclasses.fields(cls)}["normalization_mapping"]  # no instance: no device probe
+    default = field.default_factory() if field.default_factory is not dataclasses.MISSING else field.default
+    mapping = {str(k): getattr(v, "value", str(v)) for k, v in default.items()}
+    return json.dumps({**mapping, "ENV": "MEAN_STD"})
+
+
 def cosine_flags(peak_lr: str, steps: str | None) -> dict[str, str]:
     """lerobot-train flags for ``--cosine_lr=PEAK``: AdamW (ACT's weight decay 1e-4) instead of the policy's preset
     optimiser (constant lr for ACT), a linear warm-up, then cosine decay to COSINE_FLOOR x PEAK at the last step."""
@@ -227,6 +248,15 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     if truth and not inputs:
         raise ConfigError("--env_state=truth trains on a view of the dataset: name the inputs, e.g. "
                           "--inputs=state,environment_state,tool")
+    norm = own.get("env_state_norm", "identity")
+    if norm not in ENV_STATE_NORMS:
+        raise ConfigError(f"--env_state_norm must be one of {list(ENV_STATE_NORMS)}, got {norm!r}")
+    if norm == "mean_std":
+        if "policy.path" in flags or not inputs:
+            raise ConfigError("--env_state_norm=mean_std is for a new policy trained on the low-dimensional view "
+                              "(--policy.type or --preset, with --inputs); a checkpoint (--policy.path) keeps the "
+                              "normalisation it was trained with")
+        flags["policy.normalization_mapping"] = env_state_normalization(flags["policy.type"])
     if inputs:
         flags["policy.input_features"] = input_features(root, inputs, truth)
         if truth and "observation.images." in flags["policy.input_features"]:

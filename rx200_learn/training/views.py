@@ -8,7 +8,10 @@ point, and each block and goal point relative to it) to ``observation.environmen
 ``near_field=True`` appends the near-field group as well (training input group ``near``).
 ``lowdim_view(src, dst, truth=True)`` (rx200-train ``--env_state=truth``, an ablation) puts the simulator's truth that a
 perceived-state recording keeps under ``truth.environment_state`` in place of ``observation.environment_state`` (the
-tool features, if asked for, are then computed from the truth)."""
+tool features, if asked for, are then computed from the truth).
+Every view's ``observation.environment_state`` std in meta/stats.json is floored at ENV_STD_FLOOR, so that a policy
+normalising it (rx200-train ``--env_state_norm=mean_std``) passes a feature constant in the data (an empty slot)
+through unscaled instead of dividing by ~0; a policy that does not normalise it (LeRobot's default) is unaffected."""
 
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ from rx200_learn.errors import ConfigError
 from rx200_learn.schema import ENV_STATE_KEY, STATE_KEY, TRUTH_KEY
 
 VIEW_NOTE = "meta/rx200_view.json"
+ENV_STD_FLOOR = 1.0  # mm (positions, offsets), rad (yaw) or 0/1 (flags): below it a feature's spread is not signal
 
 
 def _link_or_copy(src: Path, dst: Path) -> None:
@@ -36,7 +40,8 @@ def _link_or_copy(src: Path, dst: Path) -> None:
 
 def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: bool = False) -> dict:
     info = src / "meta" / "info.json"
-    note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size}
+    note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size,
+            "env_std_floor": ENV_STD_FLOOR}
     if truth:
         note["truth"] = True
     if tool_state:
@@ -207,6 +212,9 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
             every = np.concatenate([wide_by_episode[e] for e in sorted(wide_by_episode)])
             stats[ENV_STATE_KEY] = {k: np.asarray(v).tolist()
                                     for k, v in get_feature_stats(every, axis=0, keepdims=False).items()}
+        if ENV_STATE_KEY in stats:
+            env = stats[ENV_STATE_KEY]
+            env["std"] = np.maximum(np.asarray(env["std"], float), ENV_STD_FLOOR).tolist()
         (tmp / "meta" / "stats.json").write_text(json.dumps(stats, indent=4))
     (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src, tool_state, near_field, truth)))
     tmp.rename(dst)

@@ -373,3 +373,34 @@ def test_resume_goes_on_with_the_saved_runs_own_settings(tmp_path):
     config.write_text(json.dumps({"dataset": {"root": str(tmp_path / "gone")}, "output_dir": str(out)}))
     with pytest.raises(ConfigError, match="dataset .* is gone"):
         build_command(["--resume=true", f"--config_path={config}"])
+
+
+@pytest.mark.slow
+def test_env_state_norm_trains_a_policy_that_normalises_the_object_state(tmp_path, two_episodes):
+    """--env_state_norm=mean_std: the policy's mapping gains ENV mean/std; the view's std is floored (an empty slot
+    is constant: it passes through unscaled instead of being divided by ~0), and the trained checkpoint carries
+    both; refused for a checkpoint and for bad values. Without the flag LeRobot's default (ENV unnormalised)."""
+    import numpy as np
+    from safetensors.numpy import load_file
+
+    from rx200_learn.training.views import ENV_STD_FLOOR
+
+    raw = np.asarray(json.loads((two_episodes / "meta" / "stats.json").read_text())
+                     ["observation.environment_state"]["std"])
+    assert raw.min() < ENV_STD_FLOOR < raw.max()  # empty slots and moving cubes: the floor matters
+    out = tmp_path / "out"
+    common = [f"--dataset.root={two_episodes}", "--preset=act_state_cpu", "--inputs=state,environment_state"]
+    _, flags = build_command([*common, f"--output_dir={out}", "--print_command=true"])
+    assert "policy.normalization_mapping" not in flags
+    for bad, match in (("--env_state_norm=zscore", "--env_state_norm must be one of"),
+                       ("--policy.path=models/click_to_grab_act", "keeps the normalisation")):
+        with pytest.raises(ConfigError, match=match):
+            build_command([*common, f"--output_dir={out}", "--env_state_norm=mean_std", bad])
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", *common, "--env_state_norm=mean_std",
+                    "--steps=2", "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"],
+                   check=True, cwd=ROOT, capture_output=True)
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    assert json.loads((ckpt / "config.json").read_text())["normalization_mapping"]["ENV"] == "MEAN_STD"
+    stats = load_file(next(ckpt.glob("policy_preprocessor_step_*_normalizer_processor.safetensors")))
+    np.testing.assert_allclose(stats["observation.environment_state.std"], np.maximum(raw, ENV_STD_FLOOR),
+                               rtol=1e-5)
