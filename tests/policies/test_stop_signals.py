@@ -40,7 +40,9 @@ def stopped_training(tmp_path_factory):
     proc = _start(["rx200_learn.scripts.rx200_train", f"--dataset.root={data}", "--dataset.repo_id=local/expert",
                    "--preset=act_state_cpu", "--steps=100000", "--batch_size=2", "--save_freq=2", "--log_freq=1",
                    f"--output_dir={out}"], log)
-    saved = out / "checkpoints" / "000002" / "pretrained_model" / "train_config.json"
+    # LeRobot points checkpoints/last at a checkpoint once all of it is written (train_config.json comes before the
+    # processor files: a stop between them left a checkpoint that rx200-dagger could not load)
+    saved = out / "checkpoints" / "last" / "pretrained_model" / "policy_postprocessor.json"
     _wait(saved.is_file, proc, log)
     proc.send_signal(signal.SIGTERM)
     rc = proc.wait(timeout=120)
