@@ -24,8 +24,9 @@ def share_cpu(workers: int) -> int:
 def stop_workers(pool) -> None:
     """End a ``concurrent.futures.ProcessPoolExecutor`` now: kill its worker processes (a stop signal reaches the
     parent only when sent by a service manager, and waiting for the chunks in flight can take minutes), drop the
-    queued jobs, and reap the workers. What the workers committed stays (the recorder's shards are crash-safe, the
-    evaluator's journal holds the finished episodes)."""
+    queued jobs, and reap the workers. What was committed stays: the recorder's shards are crash-safe (every
+    committed episode), the evaluator's journal holds the chunks that had finished (the episodes of a chunk in flight
+    are lost with its worker)."""
     for proc in list((getattr(pool, "_processes", None) or {}).values()):
         with contextlib.suppress(Exception):
             proc.kill()

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import importlib
 import time
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -28,6 +28,7 @@ class BackendUnavailable(RX200Error):
     """The requested backend cannot be used here (package missing, no arm or camera attached)."""
 
 
+@runtime_checkable
 class PanelBackend(ArmBackend, Protocol):
     """An ArmBackend with the frame-level access the panel needs. ``step(action)`` runs one control step of the
     episode interface; ``advance(dt)`` lets ``dt`` seconds pass with the targets last ``command``-ed."""

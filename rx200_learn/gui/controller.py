@@ -296,7 +296,7 @@ class Controller:
 
     def _scene_info(self) -> dict:
         b = self.backend
-        if getattr(b, "env", None) is None:
+        if not is_sim(b):
             return {}
         return {"task": b.task_name, "level": b.level, "seed": b.seed, "instruction": b.instruction}
 
@@ -775,7 +775,7 @@ class Controller:
 
     def _check_sim(self, what: str):
         b = self.backend
-        if getattr(b, "env", None) is None:
+        if not is_sim(b):
             raise GuiError(f"{what} needs the sim backend (on the real arm, set up the board by hand)")
         return b
 

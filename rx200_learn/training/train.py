@@ -251,16 +251,17 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     norm = own.get("env_state_norm", "identity")
     if norm not in ENV_STATE_NORMS:
         raise ConfigError(f"--env_state_norm must be one of {list(ENV_STATE_NORMS)}, got {norm!r}")
-    if norm == "mean_std":
-        if "policy.path" in flags or not inputs:
-            raise ConfigError("--env_state_norm=mean_std is for a new policy trained on the low-dimensional view "
-                              "(--policy.type or --preset, with --inputs); a checkpoint (--policy.path) keeps the "
-                              "normalisation it was trained with")
-        flags["policy.normalization_mapping"] = env_state_normalization(flags["policy.type"])
+    if norm == "mean_std" and ("policy.path" in flags or "policy.type" not in flags or not inputs):
+        raise ConfigError("--env_state_norm=mean_std is for a new policy trained on the low-dimensional view "
+                          "(--policy.type or --preset, with --inputs); a checkpoint (--policy.path) keeps the "
+                          "normalisation it was trained with")
     if inputs:
         flags["policy.input_features"] = input_features(root, inputs, truth)
         if truth and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--env_state=truth is for policies without images (its training view drops the videos)")
+        if norm == "mean_std" and "observation.images." in flags["policy.input_features"]:
+            raise ConfigError("--env_state_norm=mean_std is for policies without images: their training view floors "
+                              "environment_state's std (a policy with images reads the dataset's own statistics)")
         if "observation.images." not in flags["policy.input_features"]:
             trainer = "rx200_learn.training.memory"  # lerobot-train, the frame table in memory (~10x faster reads)
             # batches come from tensors in this process: loader workers would only add their start-up (80 s for a
@@ -275,6 +276,8 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                                                         near_field=NEAR_GROUP in groups, truth=truth))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
+    if norm == "mean_std":
+        flags["policy.normalization_mapping"] = env_state_normalization(flags["policy.type"])
     args = [f"--{k}={v}" for k, v in flags.items()]
     n = int(own.get("num_processes", "1"))
     if n > 1:

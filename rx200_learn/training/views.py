@@ -10,8 +10,9 @@ point, and each block and goal point relative to it) to ``observation.environmen
 perceived-state recording keeps under ``truth.environment_state`` in place of ``observation.environment_state`` (the
 tool features, if asked for, are then computed from the truth).
 Every view's ``observation.environment_state`` std in meta/stats.json is floored at ENV_STD_FLOOR, so that a policy
-normalising it (rx200-train ``--env_state_norm=mean_std``) passes a feature constant in the data (an empty slot)
-through unscaled instead of dividing by ~0; a policy that does not normalise it (LeRobot's default) is unaffected."""
+normalising it (rx200-train ``--env_state_norm=mean_std``) scales the mm features, only centres those already within
++-1 (yaw, flags, tanh features) and passes a feature constant in the data (an empty slot) through unscaled instead of
+dividing by ~0; a policy that does not normalise it (LeRobot's default) is unaffected."""
 
 from __future__ import annotations
 
@@ -27,7 +28,8 @@ from rx200_learn.errors import ConfigError
 from rx200_learn.schema import ENV_STATE_KEY, STATE_KEY, TRUTH_KEY
 
 VIEW_NOTE = "meta/rx200_view.json"
-ENV_STD_FLOOR = 1.0  # mm (positions, offsets), rad (yaw) or 0/1 (flags): below it a feature's spread is not signal
+ENV_STD_FLOOR = 1.0  # positions and offsets (mm) are scaled by their std; yaw (rad), 0/1 flags and tanh features
+# (all within +-1 already) and constant features are only centred
 
 
 def _link_or_copy(src: Path, dst: Path) -> None:

@@ -393,7 +393,8 @@ def test_env_state_norm_trains_a_policy_that_normalises_the_object_state(tmp_pat
     _, flags = build_command([*common, f"--output_dir={out}", "--print_command=true"])
     assert "policy.normalization_mapping" not in flags
     for bad, match in (("--env_state_norm=zscore", "--env_state_norm must be one of"),
-                       ("--policy.path=models/click_to_grab_act", "keeps the normalisation")):
+                       (f"--policy.path={ROOT / 'models' / 'click_to_grab_act'}", "keeps the normalisation"),
+                       ("--inputs=state,environment_state,images", "for policies without images")):
         with pytest.raises(ConfigError, match=match):
             build_command([*common, f"--output_dir={out}", "--env_state_norm=mean_std", bad])
     subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", *common, "--env_state_norm=mean_std",
