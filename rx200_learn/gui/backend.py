@@ -54,8 +54,6 @@ class PanelBackend(ArmBackend, Protocol):
 
     def advance(self, dt: float) -> None: ...  # let dt seconds pass (sim: physics; real: send and wait)
 
-    def close(self) -> None: ...
-
 
 class SimBackend:
     """The MuJoCo arm inside a task env (``rx200_learn/<Task>-v0``), so a scene is a seeded task episode and the
