@@ -9,9 +9,10 @@ small state-based ACT. ``FrameTable`` answers the same queries from tensors: 0.4
     table[key][indices]                # a column at rows: a sequence of tensors, as hf_dataset[key][indices]
     table[indices]                     # rows: {key: [tensor, ...]}, as hf_dataset[indices]
 
-Anything else (``.data``, ``unique``, ``select_columns``, ...) goes to the wrapped Arrow dataset. Only numeric
-columns are held (LeRobot's frame tables have no others once videos are excluded); values are identical to the
-Arrow path, which tests/data/test_memory.py checks sample by sample through ``LeRobotDataset``.
+``select_columns`` keeps the tensors (LeRobot 0.7's reader reads each key through such a view); anything else
+(``.data``, ``unique``, ...) goes to the wrapped Arrow dataset. Only numeric columns are held (LeRobot's frame
+tables have no others once videos are excluded); values are identical to the Arrow path, which
+tests/data/test_memory.py checks sample by sample through ``LeRobotDataset``.
 
 ``install()`` makes LeRobot's ``DatasetReader`` load its frames into a ``FrameTable``;
 ``python -m rx200_learn.training.memory ARGS`` runs ``lerobot-train ARGS`` with it installed (rx200-train does so for
@@ -83,17 +84,81 @@ class FrameTable:
             return {k: v[rows].unbind(0) for k, v in self.columns.items()}
         return self.arrow[idx]
 
+    def select_columns(self, column_names: str | list[str]) -> FrameTable:
+        """The same table restricted to some columns, sharing their tensors (LeRobot 0.7's reader reads each key
+        through such a view; left to Arrow, it would bypass the tensors)."""
+        names = [column_names] if isinstance(column_names, str) else list(column_names)
+        missing = [n for n in names if n not in self.columns]
+        if missing:
+            raise KeyError(f"FrameTable: no column(s) {missing}")
+        view = object.__new__(FrameTable)
+        view.arrow = self.arrow.select_columns(names)
+        view.columns = {n: self.columns[n] for n in names}
+        view.n = self.n
+        return view
+
     def __getattr__(self, name):
         if name == "arrow":  # not set yet (e.g. while unpickling in a DataLoader worker)
             raise AttributeError(name)
         return getattr(self.arrow, name)
 
 
+def _tensor_items(reader, table: FrameTable, indices: list[int]) -> list[dict]:
+    """``DatasetReader.get_items`` for a whole, video-free FrameTable: the same samples (the row, each delta
+    window clamped to its episode with its ``_is_pad`` mask, the task string) from tensor indexing, without
+    LeRobot 0.7's per-sample episode-metadata and task-table lookups (2.8 of its 2.9 ms per ACT sample here)."""
+    import torch
+
+    cache = reader.__dict__.get("_rx200_tensor_cache")
+    if cache is None or cache[0] is not reader._meta.episodes:
+        eps = reader._meta.episodes
+        ep_ids = torch.as_tensor(np.asarray(eps["episode_index"]), dtype=torch.long)
+        size = int(ep_ids.max()) + 1
+        start = torch.zeros(size, dtype=torch.long)
+        end = torch.zeros(size, dtype=torch.long)
+        start[ep_ids] = torch.as_tensor(np.asarray(eps["dataset_from_index"]), dtype=torch.long)
+        end[ep_ids] = torch.as_tensor(np.asarray(eps["dataset_to_index"]), dtype=torch.long)
+        deltas = {k: torch.as_tensor(list(v), dtype=torch.long) for k, v in (reader.delta_indices or {}).items()}
+        tasks = {i: str(name) for i, name in enumerate(reader._meta.tasks.index)}
+        cache = (reader._meta.episodes, start, end, deltas, tasks)
+        reader._rx200_tensor_cache = cache
+    _, start, end, deltas, tasks = cache
+    rows = torch.as_tensor(indices, dtype=torch.long)
+    base = {k: v[rows] for k, v in table.columns.items()}
+    items = [{k: v[i].clone() for k, v in base.items()} for i in range(len(indices))]
+    ep = base["episode_index"].long()
+    anchor = base["index"].long()
+    for key, delta in deltas.items():
+        pos = anchor[:, None] + delta[None, :]
+        lo, hi = start[ep][:, None], end[ep][:, None]
+        pad = (pos < lo) | (pos >= hi)
+        window = table.columns[key][torch.minimum(torch.maximum(pos, lo), hi - 1)]
+        for i, item in enumerate(items):
+            item[key] = window[i]
+            item[f"{key}_is_pad"] = pad[i]
+    for item in items:
+        item["task"] = tasks[int(item["task_index"])]
+    return items
+
+
 def install() -> None:
-    """Make ``lerobot.datasets.dataset_reader.DatasetReader`` hold its frames in a FrameTable (idempotent)."""
+    """Make ``lerobot.datasets.dataset_reader.DatasetReader`` hold its frames in a FrameTable and read samples
+    from it by tensor indexing where it can (idempotent; a reader on Arrow is left as LeRobot made it)."""
     from lerobot.datasets import dataset_reader
 
     reader = dataset_reader.DatasetReader
+    if not getattr(reader.get_items, "_rx200_frame_table", False):
+        arrow_items = reader.get_items
+
+        def get_items(self, indices):
+            table = self.hf_dataset
+            if (isinstance(table, FrameTable) and not self._meta.video_keys and self._image_transforms is None
+                    and self._absolute_to_relative_idx is None and len(indices) > 0):
+                return _tensor_items(self, table, list(indices))
+            return arrow_items(self, indices)
+
+        get_items._rx200_frame_table = True
+        reader.get_items = get_items
     if getattr(reader._load_hf_dataset, "_rx200_frame_table", False):
         return
     arrow_load = reader._load_hf_dataset
@@ -112,7 +177,8 @@ def install() -> None:
 
 @contextlib.contextmanager
 def installed():
-    """``install()`` for the duration of a with-block (tests; the previous reader afterwards)."""
+    """``install()`` for the duration of a with-block (tests; the previous loader afterwards: readers loaded inside
+    keep their FrameTable and its sample path, others keep LeRobot's)."""
     from lerobot.datasets import dataset_reader
 
     before = dataset_reader.DatasetReader._load_hf_dataset

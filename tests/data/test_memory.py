@@ -41,6 +41,15 @@ def test_in_memory_samples_equal_lerobots_own(tmp_path):
         _same(x, y)
         padded += int(x["action_is_pad"].any())
     assert padded > 0  # the chunk runs past an episode's end for some rows: padding is compared too
+    assert "_rx200_tensor_cache" in mem.reader.__dict__  # the samples came from the tensor path
+    assert not mem.reader._column_views  # not from LeRobot's per-key Arrow reads
+    one = mem.hf_dataset.select_columns("action")  # what LeRobot's own path reads a key through
+    assert isinstance(one, memory.FrameTable) and list(one.columns) == ["action"]
+    some = LeRobotDataset("local/view", root=view, delta_timestamps=deltas, episodes=[1])  # LeRobot's path
+    with memory.installed():
+        some_mem = LeRobotDataset("local/view", root=view, delta_timestamps=deltas, episodes=[1])
+    for i in (0, len(some) // 2, len(some) - 1):
+        _same(some[i], some_mem[i])
     assert len(mem.hf_dataset) == len(arrow)
     assert mem.hf_dataset.data.num_rows == len(arrow)  # the rest goes to the Arrow dataset
     copy = pickle.loads(pickle.dumps(mem.hf_dataset))  # DataLoader workers may get a pickled copy

@@ -206,6 +206,7 @@ def test_stop_halts_a_move(client):
 
 
 def test_teach_repeat_clear_and_plots(client):
+    _calibrated(client)  # the taught waypoints carry their pixel only once the camera is calibrated
     client.wait_idle()
     client.post("/api/clear")
     status, err = client.post("/api/repeat")
