@@ -13,6 +13,7 @@ import os
 import tempfile
 import time
 from dataclasses import dataclass
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,7 @@ def main(argv=None) -> int:
     from rx200_learn.training import memory
     from rx200_learn.training.views import lowdim_view
 
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         view = lowdim_view(args.dataset, Path(tmp) / "view")
         fps = LeRobotDataset("local/view", root=view).fps
@@ -66,7 +68,9 @@ def main(argv=None) -> int:
         a, m = _per_sample_ms(arrow, rows), _per_sample_ms(mem, rows)
     write_result({"benchmark": "frame_reads", "dataset": str(args.dataset), "frames": len(arrow),
                   "samples": args.samples, "action_chunk": args.chunk, "arrow_ms_per_sample": round(a, 3),
-                  "frame_table_ms_per_sample": round(m, 3), "speedup": round(a / m, 1)}, args.output)
+                  "frame_table_ms_per_sample": round(m, 3), "speedup": round(a / m, 1),
+                  "lerobot": version("lerobot"), "load_average_before": [round(x, 2) for x in load_before],
+                  "load_average_after": [round(x, 2) for x in os.getloadavg()]}, args.output)
     return 0
 
 

@@ -165,3 +165,4 @@ def test_frame_reads_benchmark_small_run(tmp_path):
                     f"--output={path}"], capture_output=True, text=True, check=True, cwd=ROOT)
     r = json.loads(path.read_text())
     assert r["samples"] == 20 and r["arrow_ms_per_sample"] > 0 and r["frame_table_ms_per_sample"] > 0
+    assert len(r["load_average_before"]) == 3 and r["lerobot"]

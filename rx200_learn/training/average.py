@@ -1,0 +1,123 @@
+"""Uniform weight averaging of LeRobot checkpoints fine-tuned from one parent ("model soup", Wortsman et al. 2022).
+
+Runs that start from the same checkpoint and differ only in their training seed (sample order, dropout) land in
+one basin; the mean of their weights is one policy that is often better than each run, at no training cost:
+
+    python -m rx200_learn.training.average --checkpoints=A/pretrained_model,B/pretrained_model \\
+        --output_dir=soup/pretrained_model
+
+The output is an ordinary ``pretrained_model`` folder (the first checkpoint's config and processor files, the
+averaged ``model.safetensors``), so ``rx200-eval --policy.path`` and stock ``lerobot-eval`` run it. Refused (exit 2,
+nothing written) unless every checkpoint has the same policy config, the same tensors (names, shapes, dtypes) and
+the same normalisation statistics: averaging is only meaningful for runs of one recipe on one dataset.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from rx200_learn.errors import ConfigError, fail, parse_config
+
+PROG = "python -m rx200_learn.training.average"
+WEIGHTS = "model.safetensors"
+# config.json keys that may differ between runs of one recipe (where the run put its outputs, the device)
+_RUN_KEYS = {"pretrained_path", "device", "push_to_hub", "repo_id"}
+
+
+def _config(path: Path) -> dict:
+    cfg = json.loads((path / "config.json").read_text())
+    return {k: v for k, v in cfg.items() if k not in _RUN_KEYS}
+
+
+def _processor_tensors(path: Path) -> dict:
+    from safetensors.torch import load_file
+
+    return {f.name: load_file(f) for f in sorted(path.glob("policy_*processor*.safetensors"))}
+
+
+def average_checkpoints(checkpoints: list[str | Path], output_dir: str | Path) -> Path:
+    """Write the uniform average of ``checkpoints`` (LeRobot pretrained_model folders) to ``output_dir``."""
+    import torch
+    from safetensors.torch import load_file, save_file
+
+    paths = [Path(c) for c in checkpoints]
+    if len(paths) < 2:
+        raise ConfigError(f"--checkpoints: give at least two checkpoints to average, got {len(paths)}")
+    for p in paths:
+        if not (p / "config.json").is_file() or not (p / WEIGHTS).is_file():
+            raise ConfigError(f"--checkpoints: {p} is not a LeRobot pretrained_model folder (config.json, {WEIGHTS})")
+    out = Path(output_dir)
+    if out.exists():
+        raise ConfigError(f"--output_dir={out} exists; pick a new folder")
+    first_cfg, first_proc = _config(paths[0]), _processor_tensors(paths[0])
+    total = None
+    for p in paths:
+        if _config(p) != first_cfg:
+            raise ConfigError(f"--checkpoints: {p}'s policy config differs from {paths[0]}'s: not one recipe")
+        proc = _processor_tensors(p)
+        if proc.keys() != first_proc.keys() or any(
+                proc[f].keys() != first_proc[f].keys() or any(not torch.equal(proc[f][k], first_proc[f][k])
+                                                             for k in proc[f]) for f in proc):
+            raise ConfigError(f"--checkpoints: {p}'s normalisation statistics differ from {paths[0]}'s: "
+                              "not trained on one dataset")
+        weights = load_file(p / WEIGHTS)
+        if total is None:
+            total = {k: v.double() for k, v in weights.items()}
+            dtypes = {k: v.dtype for k, v in weights.items()}
+            continue
+        if weights.keys() != total.keys() or any(weights[k].shape != total[k].shape for k in weights):
+            raise ConfigError(f"--checkpoints: {p}'s tensors differ from {paths[0]}'s in names or shapes")
+        if any(weights[k].dtype != dtypes[k] for k in weights):
+            raise ConfigError(f"--checkpoints: {p}'s tensors differ from {paths[0]}'s in dtype")
+        for k, v in weights.items():
+            total[k] += v.double()
+    mean = {}
+    for k, v in total.items():
+        if dtypes[k].is_floating_point:
+            mean[k] = (v / len(paths)).to(dtypes[k]).contiguous()
+        else:  # integer buffers (counters): equal across runs of one recipe, or refused
+            ref = load_file(paths[0] / WEIGHTS)[k]
+            if not torch.equal(v, ref.double() * len(paths)):
+                raise ConfigError(f"--checkpoints: the integer tensor {k!r} differs between checkpoints")
+            mean[k] = ref
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
+    try:
+        for f in paths[0].iterdir():
+            if f.is_file() and f.name != WEIGHTS:
+                shutil.copy2(f, tmp / f.name)
+        save_file(mean, tmp / WEIGHTS, metadata={"rx200_average_of": json.dumps([str(p) for p in paths])})
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+@dataclass
+class AverageConfig:
+    """Uniform weight average of LeRobot checkpoints of one recipe -> one pretrained_model folder."""
+
+    checkpoints: str = ""  # comma-separated pretrained_model folders (at least two)
+    output_dir: str = ""  # the new pretrained_model folder (must not exist)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_config(PROG, AverageConfig, argv)
+    if not args.output_dir:
+        return fail(PROG, "--output_dir is required (the new pretrained_model folder)")
+    try:
+        out = average_checkpoints([c for c in args.checkpoints.split(",") if c], args.output_dir)
+    except ConfigError as exc:
+        return fail(PROG, str(exc))
+    print(f"{PROG}: wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
