@@ -9,7 +9,8 @@ one basin; the mean of their weights is one policy that is often better than eac
 The output is an ordinary ``pretrained_model`` folder (the first checkpoint's config and processor files, the
 averaged ``model.safetensors``), so ``rx200-eval --policy.path`` and stock ``lerobot-eval`` run it. Refused (exit 2,
 nothing written) unless every checkpoint has the same policy config, the same tensors (names, shapes, dtypes) and
-the same normalisation statistics: averaging is only meaningful for runs of one recipe on one dataset.
+the same normalisation statistics (of the features it normalises): averaging is only meaningful for runs of one
+recipe on one dataset.
 """
 
 from __future__ import annotations
@@ -34,10 +35,16 @@ def _config(path: Path) -> dict:
     return {k: v for k, v in cfg.items() if k not in _RUN_KEYS}
 
 
-def _processor_tensors(path: Path) -> dict:
+def _normalisation_stats(path: Path, cfg: dict) -> dict:
+    """The statistics the policy's (un)normalisers use: those of features whose type the config normalises (an
+    ENV feature is IDENTITY in LeRobot's ACT: its statistics are carried but never applied)."""
     from safetensors.torch import load_file
 
-    return {f.name: load_file(f) for f in sorted(path.glob("policy_*processor*.safetensors"))}
+    mapping = cfg.get("normalization_mapping", {})
+    features = {**cfg.get("input_features", {}), **cfg.get("output_features", {})}
+    used = tuple(f"{name}." for name, ft in features.items() if mapping.get(ft["type"], "IDENTITY") != "IDENTITY")
+    return {f.name: {k: v for k, v in load_file(f).items() if k.startswith(used)}
+            for f in sorted(path.glob("policy_*processor*.safetensors"))}
 
 
 def average_checkpoints(checkpoints: list[str | Path], output_dir: str | Path) -> Path:
@@ -54,12 +61,13 @@ def average_checkpoints(checkpoints: list[str | Path], output_dir: str | Path) -
     out = Path(output_dir)
     if out.exists():
         raise ConfigError(f"--output_dir={out} exists; pick a new folder")
-    first_cfg, first_proc = _config(paths[0]), _processor_tensors(paths[0])
+    first_cfg = _config(paths[0])
+    first_proc = _normalisation_stats(paths[0], first_cfg)
     total = None
     for p in paths:
         if _config(p) != first_cfg:
             raise ConfigError(f"--checkpoints: {p}'s policy config differs from {paths[0]}'s: not one recipe")
-        proc = _processor_tensors(p)
+        proc = _normalisation_stats(p, first_cfg)
         if proc.keys() != first_proc.keys() or any(
                 proc[f].keys() != first_proc[f].keys() or any(not torch.equal(proc[f][k], first_proc[f][k])
                                                              for k in proc[f]) for f in proc):

@@ -60,6 +60,9 @@ def test_checkpoints_of_other_recipes_or_data_are_refused(tmp_path):
     (b / "config.json").write_text(json.dumps(cfg))
     stats = next(b.glob("policy_preprocessor*.safetensors"))
     s = load_file(stats)
+    env = {k: v + 1 if k.startswith("observation.environment_state.") else v for k, v in s.items()}
+    save_file(env, stats)  # ACT never applies an ENV feature's statistics: no obstacle
+    average_checkpoints([a, b], tmp_path / "env_stats_differ")
     save_file({k: v + 1 if v.is_floating_point() else v for k, v in s.items()}, stats)
     with pytest.raises(ConfigError, match="normalisation statistics differ"):
         average_checkpoints([a, b], tmp_path / "x")
