@@ -150,9 +150,25 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
         if full:
             for src in sources:
                 float_episode_stats(src)
-            with quiet_writers():
-                aggregate_datasets(repo_ids=[repo_id] * len(sources), aggr_repo_id=repo_id, roots=sources,
-                                   aggr_root=merged)
+            joined = None
+            if is_dataset(root) and len(full) > 1:
+                # LeRobot appends each source to the destination's last file by rewriting that file (the video
+                # remuxed, the parquet read and written again): the parts are joined first, so the dataset's own
+                # large files are rewritten once, not once per part
+                joined = work / f"parts-{uuid.uuid4().hex[:8]}"
+                with quiet_writers():
+                    aggregate_datasets(repo_ids=[repo_id] * len(full), aggr_repo_id=repo_id, roots=full,
+                                       aggr_root=joined)
+                fix_episode_file_indices(joined)
+                float_episode_stats(joined)
+            try:
+                with quiet_writers():
+                    roots = [root, joined] if joined is not None else sources
+                    aggregate_datasets(repo_ids=[repo_id] * len(roots), aggr_repo_id=repo_id, roots=roots,
+                                       aggr_root=merged)
+            finally:
+                if joined is not None:
+                    shutil.rmtree(joined, ignore_errors=True)
             fix_episode_file_indices(merged)
         else:  # only dropped records to add
             from rx200_learn.data.files import link_tree

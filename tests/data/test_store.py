@@ -222,3 +222,35 @@ def test_merging_and_packing_copy_the_encoded_video_without_re_encoding(tmp_path
     compact(root, "local/s", work)
     assert len(list(root.glob("videos/*/*/*.mp4"))) == 1
     assert _packets(sorted(root.glob("videos/*/*/*.mp4"))) == shards[0] + shards[1]
+
+
+def test_parts_appended_to_a_dataset_are_joined_first(tmp_path, monkeypatch):
+    """Appending several shards to an existing dataset: LeRobot rewrites the dataset's last files once (the parts
+    are aggregated among themselves first), and the result holds every episode and packet in order."""
+    from lerobot.datasets import aggregate
+
+    from rx200_learn.data import merge
+    from rx200_learn.data.merge import merge_into
+
+    parts = _shards(tmp_path, 6)
+    root, work = tmp_path / "ds", tmp_path / "ds.work"
+    merge_into(root, "local/s", parts[:1], work)  # the dataset: seeds 1, 2
+    more = [tmp_path / f"more{k}" for k in range(3)]
+    for k, part in enumerate(more):
+        s = _store(part)
+        for f in _frames(6, 10 + k):
+            s.add_frame(f)
+        s.commit({"seed": 10 + k, "task": "t", "level": 1})
+        s.close()
+    expected = _packets(sorted(root.glob("videos/*/*/*.mp4"))) + sum(
+        (_packets(sorted(p.glob("videos/*/*/*.mp4"))) for p in more), [])
+    calls = []
+    real = aggregate.aggregate_datasets
+    monkeypatch.setattr(aggregate, "aggregate_datasets", lambda **kw: calls.append(kw["roots"]) or real(**kw))
+    assert merge_into(root, "local/s", more, work) == 3
+    assert calls[0] == more and calls[1][0] == root and len(calls[1]) == 2  # the dataset is one source of two
+    assert [r["seed"] for r in read_records(root)] == [1, 2, 10, 11, 12]
+    assert _packets(sorted(root.glob("videos/*/*/*.mp4"))) == expected
+    ds = load(root, "local/s")
+    assert ds.num_episodes == 5 and float(ds[len(ds) - 6]["observation.state"][0]) == 12.0  # seed 12, frame 0
+    assert not list(work.glob("parts-*")) and merge.is_dataset(root)
