@@ -119,6 +119,23 @@ def test_bad_arguments_fail_before_any_work(tmp_path, change, message):
     assert not any(tmp_path.iterdir())
 
 
+def test_a_full_disk_is_a_clear_error_that_says_how_to_go_on(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from rx200_learn.scripts import rx200_record
+
+    def full(cfg, clock):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(rx200_record, "record", full)
+    assert record_main(["--task=click_to_grab", f"--dataset.root={tmp_path / 'ds'}"]) == 2
+    err = capsys.readouterr().err
+    assert "no space left" in err and "--resume=true" in err and "Traceback" not in err
+    monkeypatch.setattr(rx200_record, "record", lambda cfg, clock: (_ for _ in ()).throw(OSError(errno.EIO, "io")))
+    with pytest.raises(OSError, match="io"):  # other OS errors are not dressed up as a full disk
+        record_main(["--task=click_to_grab", f"--dataset.root={tmp_path / 'ds'}"])
+
+
 def test_existing_or_unwritable_root_is_refused(tmp_path, capsys):
     (tmp_path / "ds").mkdir()
     args = ["--task=click_to_grab", f"--dataset.root={tmp_path / 'ds'}"]
