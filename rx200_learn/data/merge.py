@@ -124,6 +124,36 @@ def check_same_camera(sources: list[Path]) -> None:
                           f"them with the same --realism")
 
 
+def _aggregate(root: Path, full: list[Path], sources: list[Path], repo_id: str, work: Path, merged: Path) -> None:
+    """``sources`` (``root`` if a dataset, then the parts ``full``) aggregated into the new folder ``merged``; on
+    failure (a full disk) nothing is left behind in ``work``."""
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    for src in sources:
+        float_episode_stats(src)
+    joined = None
+    try:
+        if is_dataset(root) and len(full) > 1:
+            # LeRobot appends each source to the destination's last file by rewriting that file (the video
+            # remuxed, the parquet read and written again): the parts are joined first, so the dataset's own
+            # large files are rewritten once, not once per part
+            joined = work / f"parts-{uuid.uuid4().hex[:8]}"
+            with quiet_writers():
+                aggregate_datasets(repo_ids=[repo_id] * len(full), aggr_repo_id=repo_id, roots=full, aggr_root=joined)
+            fix_episode_file_indices(joined)
+            float_episode_stats(joined)
+        roots = [root, joined] if joined is not None else sources
+        with quiet_writers():
+            aggregate_datasets(repo_ids=[repo_id] * len(roots), aggr_repo_id=repo_id, roots=roots, aggr_root=merged)
+        fix_episode_file_indices(merged)
+    except BaseException:
+        shutil.rmtree(merged, ignore_errors=True)
+        raise
+    finally:
+        if joined is not None:
+            shutil.rmtree(joined, ignore_errors=True)
+
+
 def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped: list[dict] | None = None) -> int:
     """Append the datasets ``parts`` (in the order given) to the dataset at ``root`` (created when absent) and
     delete them; episode records are renumbered in the merged order, dropped-episode records joined. Returns
@@ -145,31 +175,8 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
     if len(sources) == 1 and sources[0] != root:
         shutil.move(str(sources[0]), str(merged))
     else:
-        from lerobot.datasets.aggregate import aggregate_datasets
-
         if full:
-            for src in sources:
-                float_episode_stats(src)
-            joined = None
-            if is_dataset(root) and len(full) > 1:
-                # LeRobot appends each source to the destination's last file by rewriting that file (the video
-                # remuxed, the parquet read and written again): the parts are joined first, so the dataset's own
-                # large files are rewritten once, not once per part
-                joined = work / f"parts-{uuid.uuid4().hex[:8]}"
-                with quiet_writers():
-                    aggregate_datasets(repo_ids=[repo_id] * len(full), aggr_repo_id=repo_id, roots=full,
-                                       aggr_root=joined)
-                fix_episode_file_indices(joined)
-                float_episode_stats(joined)
-            try:
-                with quiet_writers():
-                    roots = [root, joined] if joined is not None else sources
-                    aggregate_datasets(repo_ids=[repo_id] * len(roots), aggr_repo_id=repo_id, roots=roots,
-                                       aggr_root=merged)
-            finally:
-                if joined is not None:
-                    shutil.rmtree(joined, ignore_errors=True)
-            fix_episode_file_indices(merged)
+            _aggregate(root, full, sources, repo_id, work, merged)
         else:  # only dropped records to add
             from rx200_learn.data.files import link_tree
 

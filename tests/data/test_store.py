@@ -254,3 +254,25 @@ def test_parts_appended_to_a_dataset_are_joined_first(tmp_path, monkeypatch):
     ds = load(root, "local/s")
     assert ds.num_episodes == 5 and float(ds[len(ds) - 6]["observation.state"][0]) == 12.0  # seed 12, frame 0
     assert not list(work.glob("parts-*")) and merge.is_dataset(root)
+
+
+def test_a_merge_that_fails_leaves_no_partial_copy(tmp_path, monkeypatch):
+    """A full disk mid-merge: the dataset and the shards stay as they were, and no half-written copy is left."""
+    from lerobot.datasets import aggregate
+
+    from rx200_learn.data.merge import merge_into
+
+    parts = _shards(tmp_path, 3)
+    root, work = tmp_path / "ds", tmp_path / "ds.work"
+    merge_into(root, "local/s", parts[:1], work)
+    before = _digests(root)
+
+    def full_disk(**kw):
+        Path(kw["aggr_root"]).mkdir(parents=True)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(aggregate, "aggregate_datasets", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        merge_into(root, "local/s", parts[1:], work)
+    assert _digests(root) == before and parts[1].exists()
+    assert not [d.name for d in work.iterdir() if d.name.startswith(("merged-", "parts-"))]
