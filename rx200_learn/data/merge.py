@@ -83,9 +83,13 @@ def compact(root: Path, repo_id: str, work: Path) -> None:
     work.mkdir(parents=True, exist_ok=True)
     packed = work / f"packed-{uuid.uuid4().hex[:8]}"
     float_episode_stats(root)
-    with quiet_writers():
-        aggregate_datasets(repo_ids=[repo_id], aggr_repo_id=repo_id, roots=[root], aggr_root=packed)
-    fix_episode_file_indices(packed)
+    try:
+        with quiet_writers():
+            aggregate_datasets(repo_ids=[repo_id], aggr_repo_id=repo_id, roots=[root], aggr_root=packed)
+        fix_episode_file_indices(packed)
+    except BaseException:  # e.g. a full disk: no half-written copy left behind
+        shutil.rmtree(packed, ignore_errors=True)
+        raise
     for name in (RECORDS_FILE, DROPPED_FILE, "meta/rx200_recording.json", "README.md"):
         if (root / name).is_file():
             shutil.copy2(root / name, packed / name)

@@ -457,6 +457,8 @@ def record(cfg: RecordConfig, clock=None) -> dict:
     cache = _datasets_cache(p.work / "hf-datasets-cache")
     try:
         main_lock = _lock(p.work / "main")
+        for stale in [*p.work.glob("parts-*"), *p.work.glob("packed-*")]:  # copies of a merge or packing cut short
+            shutil.rmtree(stale, ignore_errors=True)
         _merge_shards(cfg, p, shards)  # what an interrupted parallel run left
         have = done_seeds(p.root, p.failures_root, cfg.task, cfg.level)
         bar.skip(len(have & {cfg.seed + i for i in range(cfg.episodes)}))

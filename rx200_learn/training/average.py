@@ -16,6 +16,7 @@ recipe on one dataset.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -63,7 +64,7 @@ def average_checkpoints(checkpoints: list[str | Path], output_dir: str | Path) -
         raise ConfigError(f"--output_dir={out} exists; pick a new folder")
     first_cfg = _config(paths[0])
     first_proc = _normalisation_stats(paths[0], first_cfg)
-    total = None
+    total, first = None, None
     for p in paths:
         if _config(p) != first_cfg:
             raise ConfigError(f"--checkpoints: {p}'s policy config differs from {paths[0]}'s: not one recipe")
@@ -74,28 +75,27 @@ def average_checkpoints(checkpoints: list[str | Path], output_dir: str | Path) -
             raise ConfigError(f"--checkpoints: {p}'s normalisation statistics differ from {paths[0]}'s: "
                               "not trained on one dataset")
         weights = load_file(p / WEIGHTS)
-        if total is None:
-            total = {k: v.double() for k, v in weights.items()}
-            dtypes = {k: v.dtype for k, v in weights.items()}
+        if first is None:
+            first = weights
+            total = {k: v.double() for k, v in weights.items() if v.is_floating_point()}
             continue
-        if weights.keys() != total.keys() or any(weights[k].shape != total[k].shape for k in weights):
+        if weights.keys() != first.keys() or any(weights[k].shape != first[k].shape for k in weights):
             raise ConfigError(f"--checkpoints: {p}'s tensors differ from {paths[0]}'s in names or shapes")
-        if any(weights[k].dtype != dtypes[k] for k in weights):
+        if any(weights[k].dtype != first[k].dtype for k in weights):
             raise ConfigError(f"--checkpoints: {p}'s tensors differ from {paths[0]}'s in dtype")
         for k, v in weights.items():
-            total[k] += v.double()
-    mean = {}
-    for k, v in total.items():
-        if dtypes[k].is_floating_point:
-            mean[k] = (v / len(paths)).to(dtypes[k]).contiguous()
-        else:  # integer buffers (counters): equal across runs of one recipe, or refused
-            ref = load_file(paths[0] / WEIGHTS)[k]
-            if not torch.equal(v, ref.double() * len(paths)):
+            if v.is_floating_point():
+                total[k] += v.double()
+            elif not torch.equal(v, first[k]):  # integer buffers (counters): equal in runs of one recipe
                 raise ConfigError(f"--checkpoints: the integer tensor {k!r} differs between checkpoints")
-            mean[k] = ref
+    mean = {k: (total[k] / len(paths)).to(v.dtype).contiguous() if v.is_floating_point() else v
+            for k, v in first.items()}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        tmp.chmod(0o777 & ~umask)  # mkdtemp's folder is private to its owner; the checkpoint is not
         for f in paths[0].iterdir():
             if f.is_file() and f.name != WEIGHTS:
                 shutil.copy2(f, tmp / f.name)

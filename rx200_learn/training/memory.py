@@ -114,8 +114,8 @@ def _tensor_items(reader, table: FrameTable, indices: list[int]) -> list[dict]:
         eps = reader._meta.episodes
         ep_ids = torch.as_tensor(np.asarray(eps["episode_index"]), dtype=torch.long)
         size = int(ep_ids.max()) + 1
-        start = torch.zeros(size, dtype=torch.long)
-        end = torch.zeros(size, dtype=torch.long)
+        start = torch.full((size,), -1, dtype=torch.long)  # -1: an episode the metadata does not list
+        end = torch.full((size,), -1, dtype=torch.long)
         start[ep_ids] = torch.as_tensor(np.asarray(eps["dataset_from_index"]), dtype=torch.long)
         end[ep_ids] = torch.as_tensor(np.asarray(eps["dataset_to_index"]), dtype=torch.long)
         deltas = {k: torch.as_tensor(list(v), dtype=torch.long) for k, v in (reader.delta_indices or {}).items()}
@@ -128,6 +128,8 @@ def _tensor_items(reader, table: FrameTable, indices: list[int]) -> list[dict]:
     items = [{k: v[i].clone() for k, v in base.items()} for i in range(len(indices))]
     ep = base["episode_index"].long()
     anchor = base["index"].long()
+    if deltas and ((ep >= len(start)).any() or (start[ep.clamp(max=len(start) - 1)] < 0).any()):
+        raise KeyError(f"FrameTable: episode(s) {sorted(set(ep.tolist()))} of rows {indices} not in the metadata")
     for key, delta in deltas.items():
         pos = anchor[:, None] + delta[None, :]
         lo, hi = start[ep][:, None], end[ep][:, None]

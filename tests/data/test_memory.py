@@ -41,6 +41,9 @@ def test_in_memory_samples_equal_lerobots_own(tmp_path):
         _same(x, y)
         padded += int(x["action_is_pad"].any())
     assert padded > 0  # the chunk runs past an episode's end for some rows: padding is compared too
+    batch = rows[:16]  # lerobot-train's DataLoader asks for a batch at once (__getitems__)
+    for x, y in zip(arrow.__getitems__(batch), mem.__getitems__(batch), strict=True):
+        _same(x, y)
     assert "_rx200_tensor_cache" in mem.reader.__dict__  # the samples came from the tensor path
     assert not mem.reader._column_views  # not from LeRobot's per-key Arrow reads
     one = mem.hf_dataset.select_columns("action")  # what LeRobot's own path reads a key through
