@@ -1,8 +1,9 @@
 """A LeRobot dataset's frame table held in memory as torch tensors, for training policies that see no images.
 
-LeRobot 0.6.1 reads every sample through Hugging Face ``datasets`` (one Arrow query per key per sample, each
-deep-copying the features): 4.8 ms per ACT sample with a 30-step action chunk here, more than the update of a
-small state-based ACT. ``FrameTable`` answers the same queries from tensors: 0.42 ms (benchmarks/frame_reads.py):
+LeRobot reads every sample through Hugging Face ``datasets`` (Arrow queries per key, plus, in 0.7.1, the episode's
+metadata row and the task name per sample): 1.1-1.7 ms per ACT sample with a 30-step action chunk here, a large
+part of a small state-based ACT's step. ``FrameTable`` holds the frames as tensors and assembles each sample by
+tensor indexing: 0.24 ms (benchmarks/frame_reads.py). It answers the queries LeRobot's reader makes:
 
     table = FrameTable(hf_dataset)     # hf_dataset as DatasetReader loads it (transform: hf_transform_to_torch)
     table[i]                           # one row: {key: tensor}, as hf_dataset[i]
@@ -106,7 +107,7 @@ class FrameTable:
 def _tensor_items(reader, table: FrameTable, indices: list[int]) -> list[dict]:
     """``DatasetReader.get_items`` for a whole, video-free FrameTable: the same samples (the row, each delta
     window clamped to its episode with its ``_is_pad`` mask, the task string) from tensor indexing, without
-    LeRobot 0.7's per-sample episode-metadata and task-table lookups (2.8 of its 2.9 ms per ACT sample here)."""
+    LeRobot 0.7's per-sample episode-metadata and task-table lookups (1.39 -> 0.24 ms per ACT sample here)."""
     import torch
 
     cache = reader.__dict__.get("_rx200_tensor_cache")
