@@ -128,11 +128,12 @@ def check_same_camera(sources: list[Path]) -> None:
                           f"them with the same --realism")
 
 
-def _aggregate(root: Path, full: list[Path], sources: list[Path], repo_id: str, work: Path, merged: Path) -> None:
-    """``sources`` (``root`` if a dataset, then the parts ``full``) aggregated into the new folder ``merged``; on
-    failure (a full disk) nothing is left behind in ``work``."""
+def _aggregate(root: Path, full: list[Path], repo_id: str, work: Path, merged: Path) -> None:
+    """``root`` (if a dataset) and then the parts ``full`` aggregated into the new folder ``merged``; on failure
+    (a full disk) nothing is left behind in ``work``."""
     from lerobot.datasets.aggregate import aggregate_datasets
 
+    sources = ([root] if is_dataset(root) else []) + full
     for src in sources:
         float_episode_stats(src)
     joined = None
@@ -180,7 +181,7 @@ def merge_into(root: Path, repo_id: str, parts: list[Path], work: Path, dropped:
         shutil.move(str(sources[0]), str(merged))
     else:
         if full:
-            _aggregate(root, full, sources, repo_id, work, merged)
+            _aggregate(root, full, repo_id, work, merged)
         else:  # only dropped records to add
             from rx200_learn.data.files import link_tree
 

@@ -16,10 +16,9 @@ recipe on one dataset.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
-import tempfile
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,7 +67,7 @@ def average_checkpoints(checkpoints: list[str | Path], output_dir: str | Path) -
     for p in paths:
         if _config(p) != first_cfg:
             raise ConfigError(f"--checkpoints: {p}'s policy config differs from {paths[0]}'s: not one recipe")
-        proc = _normalisation_stats(p, first_cfg)
+        proc = first_proc if p == paths[0] else _normalisation_stats(p, first_cfg)
         if proc.keys() != first_proc.keys() or any(
                 proc[f].keys() != first_proc[f].keys() or any(not torch.equal(proc[f][k], first_proc[f][k])
                                                              for k in proc[f]) for f in proc):
@@ -91,11 +90,9 @@ def average_checkpoints(checkpoints: list[str | Path], output_dir: str | Path) -
     mean = {k: (total[k] / len(paths)).to(v.dtype).contiguous() if v.is_floating_point() else v
             for k, v in first.items()}
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
+    tmp = out.parent / f".{out.name}.{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
     try:
-        umask = os.umask(0)
-        os.umask(umask)
-        tmp.chmod(0o777 & ~umask)  # mkdtemp's folder is private to its owner; the checkpoint is not
         for f in paths[0].iterdir():
             if f.is_file() and f.name != WEIGHTS:
                 shutil.copy2(f, tmp / f.name)

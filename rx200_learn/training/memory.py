@@ -125,8 +125,8 @@ def _tensor_items(reader, table: FrameTable, indices: list[int]) -> list[dict]:
         reader._rx200_tensor_cache = cache
     _, start, end, deltas, tasks = cache
     rows = torch.as_tensor(indices, dtype=torch.long)
-    base = {k: v[rows] for k, v in table.columns.items()}
-    items = [{k: v[i].clone() for k, v in base.items()} for i in range(len(indices))]
+    base = {k: v[rows] for k, v in table.columns.items()}  # fresh tensors: an item's rows share no table memory
+    items = [{k: v[i] for k, v in base.items()} for i in range(len(indices))]
     ep = base["episode_index"].long()
     anchor = base["index"].long()
     if deltas and ((ep >= len(start)).any() or (start[ep.clamp(max=len(start) - 1)] < 0).any()):
