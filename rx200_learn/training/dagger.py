@@ -39,6 +39,7 @@ class DaggerPolicy:
     path: str = ""  # the starting LeRobot checkpoint (a pretrained_model folder)
     device: str = "cpu"
     n_action_steps: int | None = None  # actions executed per predicted chunk, in takeovers and evaluation
+    temporal_ensemble_coeff: float | None = None  # ACT: predict every step, average the chunks (takeovers, evaluation)
 
 
 @dataclass
@@ -107,7 +108,7 @@ def check(cfg: DaggerConfig) -> None:
     if not cfg.train_cosine_lr >= 0:
         raise ConfigError(f"--train_cosine_lr must be >= 0 (0: the checkpoint's optimiser), got {cfg.train_cosine_lr}")
     DaggerSourceConfig(cfg.policy.path, cfg.policy.device, list(cfg.prefix_steps),  # the recorder's own check
-                       cfg.policy.n_action_steps).check("sim")
+                       cfg.policy.n_action_steps, cfg.policy.temporal_ensemble_coeff).check("sim")
     lo, hi = cfg.seed, cfg.seed + cfg.rounds * cfg.episodes
     if lo < cfg.eval_seed + cfg.eval_episodes and cfg.eval_seed < hi:
         raise ConfigError(f"the recorded seeds {lo}..{hi - 1} overlap the evaluation seeds {cfg.eval_seed}.."
@@ -122,8 +123,10 @@ def _dataset_image_size(root: Path) -> tuple[int, int]:
 
 
 def _chunk_flag(prefix: str, cfg: DaggerConfig) -> list[str]:
-    n = cfg.policy.n_action_steps
-    return [] if n is None else [f"{prefix}.n_action_steps={n}"]
+    """How the policy executes its chunks (``prefix``: --source of the takeovers, --policy of the evaluations)."""
+    n, te = cfg.policy.n_action_steps, cfg.policy.temporal_ensemble_coeff
+    return ([] if n is None else [f"{prefix}.n_action_steps={n}"]) + \
+        ([] if te is None else [f"{prefix}.temporal_ensemble_coeff={te}"])
 
 
 def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:

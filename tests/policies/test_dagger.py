@@ -62,6 +62,18 @@ def test_chunk_length_is_checked_and_passed_to_takeovers_and_evaluation(tmp_path
     check(cfg)
     assert _chunk_flag("--source", cfg) == ["--source.n_action_steps=5"]
     assert _chunk_flag("--policy", DaggerConfig()) == []
+    cfg.policy.temporal_ensemble_coeff = 0.01
+    (ckpt / "config.json").write_text(json.dumps({"type": "act", "chunk_size": 30, "n_action_steps": 10,
+                                                  "temporal_ensemble_coeff": None}))
+    with pytest.raises(ConfigError, match="predicts every step"):  # ensembling with 5 actions per chunk
+        check(cfg)
+    cfg.policy.n_action_steps = None
+    check(cfg)
+    assert _chunk_flag("--source", cfg) == ["--source.temporal_ensemble_coeff=0.01"]
+    assert _chunk_flag("--policy", cfg) == ["--policy.temporal_ensemble_coeff=0.01"]
+    (ckpt / "config.json").write_text(json.dumps({"type": "diffusion", "n_action_steps": 8}))
+    with pytest.raises(ConfigError, match="no temporal ensembling"):  # Diffusion has none
+        check(cfg)
 
 
 def test_fine_tuning_keeps_the_checkpoint_inputs_and_its_tool_features(tmp_path):

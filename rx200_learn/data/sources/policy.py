@@ -92,6 +92,7 @@ class DaggerSourceConfig(SourceConfig):
     device: str = "cpu"
     prefix_steps: list[int] = field(default_factory=lambda: [15, 150])  # the policy acts k ~ U[low, high] steps
     n_action_steps: int | None = None  # actions the policy executes per predicted chunk (default: the checkpoint's)
+    temporal_ensemble_coeff: float | None = None  # ACT: predict every step, average the chunks (default: as saved)
 
     def check(self, backend_type: str) -> None:
         if backend_type != "sim":
@@ -100,24 +101,27 @@ class DaggerSourceConfig(SourceConfig):
         PolicySourceConfig(self.path, self.device).check(backend_type)
         if len(self.prefix_steps) != 2 or not 0 <= self.prefix_steps[0] <= self.prefix_steps[1]:
             raise ConfigError(f"--source.prefix_steps='[low, high]' with 0 <= low <= high, got {self.prefix_steps}")
-        if self.n_action_steps is not None:
+        if self.n_action_steps is not None or self.temporal_ensemble_coeff is not None:
             from rx200_learn.policies.factory import PolicySpec
 
-            PolicySpec(type="lerobot", path=self.path, n_action_steps=self.n_action_steps).check()
+            PolicySpec(type="lerobot", path=self.path, n_action_steps=self.n_action_steps,
+                       temporal_ensemble_coeff=self.temporal_ensemble_coeff).check()
 
     def build(self):
-        return DaggerSource(self.path, self.device, tuple(self.prefix_steps), self.n_action_steps)
+        return DaggerSource(self.path, self.device, tuple(self.prefix_steps), self.n_action_steps,
+                            self.temporal_ensemble_coeff)
 
 
 class DaggerSource(Source):
     """The expert recorded from where the learned policy left the arm (rx200_learn.policies.takeover)."""
 
     def __init__(self, path: str, device: str = "cpu", prefix_steps: tuple[int, int] = (15, 150),
-                 n_action_steps: int | None = None):
+                 n_action_steps: int | None = None, temporal_ensemble_coeff: float | None = None):
         from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
-        self.learner = LeRobotPolicy(path, device, n_action_steps=n_action_steps)
-        self.n_action_steps = n_action_steps
+        self.learner = LeRobotPolicy(path, device, n_action_steps=n_action_steps,
+                                     temporal_ensemble_coeff=temporal_ensemble_coeff)
+        self.n_action_steps, self.temporal_ensemble_coeff = n_action_steps, temporal_ensemble_coeff
         self.prefix_steps = prefix_steps
         self.name = f"dagger:{Path(path).resolve()}"
         self._wrapped = None
@@ -137,5 +141,9 @@ class DaggerSource(Source):
 
     def episode_info(self) -> dict:
         info = {"prefix_steps": self._wrapped.prefix_steps if self._wrapped is not None else 0}
-        return info if self.n_action_steps is None else {**info, "n_action_steps": self.n_action_steps}
+        if self.n_action_steps is not None:
+            info["n_action_steps"] = self.n_action_steps
+        if self.temporal_ensemble_coeff is not None:
+            info["temporal_ensemble_coeff"] = self.temporal_ensemble_coeff
+        return info
 
