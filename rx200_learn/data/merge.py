@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import uuid
 from pathlib import Path
@@ -52,7 +53,7 @@ def file_count(root: Path) -> int:
 
 def float_episode_stats(root: Path) -> int:
     """Store every per-episode stats column of ``root`` as floats (rewrites the meta/episodes files that hold
-    booleans; returns how many). LeRobot keeps the stats of a boolean feature (next.done) as booleans for a one-frame
+    booleans; returns how many; each file is replaced whole, so a stop mid-write leaves the old one). LeRobot keeps the stats of a boolean feature (next.done) as booleans for a one-frame
     episode and as floats otherwise, and aggregate_datasets cannot put both in one column, so a merge with a
     one-frame episode (e.g. a DAgger takeover that ended at once) failed."""
     import pyarrow as pa
@@ -67,7 +68,12 @@ def float_episode_stats(root: Path) -> int:
             continue
         for i in bools:
             table = table.set_column(i, table.schema[i].name, table.column(i).cast(pa.list_(pa.float64())))
-        pq.write_table(table, path)
+        tmp = path.with_name(path.name + ".tmp")
+        try:
+            pq.write_table(table, tmp)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
         fixed += 1
     return fixed
 

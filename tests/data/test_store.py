@@ -276,3 +276,31 @@ def test_a_merge_that_fails_leaves_no_partial_copy(tmp_path, monkeypatch):
         merge_into(root, "local/s", parts[1:], work)
     assert _digests(root) == before and parts[1].exists()
     assert not [d.name for d in work.iterdir() if d.name.startswith(("merged-", "parts-"))]
+
+
+def test_floating_the_episode_stats_replaces_each_file_whole(tmp_path, monkeypatch):
+    """A write that fails midway (a full disk, a kill) leaves the committed metadata as it was, and no temp file."""
+    import pyarrow.parquet as pq
+
+    from rx200_learn.data.merge import float_episode_stats
+
+    part = tmp_path / "part"
+    s = _store(part)
+    for f in _frames(1, 2):  # one frame: LeRobot writes its next.done stats as booleans
+        s.add_frame(f)
+    s.commit({"seed": 2, "task": "t", "level": 1})
+    s.close()
+    [meta] = (part / "meta" / "episodes").glob("*/*.parquet")
+    before = meta.read_bytes()
+
+    def half_write(table, where, **kw):
+        Path(where).write_bytes(b"PAR1 half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", half_write)
+    with pytest.raises(OSError):
+        float_episode_stats(part)
+    assert meta.read_bytes() == before and sorted(p.name for p in meta.parent.iterdir()) == [meta.name]
+    monkeypatch.undo()
+    assert float_episode_stats(part) == 1
+    assert "double" in str(pq.read_schema(meta).field("stats/next.done/min").type)
