@@ -71,6 +71,12 @@ class FrameTable:
             self.columns[name] = torch.from_numpy(np.array(values, copy=True))  # own, writable memory
         self.n = len(hf_dataset)
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled in a DataLoader worker started by spawn or forkserver (a fresh interpreter, macOS's and
+        Python 3.14's default): the worker's reader gets the sample path that reads this table."""
+        self.__dict__.update(state)
+        install()
+
     def __len__(self) -> int:
         return self.n
 

@@ -67,3 +67,24 @@ def test_a_text_column_keeps_the_arrow_reader():
         memory.FrameTable(ds)
     with pytest.raises(TypeError, match="row selection"):
         memory.FrameTable(datasets.Dataset.from_dict({"index": [0, 1, 2]}).select([2, 0]))
+
+
+def test_a_table_unpickled_in_a_fresh_interpreter_brings_its_sample_path(tmp_path):
+    """A spawned DataLoader worker unpickles the dataset in a new interpreter: the reader there is patched too."""
+    import subprocess
+    import sys
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    view = lowdim_view(SAMPLE, tmp_path / "view")
+    with memory.installed():
+        table = LeRobotDataset("local/view", root=view).hf_dataset
+    (tmp_path / "table.pkl").write_bytes(pickle.dumps(table))
+    probe = ("import pickle, sys; from lerobot.datasets import dataset_reader as r; "
+             "before = getattr(r.DatasetReader.get_items, '_rx200_frame_table', False); "
+             "t = pickle.loads(open(sys.argv[1], 'rb').read()); "
+             "print(before, r.DatasetReader.get_items._rx200_frame_table, len(t))")
+    out = subprocess.run([sys.executable, "-c", probe, str(tmp_path / "table.pkl")], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "True", str(len(table))]
