@@ -53,9 +53,10 @@ def file_count(root: Path) -> int:
 
 def float_episode_stats(root: Path) -> int:
     """Store every per-episode stats column of ``root`` as floats (rewrites the meta/episodes files that hold
-    booleans; returns how many; each file is replaced whole, so a stop mid-write leaves the old one). LeRobot keeps the stats of a boolean feature (next.done) as booleans for a one-frame
-    episode and as floats otherwise, and aggregate_datasets cannot put both in one column, so a merge with a
-    one-frame episode (e.g. a DAgger takeover that ended at once) failed."""
+    booleans; returns how many; each file is replaced whole, so a stop mid-write leaves the old one). LeRobot keeps
+    the stats of a boolean feature (next.done) as booleans for a one-frame episode and as floats otherwise, and
+    aggregate_datasets cannot put both in one column, so a merge with a one-frame episode (e.g. a DAgger takeover
+    that ended at once) failed."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
