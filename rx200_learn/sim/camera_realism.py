@@ -281,7 +281,9 @@ def motion_blur(rgb: np.ndarray, moving: np.ndarray, shift_px) -> np.ndarray:
     for t in np.linspace(0.0, 1.0, 4 * n + 1):  # out(x) = mean over the exposure of now(x + t * shift)
         kernel[round(n + t * dy), round(n + t * dx)] += 1.0
     kernel /= kernel.sum()
-    reach = cv2.filter2D(moving.astype(np.float32), -1, kernel, borderType=cv2.BORDER_CONSTANT) > 0
+    # a pixel in reach gets at least one tap's weight (>= 1 / (4n + 1)); half of it keeps out the 1e-17 noise of
+    # OpenCV's DFT path (4.14 filters a 13x13 kernel through the DFT)
+    reach = cv2.filter2D(moving.astype(np.float32), -1, kernel, borderType=cv2.BORDER_CONSTANT) > 0.5 / (4 * n + 1)
     blurred = cv2.filter2D(rgb, -1, kernel, borderType=cv2.BORDER_REPLICATE)
     return np.where(reach[..., None], blurred, rgb)
 
