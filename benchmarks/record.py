@@ -45,6 +45,7 @@ class RecordBenchConfig:
     width: int = 320  # observation image width (px)
     vcodec: str = "libsvtav1"  # the default codec's figures (LeRobot's: libsvtav1)
     preset: str | None = None  # encoder preset (libsvtav1 0..13, h264 ultrafast..); None: the encoder's default
+    encoder_threads: int | None = None  # threads per video encoder (rx200-record --dataset.encoder_threads)
     breakdown: bool = False  # add an instrumented 1-worker run (wall time per stage)
 
 
@@ -57,7 +58,8 @@ def _config(args, root: Path, workers: int, vcodec: str | None = None) -> Record
     return RecordConfig(task=args.task, level=args.level, episodes=args.episodes, seed=args.seed,
                         obs_height=args.height, obs_width=args.width, workers=workers, progress=False,
                         dataset=DatasetConfig(repo_id="local/bench", root=str(root), vcodec=vcodec or args.vcodec,
-                                              preset=args.preset if vcodec is None else None))
+                                              preset=args.preset if vcodec is None else None,
+                                              encoder_threads=args.encoder_threads))
 
 
 def _rates(frames: int, sim_s: float, wall: float, cpu: float, episodes: int) -> dict:
@@ -193,7 +195,7 @@ def no_writer(args) -> dict:
     return _rates(frames, sim_s, wall, cpu, args.episodes)
 
 
-def _encode_cpu_ms(frames: list, vcodec: str, preset) -> float:
+def _encode_cpu_ms(frames: list, vcodec: str, preset, threads: int | None = None) -> float:
     """CPU ms per frame to encode ``frames`` as the recorder's encoder thread does (its settings, no statistics)."""
     import av
     from lerobot.configs import RGBEncoderConfig
@@ -204,7 +206,7 @@ def _encode_cpu_ms(frames: list, vcodec: str, preset) -> float:
     path = Path(tempfile.mkdtemp()) / "bench.mp4"
     c0 = _cpu()
     with av.open(str(path), "w") as container:
-        stream = container.add_stream(enc.vcodec, 30, options=enc.get_codec_options(as_strings=True))
+        stream = container.add_stream(enc.vcodec, 30, options=enc.get_codec_options(threads, as_strings=True))
         stream.height, stream.width = frames[0].shape[:2]
         stream.pix_fmt = enc.pix_fmt
         for i, f in enumerate(frames):
@@ -245,8 +247,8 @@ def per_frame_cpu(args, n: int = 300) -> dict:
     out["perceived_state"] = out["env_step_perceived_no_image"] - out["env_step_truth_no_image"]
     out["observation_image"] = out["env_step_perceived_with_image"] - out["env_step_perceived_no_image"]
     preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
-    out[f"video_encode_{args.vcodec}"] = _encode_cpu_ms(frames, args.vcodec, preset)
-    out["video_encode_h264"] = _encode_cpu_ms(frames, "h264", None)
+    out[f"video_encode_{args.vcodec}"] = _encode_cpu_ms(frames, args.vcodec, preset, args.encoder_threads)
+    out["video_encode_h264"] = _encode_cpu_ms(frames, "h264", None, args.encoder_threads)
     return {k: round(v, 2) for k, v in out.items()}
 
 
@@ -298,6 +300,8 @@ def main(argv=None) -> int:
     if args.level not in LEVELS or args.episodes < 1 or args.height < 1 or args.width < 1:
         return fail(PROG, f"--level must be one of {', '.join(map(str, LEVELS))}, --episodes >= 1 and --height, "
                           "--width >= 1 px")
+    if args.encoder_threads is not None and args.encoder_threads < 1:
+        return fail(PROG, f"--encoder_threads must be >= 1 (left out: the codec decides), got {args.encoder_threads}")
     quiet()
     import lerobot.datasets.lerobot_dataset  # noqa: F401  (imports are not part of the measured runs)
 
@@ -315,7 +319,8 @@ def main(argv=None) -> int:
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                         "load_average_before": [round(x, 2) for x in load0]},
             "setup": {"task": args.task, "level": args.level, "episodes": args.episodes, "seed": args.seed,
-                      "vcodec": args.vcodec, "preset": args.preset, "fps": 30, "source": "expert",
+                      "vcodec": args.vcodec, "preset": args.preset, "encoder_threads": args.encoder_threads,
+                      "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"), "fps": 30, "source": "expert",
                       "env_state": "perceived"},
             "height": args.height, "width": args.width,
             "sim_s_per_cpu_s": one["sim_seconds_per_cpu_second"],

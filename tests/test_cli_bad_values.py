@@ -101,6 +101,7 @@ CASES: list[tuple[str, list[str]]] = [
     ("rx200-teach", ["--output={IN}/blocker/taught.json"]),
     ("rx200-record", ["--episodes=abc", "--dataset.root={OUT}/ds"]),
     ("rx200-record", ["--realism=maybe", "--dataset.root={OUT}/ds"]),
+    ("rx200-record", ["--dataset.encoder_threads=0", "--dataset.root={OUT}/ds"]),
     ("rx200-record", ["--backend=real", "--realism=true", "--episodes=1", "--dataset.root={OUT}/ds"]),
     ("rx200-record", ["--source.type=keyboard", "--source.script=[w]", "--workers=2", "--dataset.root={OUT}/ds"]),
     ("rx200-record", ["--source.type=keyboard", "--source.script=[w]", "--source.display=vnc",
@@ -156,7 +157,7 @@ BENCHMARK_FLAGS: dict[str, list[str]] = {
     "benchmarks/perceived_state.py": ["--episodes", "--seed", "--cells", "--workers", "--realism", "--output"],
     "benchmarks/perception.py": ["--output", "--repeats"],
     "benchmarks/record.py": ["--output", "--task", "--level", "--episodes", "--seed", "--height", "--width",
-                             "--vcodec", "--preset", "--breakdown"],
+                             "--vcodec", "--preset", "--encoder_threads", "--breakdown"],
     "benchmarks/sim.py": ["--output", "--seconds", "--frames", "--trials", "--repeats"],
 }
 BENCHMARK_CASES: list[tuple[str, list[str]]] = [
@@ -173,6 +174,7 @@ BENCHMARK_CASES: list[tuple[str, list[str]]] = [
     ("benchmarks/perception.py", ["--repeats=abc"]),
     ("benchmarks/record.py", ["--breakdown"]),  # every flag takes its value: --breakdown=true
     ("benchmarks/record.py", ["--level=9"]),
+    ("benchmarks/record.py", ["--encoder_threads=0"]),
     ("benchmarks/sim.py", ["--seconds=abc"]),
 ]
 

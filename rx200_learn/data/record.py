@@ -54,6 +54,7 @@ class DatasetConfig:
     fps: int = 30  # control and dataset rate (Hz)
     vcodec: str = "libsvtav1"  # RGB video codec: libsvtav1 (LeRobot's default), h264, hevc
     preset: str | None = None  # encoder speed preset: 0..13 for libsvtav1, ultrafast..veryslow for h264/hevc
+    encoder_threads: int | None = None  # threads per video encoder (libsvtav1 lp, h264 threads); None: the codec's
     include_depth: bool = False  # also observation.images.overhead_depth (uint16 mm, lossless video)
     environment_state: bool = True  # observation.environment_state (see --env_state; the real arm: perceived only)
     compact: bool = True  # at the end, pack the one-file-per-episode commits into LeRobot's default file sizes
@@ -174,6 +175,10 @@ def plan(cfg: RecordConfig) -> Plan:
         raise ConfigError(REAL_REALISM)
     crop = _crop_for(cfg.obs_width, cfg.obs_height)
     _check_encoder(d.vcodec, d.preset)
+    if d.encoder_threads is not None and (isinstance(d.encoder_threads, bool) or not isinstance(d.encoder_threads, int)
+                                          or d.encoder_threads < 1):
+        raise ConfigError(f"--dataset.encoder_threads must be a whole number >= 1 (or left out: the codec "
+                          f"decides), got {d.encoder_threads!r}")
     if not d.root:
         raise ConfigError("--dataset.root=DIR is required (the dataset folder to create)")
     root = Path(d.root).expanduser().absolute()
@@ -305,7 +310,7 @@ def _store(root: Path, work: Path, cfg: RecordConfig, plan_: Plan, suffix: str =
     preset = cfg.dataset.preset
     preset = int(preset) if isinstance(preset, str) and preset.isdigit() else preset
     return EpisodeStore(root, cfg.dataset.repo_id + suffix, plan_.features, cfg.dataset.fps, work,
-                        ROBOT_TYPE, cfg.dataset.vcodec, preset=preset,
+                        ROBOT_TYPE, cfg.dataset.vcodec, preset=preset, encoder_threads=cfg.dataset.encoder_threads,
                         pack_every=COMPACT_EVERY if cfg.dataset.compact else None)
 
 

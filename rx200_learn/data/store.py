@@ -58,16 +58,18 @@ class EpisodeStore:
 
     ``work`` is a folder on the same file system for staging copies (created as needed). ``features`` and ``fps``
     as for ``LeRobotDataset.create``; ``vcodec`` the RGB video codec (``libsvtav1`` LeRobot's default, ``h264``) and
-    its ``preset`` (None: LeRobot's default; e.g. 12 for libsvtav1, "ultrafast" for h264). ``pack_every``: pack
+    its ``preset`` (None: LeRobot's default; e.g. 12 for libsvtav1, "ultrafast" for h264), ``encoder_threads`` the
+    threads of each video encoder (None: the codec decides; libsvtav1 then uses every core). ``pack_every``: pack
     the per-episode files into one once there are this many (None: never; rx200-record passes 40).
     """
 
     def __init__(self, root: str | Path, repo_id: str, features: dict, fps: int, work: str | Path,
                  robot_type: str = "rx200", vcodec: str = "libsvtav1", streaming: bool = True,
-                 preset: int | str | None = None, pack_every: int | None = None):
+                 preset: int | str | None = None, encoder_threads: int | None = None,
+                 pack_every: int | None = None):
         self.root, self.work = Path(root), Path(work)
         self.repo_id, self.features, self.fps, self.robot_type = repo_id, features, int(fps), robot_type
-        self.vcodec, self.streaming, self.preset = vcodec, streaming, preset
+        self.vcodec, self.streaming, self.preset, self.encoder_threads = vcodec, streaming, preset, encoder_threads
         self.pack_every = pack_every
         self._ds = None
         self._staging: Path | None = None
@@ -184,7 +186,8 @@ class EpisodeStore:
             link_tree(self.root, staging)
             try:
                 ds = RecordingDataset.resume(self.repo_id, root=staging, rgb_encoder=self._encoder(),
-                                           streaming_encoding=self.streaming, video_backend="pyav")
+                                           encoder_threads=self.encoder_threads, streaming_encoding=self.streaming,
+                                           video_backend="pyav")
             except Exception:  # LeRobot's error on a damaged dataset becomes one naming the file (DatasetError)
                 from rx200_learn.data.integrity import check_dataset
 
@@ -194,6 +197,7 @@ class EpisodeStore:
         else:
             ds = RecordingDataset.create(self.repo_id, self.fps, self.features, root=staging,
                                        robot_type=self.robot_type, use_videos=True, rgb_encoder=self._encoder(),
-                                       streaming_encoding=self.streaming, video_backend="pyav")
+                                       encoder_threads=self.encoder_threads, streaming_encoding=self.streaming,
+                                       video_backend="pyav")
         self._ds, self._staging = ds, staging
 

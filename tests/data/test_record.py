@@ -111,6 +111,7 @@ def test_failures_are_dropped_or_kept_apart(tmp_path):
     ({"obs_height": 100, "obs_width": 400}, "centre crop needs width"),
     ({"backend": "moon"}, "--backend must be one of"),
     ({"dataset": {"vcodec": "mjpeg"}}, "--dataset.vcodec"),
+    ({"dataset": {"encoder_threads": 0}}, "--dataset.encoder_threads must be a whole number >= 1"),
     ({"post_success_seconds": -1.0}, "--post_success_seconds must be >= 0"),
 ])
 def test_bad_arguments_fail_before_any_work(tmp_path, change, message):

@@ -304,3 +304,28 @@ def test_floating_the_episode_stats_replaces_each_file_whole(tmp_path, monkeypat
     monkeypatch.undo()
     assert float_episode_stats(part) == 1
     assert "double" in str(pq.read_schema(meta).field("stats/next.done/min").type)
+
+
+def test_the_encoder_thread_count_reaches_the_codec(tmp_path, monkeypatch):
+    """EpisodeStore(encoder_threads=1): each episode's encoder opens its stream with libsvtav1's lp=1 (one thread
+    per encoder), for new and for resumed datasets; left out, no thread count (the codec decides)."""
+    from rx200_learn.data import video
+
+    opened = []
+    init = video._RGBEncoderThread.__init__
+
+    def spy(self, *args, **kw):
+        init(self, *args, **kw)
+        opened.append(self.video_encoder.get_codec_options(self.encoder_threads, as_strings=True))  # as run() does
+
+    monkeypatch.setattr(video._RGBEncoderThread, "__init__", spy)
+    root = tmp_path / "ds"
+    for seed, threads in ((1, 1), (2, 1), (3, None)):  # create, resume, resume with the default
+        s = EpisodeStore(root, "local/s", dataset_features(H, W, None), 30, Path(f"{root}.work"),
+                         encoder_threads=threads)
+        for f in _frames(3, seed):
+            s.add_frame(f)
+        s.commit({"seed": seed, "task": "t", "level": 1})
+        s.close()
+    assert ["lp=1" in o.get("svtav1-params", "") for o in opened] == [True, True, False], opened
+    assert load(root, "local/s").num_episodes == 3
