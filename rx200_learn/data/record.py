@@ -416,8 +416,11 @@ def _datasets_cache(path: Path):
 
 
 def quiet() -> None:
-    """Headless and offline defaults; silence the AV1 encoder's banner and the datasets progress bars."""
+    """Headless and offline defaults; silence the AV1 encoder's banner and the datasets progress bars. Mesa's
+    software renderer draws on the calling thread (``LP_NUM_THREADS=0`` unless set): its rasterizer threads cost
+    more CPU than they save at these image sizes (benchmarks/results/record/README.md) and give the same pixels."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("SVT_LOG", "1")
     os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")  # LeRobot re-enables them after each load
@@ -568,7 +571,8 @@ def _run_ray(cfg: RecordConfig, jobs: list[Job], bar: Progress, records: list[di
     """Run the jobs as Ray tasks; ``records`` fills as each task ends (a task cut short reports none)."""
     import ray
 
-    env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "HF_HUB_OFFLINE": "1"}
+    env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS", "0"),
+           "HF_HUB_OFFLINE": "1"}
     ray.init(address=cfg.ray_address, runtime_env={"env_vars": env}, log_to_driver=False,
              ignore_reinit_error=True)
     try:

@@ -105,3 +105,41 @@ def test_composited_renders_follow_the_arm_and_each_episodes_camera_and_lights()
         assert not np.array_equal(*images)  # the second episode's camera and lights differ
     finally:
         w.close()
+
+
+def test_the_recorders_renderer_setting_gives_the_same_pixels_and_state():
+    """rx200-record runs Mesa's llvmpipe without rasterizer threads (LP_NUM_THREADS=0, ``quiet()``); the observation
+    images and the perceived object state of an episode's first steps equal those of the default thread count."""
+    import os
+    import subprocess
+    import sys
+
+    from rx200_learn.data.record import quiet
+
+    probe = ("import hashlib, numpy as np; from rx200_learn.envs.rx200_env import RX200Env; "
+             "env = RX200Env('pick_and_sort', level=1, obs_height=96, obs_width=128, obs_crop=True); "
+             "obs, _ = env.reset(seed=3); h = hashlib.sha256(); "
+             "[h.update(o['pixels']['overhead'].tobytes() + np.asarray(o['environment_state']).tobytes()) "
+             " for o in (env.step(obs['agent_pos'] + [0.01 * i, 0, 0, 0, 0, 0])[0] for i in range(8))]; "
+             "print(h.hexdigest())")
+    digests = []
+    for threads in ("0", None):
+        env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+        env["MUJOCO_GL"] = "egl"
+        if threads is not None:
+            env["LP_NUM_THREADS"] = threads
+        out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        digests.append(out.stdout.split()[-1])
+    assert digests[0] == digests[1]
+    saved = os.environ.pop("LP_NUM_THREADS", None)
+    try:
+        quiet()
+        assert os.environ["LP_NUM_THREADS"] == "0"
+        os.environ["LP_NUM_THREADS"] = "2"
+        quiet()
+        assert os.environ["LP_NUM_THREADS"] == "2"  # a user's own setting is kept
+    finally:
+        os.environ.pop("LP_NUM_THREADS", None)
+        if saved is not None:
+            os.environ["LP_NUM_THREADS"] = saved
