@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -84,10 +85,19 @@ def link_tree(src: Path, dst: Path) -> None:
                 os.link(s, t)
 
 
-def _write_json_atomic(path: Path, data: Any) -> None:
+def replace_whole(path: Path, write: Callable[[Path], Any]) -> None:
+    """Write ``path`` through ``write(tmp)`` into a temp file beside it and swap it in by a rename: a stop or a
+    full disk mid-write leaves the old file, and no temp file."""
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data))
-    os.replace(tmp, path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    replace_whole(path, lambda tmp: tmp.write_text(json.dumps(data)))
 
 
 def _file_mode() -> int:

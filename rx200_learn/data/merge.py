@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import uuid
 from pathlib import Path
@@ -14,6 +13,7 @@ from rx200_learn.data.files import (
     is_dataset,
     quiet_writers,
     read_records,
+    replace_whole,
     swap_in,
 )
 
@@ -69,12 +69,7 @@ def float_episode_stats(root: Path) -> int:
             continue
         for i in bools:
             table = table.set_column(i, table.schema[i].name, table.column(i).cast(pa.list_(pa.float64())))
-        tmp = path.with_name(path.name + ".tmp")
-        try:
-            pq.write_table(table, tmp)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+        replace_whole(path, lambda tmp, table=table: pq.write_table(table, tmp))
         fixed += 1
     return fixed
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from rx200_learn.cpu import share_cpu, stop_workers
 from rx200_learn.data.backend import BACKENDS, REAL_REALISM, BackendSpec, make_backend
 from rx200_learn.data.episode import run_episode
+from rx200_learn.data.files import replace_whole
 from rx200_learn.data.integrity import check_dataset, read_info
 from rx200_learn.data.merge import compact, merge_into
 from rx200_learn.data.progress import Progress
@@ -603,9 +604,7 @@ def _note_run(cfg: RecordConfig, p: Plan, summary: dict) -> None:
         runs.append({"package_version": p.version, "command": " ".join(sys.argv), "source": cfg.source.type,
                      "config": _jsonable(asdict(cfg)), "added": summary[records],
                      "interrupted": summary["interrupted"], "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps({"runs": runs}, indent=2))
-        os.replace(tmp, path)
+        replace_whole(path, lambda tmp, runs=runs: tmp.write_text(json.dumps({"runs": runs}, indent=2)))
 
 
 def _jsonable(x):
