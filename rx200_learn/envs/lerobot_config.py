@@ -15,7 +15,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION
 
-from rx200_learn.envs import registration
+from rx200_learn.envs import registration, tool_action  # noqa: F401  (registers the tool-space actions' IK step)
 from rx200_learn.envs.rx200_env import MAX_BLOCKS, goal_size, resolve_task
 from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_names
 from rx200_learn.envs.tool_state import check_near_field

@@ -63,6 +63,8 @@ class LeRobotPolicy:
         from lerobot.configs.policies import PreTrainedConfig
         from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
+        from rx200_learn.envs import tool_action  # noqa: F401  (a tool-space checkpoint's postprocessor step)
+
         if max_blocks is None:
             from rx200_learn.envs.rx200_env import MAX_BLOCKS as max_blocks
         self.path, self.device, self.task, self.max_blocks = path, device, task, int(max_blocks)

@@ -198,12 +198,46 @@ def installed():
         dataset_reader.DatasetReader._load_hf_dataset = before
 
 
+def _dataset_root(argv: list[str]) -> str | None:
+    """The ``--dataset.root`` of lerobot-train arguments (on ``--resume=true --config_path=...``: the saved run's)."""
+    import json
+
+    flags = dict(a[2:].split("=", 1) for a in argv if a.startswith("--") and "=" in a)
+    if "dataset.root" in flags:
+        return flags["dataset.root"]
+    try:
+        return json.loads(open(flags["config_path"]).read())["dataset"]["root"]
+    except (KeyError, OSError, ValueError, TypeError):
+        return None
+
+
+def _add_tool_action_step(lerobot_train) -> None:
+    """Make lerobot-train's postprocessor (saved with every checkpoint) turn tool-space actions into joint targets."""
+    from rx200_learn.envs.tool_action import with_tool_action_step
+
+    make = lerobot_train.make_pre_post_processors
+
+    def make_with_ik(*args, **kwargs):
+        pre, post = make(*args, **kwargs)
+        return pre, with_tool_action_step(post)
+
+    lerobot_train.make_pre_post_processors = make_with_ik
+
+
 def main(argv: list[str] | None = None) -> None:
-    """``lerobot-train`` with the in-memory frame table (for datasets without videos)."""
+    """``lerobot-train`` with the in-memory frame table (for datasets without videos); on a training view of
+    tool-space actions (``views.lowdim_view(tool_action=True)``) its checkpoints' postprocessor also carries the IK
+    step (``rx200_learn.envs.tool_action``)."""
     install()
     from lerobot.scripts import lerobot_train
 
-    sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
+    from rx200_learn.training.views import is_tool_action_view
+
+    args = sys.argv[1:] if argv is None else argv
+    root = _dataset_root(args)
+    if root is not None and is_tool_action_view(root):
+        _add_tool_action_step(lerobot_train)
+    sys.argv = [sys.argv[0], *args]
     lerobot_train.main()
 
 

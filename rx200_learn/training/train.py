@@ -11,7 +11,9 @@ frame table in memory (rx200_learn.training.memory: the same samples, ~10x faste
 appends the tool features (rx200_learn.envs.tool_state) to environment_state in that copy; evaluation computes the
 same features live (rx200-eval: automatically from the checkpoint's input size; lerobot-eval: --env.tool_state=true).
 ``near`` (with ``tool``) appends their near-field group too (lerobot-eval: also --env.near_field=true).
-Without
+``--action_space=tool`` trains the policy to predict the tool pose (rx200_learn.envs.tool_action) on that copy
+with its actions converted; the checkpoint's postprocessor turns predictions back into joint targets, so it runs
+wherever a joint-target checkpoint does. Without
 ``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
 diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
 ``rx200-eval --policy.type=lerobot --policy.path=...`` and stock ``lerobot-eval --policy.path=...`` take.
@@ -36,7 +38,8 @@ DEFAULTS = {
     "trackio.enable": "false",
     "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
 }
-OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr", "env_state", "env_state_norm")
+OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr", "env_state", "env_state_norm",
+       "action_space")
 ENV_STATE_NORMS = ("identity", "mean_std")  # --env_state_norm: LeRobot's default for ENV features, or mean/std
 COSINE_WARMUP_STEPS = 300  # --cosine_lr: linear warm-up (at most a tenth of the run), then cosine decay
 COSINE_FLOOR = 0.01  # --cosine_lr: the learning rate decays to this fraction of the peak by the last step
@@ -251,6 +254,7 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     norm = own.get("env_state_norm", "identity")
     if norm not in ENV_STATE_NORMS:
         raise ConfigError(f"--env_state_norm must be one of {list(ENV_STATE_NORMS)}, got {norm!r}")
+    action_space = _action_space(own.get("action_space"), flags.get("policy.path"), inputs)
     if norm == "mean_std" and ("policy.path" in flags or "policy.type" not in flags or not inputs):
         raise ConfigError("--env_state_norm=mean_std is for a new policy trained on the low-dimensional view "
                           "(--policy.type or --preset, with --inputs); a checkpoint (--policy.path) keeps the "
@@ -259,6 +263,9 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
         flags["policy.input_features"] = input_features(root, inputs, truth)
         if truth and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--env_state=truth is for policies without images (its training view drops the videos)")
+        if action_space == "tool" and "observation.images." in flags["policy.input_features"]:
+            raise ConfigError("--action_space=tool is for policies without images (its actions are converted in "
+                              "the training view, which drops the videos)")
         if norm == "mean_std" and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--env_state_norm=mean_std is for policies without images: their training view floors "
                               "environment_state's std (a policy with images reads the dataset's own statistics)")
@@ -273,7 +280,8 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 view = Path(f"{out.rstrip('/')}.lowdim_dataset")  # no video decoding for a policy that sees none
                 groups = _groups(inputs)
                 flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in groups,
-                                                        near_field=NEAR_GROUP in groups, truth=truth))
+                                                        near_field=NEAR_GROUP in groups, truth=truth,
+                                                        tool_action=action_space == "tool"))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     if norm == "mean_std":
@@ -288,6 +296,26 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     if own.get("print_command", "false") == "true":
         flags["print_command"] = "true"
     return cmd, flags
+
+
+def _action_space(asked: str | None, checkpoint: str | None, inputs: str | None) -> str:
+    """``--action_space``: joint (the recorded joint targets, the default) or tool (the tool pose they command); a
+    fine-tune (``--policy.path``) keeps its checkpoint's, and asking for the other is refused."""
+    from rx200_learn.envs.tool_action import ACTION_SPACES, has_tool_action_step
+
+    if asked is not None and asked not in ACTION_SPACES:
+        raise ConfigError(f"--action_space must be one of {list(ACTION_SPACES)}, got {asked!r}")
+    if checkpoint is not None:
+        own = "tool" if has_tool_action_step(checkpoint) else "joint"
+        if asked is not None and asked != own:
+            raise ConfigError(f"--action_space={asked}: --policy.path={checkpoint} predicts {own}-space actions; "
+                              f"a fine-tune keeps them (drop --action_space or pass --action_space={own})")
+        asked = own
+    space = asked or "joint"
+    if space == "tool" and not inputs:
+        raise ConfigError("--action_space=tool trains on a view of the dataset: name the inputs, e.g. "
+                          "--inputs=state,environment_state")
+    return space
 
 
 def _resume_command(cli: dict[str, str]) -> tuple[list[str], dict[str, str]]:

@@ -9,6 +9,8 @@ point, and each block and goal point relative to it) to ``observation.environmen
 ``lowdim_view(src, dst, truth=True)`` (rx200-train ``--env_state=truth``, an ablation) puts the simulator's truth that a
 perceived-state recording keeps under ``truth.environment_state`` in place of ``observation.environment_state`` (the
 tool features, if asked for, are then computed from the truth).
+``lowdim_view(src, dst, tool_action=True)`` (rx200-train ``--action_space=tool``) turns each frame's ``action`` (joint
+targets) into the tool pose it commands (``rx200_learn.envs.tool_action``), its names and stats with it.
 Every view's ``observation.environment_state`` std in meta/stats.json is floored at ENV_STD_FLOOR, so that a policy
 normalising it (rx200-train ``--env_state_norm=mean_std``) scales the mm features, only centres those already within
 +-1 (yaw, flags, tanh features) and passes a feature constant in the data (an empty slot) through unscaled instead of
@@ -25,7 +27,7 @@ from rx200_learn.data.store import is_dataset
 from rx200_learn.envs.tool_state import BLOCK_STRIDE, check_near_field, tool_state_names
 from rx200_learn.envs.tool_state import tool_state as tool_features
 from rx200_learn.errors import ConfigError
-from rx200_learn.schema import ENV_STATE_KEY, STATE_KEY, TRUTH_KEY
+from rx200_learn.schema import ACTION, ENV_STATE_KEY, STATE_KEY, TRUTH_KEY
 
 VIEW_NOTE = "meta/rx200_view.json"
 ENV_STD_FLOOR = 1.0  # positions and offsets (mm) are scaled by their std; yaw (rad), 0/1 flags and tanh features
@@ -40,7 +42,8 @@ def _link_or_copy(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: bool = False) -> dict:
+def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: bool = False,
+                 tool_action: bool = False) -> dict:
     info = src / "meta" / "info.json"
     note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size,
             "env_std_floor": ENV_STD_FLOOR}
@@ -50,7 +53,18 @@ def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: b
         note["tool_state"] = True
     if near_field:
         note["near_field"] = True
+    if tool_action:
+        note["tool_action"] = True
     return note
+
+
+def is_tool_action_view(root: str | Path) -> bool:
+    """Whether ``root`` is a training view whose ``action`` holds tool-space actions (``tool_action=True``)."""
+    note = Path(root) / VIEW_NOTE
+    try:
+        return bool(note.is_file() and json.loads(note.read_text()).get("tool_action"))
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def dataset_max_blocks(info: dict) -> int:
@@ -87,6 +101,15 @@ def _check_tool_source(src: Path, info: dict) -> int:
     return max_blocks
 
 
+def _check_tool_action_source(src: Path, info: dict) -> None:
+    from rx200_learn.schema import ACTION_NAMES
+
+    names = info["features"].get(ACTION, {}).get("names")
+    if list(names or []) != list(ACTION_NAMES):
+        raise ConfigError(f"{src}: tool-space actions are computed from joint-target actions named "
+                          f"{list(ACTION_NAMES)}; this dataset's action is named {names}")
+
+
 def with_truth(info: dict, src: Path | str = "") -> dict:
     """``info`` with TRUTH_KEY's feature as environment_state (and TRUTH_KEY gone); ConfigError without one."""
     feats = info["features"]
@@ -119,14 +142,26 @@ def _with_tool_state(table, max_blocks: int, near_field: bool):
     return table.set_column(table.column_names.index(ENV_STATE_KEY), ENV_STATE_KEY, column), wide
 
 
-def _episode_stats_columns(table, wide_by_episode: dict):
-    """The episodes table with its environment_state stats columns recomputed from the widened frames."""
+def _with_tool_action(table):
+    """The data table with each frame's action as the tool pose it commands (rx200_learn.envs.tool_action)."""
+    import numpy as np
+    import pyarrow as pa
+
+    from rx200_learn.envs.tool_action import tool_from_joint_actions
+
+    tool = tool_from_joint_actions(np.asarray(table.column(ACTION).to_pylist(), np.float64)).astype(np.float32)
+    column = pa.array(list(tool), type=table.schema.field(ACTION).type)
+    return table.set_column(table.column_names.index(ACTION), ACTION, column), tool
+
+
+def _episode_stats_columns(table, key: str, values_by_episode: dict):
+    """The episodes table with its ``key`` stats columns recomputed from the rewritten frames."""
     import numpy as np
     import pyarrow as pa
     from lerobot.datasets.compute_stats import get_feature_stats
 
-    prefix = f"stats/{ENV_STATE_KEY}/"
-    rows = [get_feature_stats(wide_by_episode[int(e)], axis=0, keepdims=False)
+    prefix = f"stats/{key}/"
+    rows = [get_feature_stats(values_by_episode[int(e)], axis=0, keepdims=False)
             for e in table.column("episode_index").to_pylist()]
     for name in [c for c in table.column_names if c.startswith(prefix)]:
         stat = name[len(prefix):]
@@ -136,11 +171,11 @@ def _episode_stats_columns(table, wide_by_episode: dict):
 
 
 def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near_field: bool = False,
-                truth: bool = False) -> Path:
+                truth: bool = False, tool_action: bool = False) -> Path:
     """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``;
     with ``tool_state`` the tool features are appended to environment_state, with ``near_field`` (which needs
-    ``tool_state``) their near-field group too, with ``truth`` the simulator's truth is environment_state (module
-    docstring)."""
+    ``tool_state``) their near-field group too, with ``truth`` the simulator's truth is environment_state, with
+    ``tool_action`` each action is the tool pose it commands (module docstring)."""
     import numpy as np
     import pyarrow.parquet as pq
 
@@ -148,8 +183,9 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     check_near_field(tool_state, near_field)
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
+    fingerprint = _fingerprint(src, tool_state, near_field, truth, tool_action)
     note = dst / VIEW_NOTE
-    if note.is_file() and json.loads(note.read_text()) == _fingerprint(src, tool_state, near_field, truth):
+    if note.is_file() and json.loads(note.read_text()) == fingerprint:
         return dst
     if dst.exists():
         if not note.is_file():
@@ -158,31 +194,40 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     info = json.loads((src / "meta" / "info.json").read_text())
     if truth:
         info = with_truth(info, src)
+    if tool_action:
+        _check_tool_action_source(src, info)
     max_blocks = _check_tool_source(src, info) if tool_state else 0
     videos = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
     tmp = dst.with_name(dst.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     files = sorted(p for p in src.rglob("*") if p.is_file())
-    wide_by_episode: dict[int, np.ndarray] = {}
-    for path in files:  # data first: the episodes' stats are recomputed from the widened frames
+    rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state), (ACTION, tool_action)) if on}
+    rewrite_data = tool_state or truth or tool_action  # the frames' parquet files change
+
+    def is_frames(rel: Path, path: Path) -> bool:
+        return rel.parts[0] == "data" and path.suffix == ".parquet"
+
+    for path in files:  # data first: the episodes' stats are recomputed from the rewritten frames
         rel = path.relative_to(src)
-        if (tool_state or truth) and rel.parts[0] == "data" and path.suffix == ".parquet":
-            table = pq.read_table(path)
-            if truth:
-                table = _swap_truth_columns(table)
-            if not tool_state:
-                (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-                pq.write_table(table, tmp / rel)
-                continue
-            table, wide = _with_tool_state(table, max_blocks, near_field)
-            episodes = np.asarray(table.column("episode_index").to_pylist())
-            wide_by_episode.update({int(e): wide[episodes == e] for e in np.unique(episodes)})
-            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-            pq.write_table(table, tmp / rel)
+        if not (rewrite_data and is_frames(rel, path)):
+            continue
+        table = pq.read_table(path)
+        if truth:
+            table = _swap_truth_columns(table)
+        new = {}
+        if tool_state:
+            table, new[ENV_STATE_KEY] = _with_tool_state(table, max_blocks, near_field)
+        if tool_action:
+            table, new[ACTION] = _with_tool_action(table)
+        episodes = np.asarray(table.column("episode_index").to_pylist())
+        for key, values in new.items():
+            rewritten[key].update({int(e): values[episodes == e] for e in np.unique(episodes)})
+        (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(table, tmp / rel)
     for path in files:
         rel = path.relative_to(src)
         if rel.parts[0] == "videos" or rel.as_posix() in ("meta/info.json", "meta/stats.json") or (
-                (tool_state or truth) and rel.parts[0] == "data" and path.suffix == ".parquet"):
+                rewrite_data and is_frames(rel, path)):
             continue
         if rel.parts[:2] == ("meta", "episodes") and path.suffix == ".parquet":
             table = pq.read_table(path)
@@ -191,8 +236,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
             table = table.select(keep)
             if truth:
                 table = _swap_truth_columns(table, "stats/")
-            if tool_state:
-                table = _episode_stats_columns(table, wide_by_episode)
+            for key, by_episode in rewritten.items():
+                table = _episode_stats_columns(table, key, by_episode)
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
             pq.write_table(table, tmp / rel)
         else:
@@ -202,22 +247,27 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
         feature = info["features"][ENV_STATE_KEY]
         feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, dataset_goal_size(info), near_field)
         feature["shape"] = [len(feature["names"])]
+    if tool_action:
+        from rx200_learn.envs.tool_action import TOOL_ACTION_NAMES
+
+        info["features"][ACTION]["names"] = list(TOOL_ACTION_NAMES)
     (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     stats_path = src / "meta" / "stats.json"
     if stats_path.is_file():
         stats = {k: v for k, v in json.loads(stats_path.read_text()).items() if k not in videos}
         if truth:
             stats[ENV_STATE_KEY] = stats.pop(TRUTH_KEY)
-        if tool_state:
+        if rewritten:
             from lerobot.datasets.compute_stats import get_feature_stats
 
-            every = np.concatenate([wide_by_episode[e] for e in sorted(wide_by_episode)])
-            stats[ENV_STATE_KEY] = {k: np.asarray(v).tolist()
-                                    for k, v in get_feature_stats(every, axis=0, keepdims=False).items()}
+            for key, by_episode in rewritten.items():
+                every = np.concatenate([by_episode[e] for e in sorted(by_episode)])
+                stats[key] = {k: np.asarray(v).tolist()
+                              for k, v in get_feature_stats(every, axis=0, keepdims=False).items()}
         if ENV_STATE_KEY in stats:
             env = stats[ENV_STATE_KEY]
             env["std"] = np.maximum(np.asarray(env["std"], float), ENV_STD_FLOOR).tolist()
         (tmp / "meta" / "stats.json").write_text(json.dumps(stats, indent=4))
-    (tmp / VIEW_NOTE).write_text(json.dumps(_fingerprint(src, tool_state, near_field, truth)))
+    (tmp / VIEW_NOTE).write_text(json.dumps(fingerprint))
     tmp.rename(dst)
     return dst

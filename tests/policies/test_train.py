@@ -405,3 +405,88 @@ def test_env_state_norm_trains_a_policy_that_normalises_the_object_state(tmp_pat
     stats = load_file(next(ckpt.glob("policy_preprocessor_step_*_normalizer_processor.safetensors")))
     np.testing.assert_allclose(stats["observation.environment_state.std"], np.maximum(raw, ENV_STD_FLOOR),
                                rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_tool_action_space_trains_on_tool_poses_and_runs_as_a_joint_policy(tmp_path, two_episodes):
+    """--action_space=tool: the view's actions are the tool poses the recorded joint targets command (names, stats);
+    the checkpoint's postprocessor turns predictions back into joint targets by IK, so rx200-eval and stock
+    lerobot-eval (no extra flag) run it alike; a fine-tune keeps it, and the wrong space or images are refused."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from rx200_learn.envs.tool_action import TOOL_ACTION_NAMES, has_tool_action_step, tool_from_joint_actions
+
+    out = tmp_path / "train"
+    common = [f"--dataset.root={two_episodes}", "--preset=act_state_cpu", "--inputs=state,environment_state"]
+    for bad, match in (("--action_space=cartesian", "--action_space must be one of"),
+                       ("--inputs=state,images", "for policies without images"),
+                       (f"--policy.path={ROOT / 'models' / 'click_to_grab_act'}", "predicts joint-space actions")):
+        with pytest.raises(ConfigError, match=match):
+            build_command([*common, f"--output_dir={out}", "--action_space=tool", bad])
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", *common, "--action_space=tool",
+                    "--steps=2", "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"],
+                   check=True, cwd=ROOT, capture_output=True)
+    view = Path(f"{out}.lowdim_dataset")
+    info = json.loads((view / "meta" / "info.json").read_text())
+    assert info["features"]["action"]["names"] == list(TOOL_ACTION_NAMES)
+    joints = np.concatenate([np.asarray(pq.read_table(f).column("action").to_pylist())
+                             for f in sorted((two_episodes / "data").rglob("*.parquet"))])
+    tool = np.concatenate([np.asarray(pq.read_table(f).column("action").to_pylist())
+                           for f in sorted((view / "data").rglob("*.parquet"))])
+    np.testing.assert_allclose(tool, tool_from_joint_actions(joints), atol=1e-3)  # float32 mm
+    stats = json.loads((view / "meta" / "stats.json").read_text())["action"]
+    np.testing.assert_allclose(stats["mean"], tool.mean(0), rtol=1e-4, atol=1e-4)
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    assert has_tool_action_step(ckpt)
+    _, flags = build_command([f"--dataset.root={two_episodes}", f"--policy.path={ckpt}",
+                              "--inputs=state,environment_state", f"--output_dir={tmp_path / 'ft'}",
+                              "--print_command=true"])
+    with pytest.raises(ConfigError, match="predicts tool-space actions; a fine-tune keeps them"):
+        build_command([f"--dataset.root={two_episodes}", f"--policy.path={ckpt}", "--action_space=joint",
+                       "--inputs=state,environment_state", f"--output_dir={tmp_path / 'ft'}"])
+    ours, stock = tmp_path / "ours", tmp_path / "stock"
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval", "--policy.type=lerobot",
+                    f"--policy.path={ckpt}", "--task=click_to_grab", "--level=1", "--episodes=1", "--seed=500",
+                    "--max_episode_seconds=3", f"--output_dir={ours}"],
+                   check=True, cwd=ROOT, capture_output=True)
+    subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={ckpt}",
+                    "--env.type=rx200", "--env.task=click_to_grab", "--env.level=1", "--env.obs_width=64",
+                    "--env.obs_height=36", "--env.max_episode_seconds=3", "--eval.n_episodes=1",
+                    "--eval.batch_size=1", "--seed=500", "--policy.device=cpu", f"--output_dir={stock}"],
+                   check=True, cwd=ROOT, capture_output=True)
+    a = json.loads((ours / "eval_info.json").read_text())["per_task"][0]["metrics"]
+    b = json.loads((stock / "eval_info.json").read_text())["per_task"][0]["metrics"]
+    assert a["sum_rewards"] == pytest.approx(b["sum_rewards"], abs=1e-4)
+    _acts_through_the_ik(ckpt)
+
+
+def _acts_through_the_ik(ckpt: Path) -> None:
+    """The adapter's action is the IK of the policy's raw (unnormalised) tool-space prediction."""
+    import gymnasium as gym
+    import numpy as np
+
+    from rx200_learn.envs.registration import env_id
+    from rx200_learn.envs.tool_action import ToolToJointAction, joint_from_tool_actions
+    from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+    pol = LeRobotPolicy(ckpt, n_action_steps=1)
+    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
+    try:
+        obs, _ = env.reset(seed=3)
+        pol.reset(3)
+        raw = []
+        (ik,) = [s for s in pol.post.steps if isinstance(s, ToolToJointAction)]
+        solve = ik.action
+
+        def spy(tool):
+            raw.append(tool.numpy().copy())
+            return solve(tool)
+
+        ik.action = spy
+        action = pol.select_action(obs)
+        expected, missing = joint_from_tool_actions(raw[0].astype(float))
+        assert not missing.any()
+        np.testing.assert_allclose(action, expected[0], atol=1e-4)
+    finally:
+        env.close()
