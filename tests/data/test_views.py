@@ -130,3 +130,37 @@ def test_truth_view_trains_on_the_truth_a_perceived_recording_keeps(recorded, re
     np.testing.assert_allclose(view.meta.stats["observation.environment_state"]["mean"], every.mean(0), atol=1e-2)
     with pytest.raises(ConfigError, match="needs truth.environment_state"):
         lowdim_view(recorded_truth[0], tmp_path / "none", truth=True)
+
+
+def test_tool_action_view_converts_actions_and_their_episode_stats(tmp_path):
+    """tool_action=True: every frame's action is the FK of its joint targets, in LeRobot's loader too; the episodes'
+    action stats are recomputed; the fingerprint tells it from a plain view; a dataset whose action is not the
+    joint targets is refused."""
+    import shutil
+
+    import pyarrow.parquet as pq
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.envs.tool_action import tool_from_joint_actions
+    from rx200_learn.training.views import is_tool_action_view
+
+    plain = lowdim_view(SAMPLE, tmp_path / "plain")
+    view = lowdim_view(SAMPLE, tmp_path / "tool", tool_action=True)
+    assert is_tool_action_view(view) and not is_tool_action_view(plain)
+    a, b = LeRobotDataset("local/p", root=plain), LeRobotDataset("local/t", root=view)
+    for i in (0, len(a) // 2, len(a) - 1):
+        want = tool_from_joint_actions(np.asarray(a[i]["action"], np.float64)[None])[0]
+        np.testing.assert_allclose(np.asarray(b[i]["action"]), want, rtol=1e-5, atol=1e-3)
+        assert np.array_equal(np.asarray(a[i]["observation.state"]), np.asarray(b[i]["observation.state"]))
+    episodes = pq.read_table(next((view / "meta" / "episodes").rglob("*.parquet"))).to_pandas()
+    frames = pq.read_table(next((view / "data").rglob("*.parquet"))).to_pandas()
+    first = np.stack(frames[frames.episode_index == 0]["action"].to_numpy())
+    np.testing.assert_allclose(episodes["stats/action/mean"][0], first.mean(0), rtol=1e-5)
+    assert lowdim_view(SAMPLE, view, tool_action=True) == view  # reused
+    other = tmp_path / "renamed"
+    shutil.copytree(SAMPLE, other)
+    info = json.loads((other / "meta" / "info.json").read_text())
+    info["features"]["action"]["names"] = ["a", "b", "c", "d", "e", "f"]
+    (other / "meta" / "info.json").write_text(json.dumps(info))
+    with pytest.raises(ConfigError, match="computed from joint-target actions"):
+        lowdim_view(other, tmp_path / "bad", tool_action=True)
