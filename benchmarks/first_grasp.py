@@ -1,6 +1,8 @@
 """Where a policy closes the gripper for its first grasp -> JSON: on click_to_grab (one cube) the horizontal
 distance (mm) from the tool point (forward kinematics of the measured joints) to the cube's centre at the moment
-the gripper command first drops below half open, per seed, for any policy rx200-eval takes. A diagnostic of
+the gripper command first drops below half open, per seed, for any policy rx200-eval takes; also the tool point's
+height above the cube's centre then (mm) and how far the commanded tool point (forward kinematics of the action's
+joint targets) is ahead of the measured one (mm: the arm still moving when it closes). A diagnostic of
 reach precision for learned policies next to the expert; it reads the simulator's true cube pose for the
 measurement only (the policies see what they always see).
 
@@ -48,13 +50,16 @@ def first_close(env, make_policy, seed: int) -> dict:
         action = np.asarray(policy.select_action(obs), np.float32).reshape(6)
         if action[5] < CLOSED_BELOW:
             tip = forward(np.asarray(obs["agent_pos"][:5], float), world.robot)[:3, 3]
+            commanded = forward(np.asarray(action[:5], float), world.robot)[:3, 3]
             cube = world.block_states()[0].position
             return {"seed": seed, "step": step, "xy_error_mm": round(math.hypot(*(tip[:2] - cube[:2])), 1),
+                    "height_above_cube_mm": round(float(tip[2] - cube[2]), 1),
+                    "command_ahead_mm": round(float(np.linalg.norm(commanded - tip)), 1),
                     "tip_mm": [round(float(v), 1) for v in tip], "cube_mm": [round(float(v), 1) for v in cube]}
         obs, _r, terminated, truncated, _info = env.step(action)
         if terminated or truncated:
             break
-    return {"seed": seed, "step": None, "xy_error_mm": None}
+    return {"seed": seed, "step": None, "xy_error_mm": None, "height_above_cube_mm": None, "command_ahead_mm": None}
 
 
 def main(argv=None) -> int:
@@ -74,10 +79,19 @@ def main(argv=None) -> int:
     make_policy = spec.factory(env)
     rows = [first_close(env, make_policy, args.seed + i) for i in range(args.episodes)]
     env.close()
-    errs = np.array([r["xy_error_mm"] for r in rows if r["xy_error_mm"] is not None], float)
-    summary = {"closed": int(len(errs)), "median_mm": round(float(np.median(errs)), 1) if len(errs) else None,
+    closed = [r for r in rows if r["xy_error_mm"] is not None]
+    errs = np.array([r["xy_error_mm"] for r in closed], float)
+    above = np.array([r["height_above_cube_mm"] for r in closed], float)
+    ahead = np.array([r["command_ahead_mm"] for r in closed], float)
+
+    def median(x):
+        return round(float(np.median(x)), 1) if len(x) else None
+
+    summary = {"closed": int(len(errs)), "median_mm": median(errs),
                "p90_mm": round(float(np.percentile(errs, 90)), 1) if len(errs) else None,
-               "within_10mm": int((errs <= 10).sum())}
+               "within_10mm": int((errs <= 10).sum()),
+               "median_height_above_cube_mm": median(above), "closed_over_10mm_above": int((above > 10).sum()),
+               "median_command_ahead_mm": median(ahead), "command_over_10mm_ahead": int((ahead > 10).sum())}
     write_result({"benchmark": "first_grasp", "task": "click_to_grab", "level": 1, "policy": spec.label,
                   "episodes": args.episodes, "seed": args.seed, **summary, "per_seed": rows}, args.output)
     return 0
