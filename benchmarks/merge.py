@@ -1,10 +1,12 @@
-"""Merge benchmark -> JSON: what appending recorded shards to a dataset costs (issue 22 item 4), wall and CPU seconds.
+"""Merge benchmark -> JSON: what appending recorded shards to a dataset costs (wall and CPU seconds).
 
     MUJOCO_GL=egl python benchmarks/merge.py --output=outputs/benchmarks/merge.json
 
 It records (once, into ``--cache``) a base dataset of ``--base_episodes`` click_to_grab expert episodes and
 ``--shards`` shards of ``--shard_episodes`` each, as ``rx200-record --workers=N`` leaves them before its merge
-(96x128 images, LeRobot's default AV1). Then, on fresh copies (the copying is not timed):
+(96x128 images, LeRobot's default AV1); ``--base=PATH`` appends to a copy of an existing dataset instead (e.g. a
+700-episode recording: the cost grows with the size of the dataset's last files). Then, on fresh copies (the
+copying is not timed):
 
 - ``merge_into``: what rx200-record runs: the shards joined first, then appended to the base once;
 - ``aggregate_all``: LeRobot's ``aggregate_datasets`` of the base and every shard in one call (which appends each
@@ -41,6 +43,7 @@ class MergeBenchConfig:
 
     output: str = "outputs/benchmarks/merge.json"  # the result's JSON file
     cache: str = "outputs/benchmarks/merge_cache"  # the recorded base and shards (reused when present)
+    base: str | None = None  # an existing click_to_grab 96x128 dataset to append to instead of a recorded base
     base_episodes: int = 40  # episodes already in the dataset
     shards: int = 4  # shards to append (rx200-record --workers=N leaves N)
     shard_episodes: int = 10  # episodes per shard
@@ -99,9 +102,12 @@ def main(argv=None) -> int:
     from rx200_learn.data.merge import compact, merge_into
 
     cache = Path(args.cache)
-    base = _record(cache / "base", args.base_episodes, 0)
+    if args.base is not None and not (Path(args.base) / "meta" / "info.json").is_file():
+        return fail(PROG, f"--base={args.base}: not a LeRobot dataset (no meta/info.json)")
+    base = Path(args.base) if args.base is not None else _record(cache / "base", args.base_episodes, 0)
     shards = [_record(cache / f"shard{i}", args.shard_episodes, 1000 + 100 * i) for i in range(args.shards)]
     sources = [base, *shards]
+    names = ["base", *(s.name for s in shards)]
     want_frames = sum(_frames(s) for s in sources)
     want_packets = [p for s in sources for p in _packets(s)]
     runs: dict[str, list[tuple[float, float]]] = {"merge_into": [], "aggregate_all": [], "compact": []}
@@ -110,18 +116,18 @@ def main(argv=None) -> int:
     tmp = cache / "runs"
     for _ in range(args.repeats):
         shutil.rmtree(tmp, ignore_errors=True)
-        for s in sources:
-            shutil.copytree(s, tmp / s.name)
-        root, parts = tmp / base.name, [tmp / s.name for s in shards]
+        for s, name in zip(sources, names, strict=True):
+            shutil.copytree(s, tmp / name)
+        root, parts = tmp / "base", [tmp / s.name for s in shards]
         runs["merge_into"].append(_timed(lambda root=root, parts=parts: merge_into(root, REPO_ID, parts,
                                                                                 tmp / "work")))
         intact &= _frames(root) == want_frames and _packets(root) == want_packets
         runs["compact"].append(_timed(lambda root=root: compact(root, REPO_ID, tmp / "work")))
         intact &= _frames(root) == want_frames and _packets(root) == want_packets
         shutil.rmtree(tmp, ignore_errors=True)
-        for s in sources:
-            shutil.copytree(s, tmp / s.name)
-        copies = [tmp / s.name for s in sources]
+        for s, name in zip(sources, names, strict=True):
+            shutil.copytree(s, tmp / name)
+        copies = [tmp / name for name in names]
 
         def aggregate_all(copies=copies):
             with quiet_writers():
@@ -134,7 +140,9 @@ def main(argv=None) -> int:
     added = args.shards * args.shard_episodes
     result = {
         "benchmark": PROG,
-        "base_episodes": args.base_episodes, "shards": args.shards, "shard_episodes": args.shard_episodes,
+        "base": str(base), "base_episodes": int(json.loads((base / "meta" / "info.json").read_text())
+                                                ["total_episodes"]),
+        "shards": args.shards, "shard_episodes": args.shard_episodes,
         "frames": want_frames, "repeats": args.repeats,
         "merge_into_wall_s": _median([w for w, _ in runs["merge_into"]]),
         "merge_into_cpu_s": _median([c for _, c in runs["merge_into"]]),
