@@ -86,8 +86,9 @@ def _timed(fn) -> tuple[float, float]:
 
 
 def _median(xs: list[float]) -> float:
-    xs = sorted(xs)
-    return round(xs[len(xs) // 2] if len(xs) % 2 else 0.5 * (xs[len(xs) // 2 - 1] + xs[len(xs) // 2]), 2)
+    import numpy as np
+
+    return round(float(np.median(xs)), 2)
 
 
 def main(argv=None) -> int:

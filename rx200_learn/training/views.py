@@ -27,7 +27,7 @@ from rx200_learn.data.store import is_dataset
 from rx200_learn.envs.tool_state import BLOCK_STRIDE, check_near_field, tool_state_names
 from rx200_learn.envs.tool_state import tool_state as tool_features
 from rx200_learn.errors import ConfigError
-from rx200_learn.schema import ACTION, ENV_STATE_KEY, STATE_KEY, TRUTH_KEY
+from rx200_learn.schema import ACTION, ACTION_NAMES, ENV_STATE_KEY, STATE_KEY, TRUTH_KEY
 
 VIEW_NOTE = "meta/rx200_view.json"
 ENV_STD_FLOOR = 1.0  # positions and offsets (mm) are scaled by their std; yaw (rad), 0/1 flags and tanh features
@@ -102,8 +102,6 @@ def _check_tool_source(src: Path, info: dict) -> int:
 
 
 def _check_tool_action_source(src: Path, info: dict) -> None:
-    from rx200_learn.schema import ACTION_NAMES
-
     names = info["features"].get(ACTION, {}).get("names")
     if list(names or []) != list(ACTION_NAMES):
         raise ConfigError(f"{src}: tool-space actions are computed from joint-target actions named "
@@ -204,12 +202,12 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state), (ACTION, tool_action)) if on}
     rewrite_data = tool_state or truth or tool_action  # the frames' parquet files change
 
-    def is_frames(rel: Path, path: Path) -> bool:
-        return rel.parts[0] == "data" and path.suffix == ".parquet"
+    def is_frames(rel: Path) -> bool:
+        return rel.parts[0] == "data" and rel.suffix == ".parquet"
 
     for path in files:  # data first: the episodes' stats are recomputed from the rewritten frames
         rel = path.relative_to(src)
-        if not (rewrite_data and is_frames(rel, path)):
+        if not (rewrite_data and is_frames(rel)):
             continue
         table = pq.read_table(path)
         if truth:
@@ -227,7 +225,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     for path in files:
         rel = path.relative_to(src)
         if rel.parts[0] == "videos" or rel.as_posix() in ("meta/info.json", "meta/stats.json") or (
-                rewrite_data and is_frames(rel, path)):
+                rewrite_data and is_frames(rel)):
             continue
         if rel.parts[:2] == ("meta", "episodes") and path.suffix == ".parquet":
             table = pq.read_table(path)

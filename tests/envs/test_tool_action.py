@@ -1,11 +1,12 @@
-"""Tool-space actions (rx200_learn.envs.tool_action): joint targets -> tool pose -> joint targets is exact on
-the expert's branch (hypothesis), the postprocessor step holds an unreachable target (per batch row) and says so on a
-first one, and a LeRobot pipeline saved with it loads back by its registered name."""
+"""Tool-space actions (rx200_learn.envs.tool_action): joint targets -> tool pose -> joint targets is exact
+for any joints within the limits, given them as the reference (hypothesis); the postprocessor step holds an
+unreachable target (per batch row) and says so on a first one; a LeRobot pipeline saved with it loads back by its
+registered name."""
 
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rx200_learn.envs.tool_action import (
@@ -26,10 +27,9 @@ JOINTS = st.tuples(st.floats(-2.3, 2.3), st.floats(-1.2, 0.6), st.floats(-0.9, 1
 
 @settings(max_examples=200, deadline=None)
 @given(JOINTS)
-def test_round_trip_gives_the_joints_back_on_the_elbow_up_branch(q):
+def test_round_trip_gives_the_joints_back(q):
     a = np.array([q])
-    if not MODEL.within_limits(a[0, :5]) or a[0, 2] < -0.2 - a[0, 1]:  # skip elbow-down-like configurations
-        return
+    assume(MODEL.within_limits(a[0, :5]))
     tool = tool_from_joint_actions(a)
     assert tool.shape == (1, len(TOOL_ACTION_NAMES))
     back, missing = joint_from_tool_actions(tool, q_ref=a[:, :5])
