@@ -61,6 +61,7 @@ class RX200EnvConfig(EnvConfig):
     # set (a truth checkpoint trained with --inputs=...,tool)
     tool_state: bool | None = None
     near_field: bool = False  # with tool_state: also their near-field group (trained with --inputs=...,tool,near)
+    grasp_state: bool = False  # the grasp poses of every slot and goal point, last (trained with --inputs=...,grasp)
     reward: str = "delta"  # "delta": score increase per step; "score": the score itself
     realism: bool = False  # the camera as imperfect as the real L515 (rx200_learn.sim.camera_realism); false: ideal
     render_mode: str = "rgb_array"
@@ -86,8 +87,9 @@ class RX200EnvConfig(EnvConfig):
             raise ConfigError(f"env.task: {e.args[0]}") from e
         task = resolve_task(self.task, self.level)
         check_env_state(self.env_state)
-        if not isinstance(self.realism, bool):
-            raise ConfigError(f"env.realism must be true or false, got {self.realism!r}")
+        for name in ("realism", "grasp_state"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"env.{name} must be true or false, got {getattr(self, name)!r}")
         self._goal_size = goal_size(task)
         check_near_field(self._tool_state, self.near_field)
         size = len(self.environment_state_names(self._goal_size))
@@ -103,7 +105,8 @@ class RX200EnvConfig(EnvConfig):
         return default_tool_state(self.env_state, self.tool_state, self._goal_size)
 
     def environment_state_names(self, goal_len: int) -> list[str]:
-        return environment_state_names(self.max_blocks, goal_len, self.env_state, self._tool_state, self.near_field)
+        return environment_state_names(self.max_blocks, goal_len, self.env_state, self._tool_state, self.near_field,
+                                       self.grasp_state)
 
     @property
     def package_name(self) -> str:
@@ -120,7 +123,8 @@ class RX200EnvConfig(EnvConfig):
                 "obs_height": self.obs_height, "shadows": self.shadows, "multisample": self.multisample,
                 "max_episode_seconds": self.max_episode_seconds, "max_blocks": self.max_blocks, "reward": self.reward,
                 "env_state": self.env_state, "tool_state": self._tool_state, "near_field": self.near_field,
-                "render_mode": self.render_mode, "randomization": self.randomization, "realism": self.realism}
+                "grasp_state": self.grasp_state, "render_mode": self.render_mode, "randomization": self.randomization,
+                "realism": self.realism}
 
     def sim_settings(self) -> dict:
         """LeRobot 0.7's simulator settings (``lerobot.sim``): this gym env with absolute joint-position actions

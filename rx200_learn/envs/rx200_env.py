@@ -10,7 +10,8 @@ Observation (LeRobot's env convention):
                      env_state="truth" (an ablation): the simulator's block poses [x, y, z (mm, centre), yaw (rad),
                      present] per layout block, zero-padded to max_blocks (default 16), then the task's goal_vector;
                      with tool_state=True the tool features (rx200_learn.envs.tool_state), with near_field=True
-                     their near-field group.
+                     their near-field group. Either kind with grasp_state=True: the grasp-pose features last
+                     (rx200_learn.envs.grasp_state: the joints of a straight-down grasp at each slot and goal point).
   depth/overhead     uint16 (H, W, 1) depth in mm, only with include_depth=True
 info["truth_state"]: the truth layout (slots + goal) at every step, whatever env_state is (for analysis).
 Action: float32 (6,) absolute targets: 5 joint angles (rad, clipped to the joint limits) + gripper command in
@@ -33,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rx200_learn.envs.grasp_state import grasp_state
 from rx200_learn.envs.registration import extra_task_path, load_class
 from rx200_learn.envs.state_layout import check_env_state, default_tool_state, environment_state_size
 from rx200_learn.envs.tool_state import check_near_field, tool_state
@@ -133,7 +135,7 @@ class RX200Env(gym.Env):
                  max_episode_seconds: float | None = None, max_blocks: int = MAX_BLOCKS,
                  randomization: Randomization | None = None, render_pixels: bool = True, obs_crop: bool = False,
                  env_state: str = "perceived", tool_state: bool | None = None, near_field: bool = False,
-                 realism: bool = False):
+                 realism: bool = False, grasp_state: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got "
                              f"{render_mode!r}")
@@ -155,6 +157,7 @@ class RX200Env(gym.Env):
         self.tool_state = default_tool_state(env_state, tool_state, self.goal_size)
         check_near_field(self.tool_state, near_field)
         self.near_field = bool(near_field)
+        self.grasp_state = _flag("grasp_state", grasp_state)
         self.max_episode_steps = math.ceil(round(seconds * self.control_hz, 6))
         self.include_depth = bool(include_depth)
         self.render_pixels = bool(render_pixels)
@@ -198,7 +201,7 @@ class RX200Env(gym.Env):
     def state_size(self) -> int:
         """Length of environment_state (rx200_learn.envs.state_layout)."""
         return environment_state_size(self.max_blocks, self.goal_size, self.env_state, self.tool_state,
-                                      self.near_field)
+                                      self.near_field, self.grasp_state)
 
     @property
     def task_description(self) -> str:
@@ -311,6 +314,8 @@ class RX200Env(gym.Env):
         base = np.concatenate(parts)
         if self.tool_state:
             parts.append(tool_state(agent_pos, base[:plain], self.max_blocks, self.near_field))
+        if self.grasp_state:
+            parts.append(grasp_state(base[:plain], self.max_blocks))
         state = np.concatenate(parts).astype(np.float32)
         obs = {"pixels": {CAMERA: pixels}, "agent_pos": agent_pos, "environment_state": state}
         if self.include_depth:

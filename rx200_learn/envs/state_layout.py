@@ -8,12 +8,14 @@ Two kinds (``env_state``, the same name in the envs, the LeRobot env config, rx2
   state): ``[slots 5B][goal G]`` and, with ``tool_state``, the tool features after it.
 B = max_blocks slots of [x, y, z (mm, centre), yaw (rad), present]; G = the task's goal vector (xy points, mm);
 status = [seen, held, large] per slot; tool = the tool point and each block and goal point relative to it
-(``rx200_learn.envs.tool_state``). Datasets keep the truth beside a perceived state under
+(``rx200_learn.envs.tool_state``). Either kind with ``grasp_state``: the grasp-pose features last, 5 joints per slot
+and per goal point (``rx200_learn.envs.grasp_state``). Datasets keep the truth beside a perceived state under
 ``rx200_learn.schema.TRUTH_KEY`` (outside the ``observation.`` prefix, so no stock policy reads it as an input).
 """
 
 from __future__ import annotations
 
+from rx200_learn.envs.grasp_state import grasp_state_names
 from rx200_learn.envs.tool_state import tool_state_names
 from rx200_learn.errors import ConfigError
 from rx200_learn.vision.object_state import SLOT_FIELDS, STATUS_FIELDS
@@ -37,9 +39,9 @@ def default_tool_state(env_state: str, tool_state: bool | None, goal_size: int) 
 
 
 def environment_state_names(max_blocks: int, goal_size: int, env_state: str = "truth", tool_state: bool = False,
-                            near_field: bool = False) -> list[str]:
+                            near_field: bool = False, grasp_state: bool = False) -> list[str]:
     """Feature names: ``block{i}.{x,y,z,yaw,present}``, ``goal{j}``, (perceived) ``block{i}.{seen,held,large}``,
-    then the tool features' names (``tool.x`` ...)."""
+    then the tool features' names (``tool.x`` ...), then the grasp poses' (``grasp.block0.waist`` ...)."""
     check_env_state(env_state)
     names = [f"block{i}.{f}" for i in range(max_blocks) for f in SLOT_FIELDS]
     names += [f"goal{j}" for j in range(goal_size)]
@@ -47,12 +49,14 @@ def environment_state_names(max_blocks: int, goal_size: int, env_state: str = "t
         names += [f"block{i}.{f}" for i in range(max_blocks) for f in STATUS_FIELDS]
     if tool_state:
         names += tool_state_names(max_blocks, goal_size, near_field)
+    if grasp_state:
+        names += grasp_state_names(max_blocks, goal_size)
     return names
 
 
 def environment_state_size(max_blocks: int, goal_size: int, env_state: str = "truth", tool_state: bool = False,
-                           near_field: bool = False) -> int:
-    return len(environment_state_names(max_blocks, goal_size, env_state, tool_state, near_field))
+                           near_field: bool = False, grasp_state: bool = False) -> int:
+    return len(environment_state_names(max_blocks, goal_size, env_state, tool_state, near_field, grasp_state))
 
 
 def env_state_of_names(names) -> str:

@@ -88,13 +88,13 @@ class RealArmBackend:
     instruction becomes ``task_description``, the frames' task; its goal rule gives the goal vector) or free text
     (no goal). ``env_state``: "perceived" or None (module docstring); ``goal``: click_to_grab's clicks
     ``{"p1": [u, v], "p2": [u, v]}`` (1280x720 colour pixels; ``reset(options={"goal": ...})`` changes them);
-    ``max_blocks`` (default 16) and ``near_field`` as in the sim env; ``board``: the BoardSpec (default
+    ``max_blocks`` (default 16), ``near_field`` and ``grasp_state`` as in the sim env; ``board``: the BoardSpec (default
     rx200_learn/configs/scene/board.yaml)."""
 
     def __init__(self, obs_width: int = 320, obs_height: int = 180, fps: int = 30, include_depth: bool = False,
                  obs_crop: bool | None = None, max_episode_seconds: float | None = None, task: str = "",
                  level: int = 1, env_state: str | None = "perceived", goal: dict | None = None,
-                 max_blocks: int | None = None, near_field: bool = False,
+                 max_blocks: int | None = None, near_field: bool = False, grasp_state: bool = False,
                  port: str | None = None, robot_id: str | None = None, calibration_dir: str | None = None,
                  camera_name: str | None = None, robot=None, camera=None, clock: Clock | None = None,
                  on_reset: Callable[[], None] | None = None, judge: Callable[[], bool] | None = None, board=None):
@@ -104,6 +104,7 @@ class RealArmBackend:
         self.fps, self.include_depth = float(fps), bool(include_depth)
         self.task_description = instruction_for(task, level) if task else ""  # a task name -> its instruction
         self.task = _task_of(task, level)
+        self.grasp_state = bool(grasp_state)
         self._setup_state(env_state, goal, max_blocks, near_field)  # before connecting: a bad goal is refused here
         self.obs_size = (int(obs_width), int(obs_height))
         self.camera_size, self._crop = camera_size(*self.obs_size)
@@ -200,7 +201,7 @@ class RealArmBackend:
         if self.env_state is None:
             return []
         return environment_state_names(self.max_blocks, self.goal_size, self.env_state, self.tool_state,
-                                       self.near_field)
+                                       self.near_field, self.grasp_state)
 
     @property
     def observation_space(self):
@@ -296,14 +297,17 @@ class RealArmBackend:
         return goal
 
     def _environment_state(self, agent_pos: np.ndarray) -> np.ndarray:
-        """[slots 5B][goal G][status 3B][tool features], as the sim env's perceived layout (float32)."""
+        """[slots 5B][goal G][status 3B][tool features][grasp poses], as the sim env's perceived layout (float32)."""
+        from rx200_learn.envs.grasp_state import grasp_state
         from rx200_learn.envs.tool_state import tool_state
 
         t = self.perception.tracker
         parts = [t.slots_array(), self._goal, t.status_array()]
+        plain = np.concatenate(parts[:2])
         if self.tool_state:
-            plain = np.concatenate(parts[:2])
             parts.append(tool_state(agent_pos, plain, self.max_blocks, self.near_field))
+        if self.grasp_state:
+            parts.append(grasp_state(plain, self.max_blocks))
         return np.concatenate(parts).astype(np.float32)
 
     def _observation(self, frames: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None) -> dict:

@@ -123,7 +123,8 @@ class PolicySpec:
 
             adapter = LeRobotPolicy(self.path, self.device, n_action_steps=self.n_action_steps,
                                     temporal_ensemble_coeff=self.temporal_ensemble_coeff,
-                                    max_blocks=getattr(u, "max_blocks", None), env_state=getattr(u, "env_state", None))
+                                    max_blocks=getattr(u, "max_blocks", None), env_state=getattr(u, "env_state", None),
+                                    goal_size=getattr(u, "goal_size", None))
 
             def lerobot():
                 adapter.task = u.task_description
@@ -137,7 +138,8 @@ class PolicySpec:
             skill = LeRobotPolicy(self.checkpoint, self.device, task="click_to_grab",
                                   n_action_steps=self.n_action_steps,
                                   temporal_ensemble_coeff=self.temporal_ensemble_coeff,
-                                  max_blocks=getattr(u, "max_blocks", None), env_state="perceived")
+                                  max_blocks=getattr(u, "max_blocks", None), env_state="perceived",
+                                  goal_size=4)  # the skill's click_to_grab goal: [pick x, y, place x, y]
             return lambda: make_expert(env, skill=skill)
         if self.type == "replay":
             return _replay_factory(self.path, self.repo_id, env)

@@ -5,8 +5,9 @@ Observations are the env's (``pixels/overhead`` HWC uint8, ``agent_pos``, option
 converted with ``lerobot.envs.utils.preprocess_observation``; only the features the checkpoint was trained on
 are passed. Actions come back as (6,) float32 in the env's units (rad, gripper 0..1). A checkpoint trained with
 ``rx200-train --inputs=...,tool`` expects environment_state with the tool features appended (``...,tool,near``: and
-their near-field group); when the env does not append them (``tool_state=False``, the default) the adapter does,
-with the same function, the layout told apart by the checkpoint's environment_state size.
+their near-field group), one trained with ``...,grasp`` the grasp-pose features last; when the env does not append
+them (``tool_state=False`` or ``grasp_state=False``) the adapter does, with the same functions, the layout told
+apart by the checkpoint's environment_state size.
 """
 
 from __future__ import annotations
@@ -52,11 +53,12 @@ class LeRobotPolicy:
     ``temporal_ensemble_coeff`` (ACT) predicts a chunk every step and executes the exponentially weighted mean of
     the overlapping chunks' actions for this step (weights exp(-coeff * i), i = 0 for the oldest; ACT paper).
     ``max_blocks``: the env's block slots in environment_state (where the goal vector starts, for the tool features;
-    default: the envs' default)."""
+    default: the envs' default); ``goal_size``: the length of the task's goal vector (for the grasp-pose features;
+    None: a checkpoint that expects them is refused)."""
 
     def __init__(self, path: str | Path, device: str = "cpu", task: str = "", n_action_steps: int | None = None,
                  temporal_ensemble_coeff: float | None = None, max_blocks: int | None = None,
-                 env_state: str | None = None):
+                 env_state: str | None = None, goal_size: int | None = None):
         path = Path(path)
         checkpoint_config(path)
         import torch
@@ -69,6 +71,7 @@ class LeRobotPolicy:
             from rx200_learn.envs.rx200_env import MAX_BLOCKS as max_blocks
         self.path, self.device, self.task, self.max_blocks = path, device, task, int(max_blocks)
         self.env_state = env_state  # the env's kind of environment_state (for the error message), None: unknown
+        self.goal_size = None if goal_size is None else int(goal_size)  # the task's goal vector (grasp features)
         cfg = PreTrainedConfig.from_pretrained(str(path))
         cfg.device = device
         if n_action_steps is not None:
@@ -87,8 +90,8 @@ class LeRobotPolicy:
         self.input_keys = set(self.policy.config.input_features)
         env_feature = self.policy.config.input_features.get("observation.environment_state")
         self.env_state_size = int(env_feature.shape[0]) if env_feature is not None else None
-        self._checked_size: int | None = None  # an env-state length the tool-feature layout was checked for
-        self._near_field = False  # whether the checked layout has the near-field group
+        self._checked_size: int | None = None  # an env-state length the feature layout was checked for
+        self._layout_found = (False, False, False)  # the groups appended to it: tool, near field, grasp poses
         self._torch = torch
         self.done = False
 
@@ -100,32 +103,63 @@ class LeRobotPolicy:
         self.pre.reset()
         self.post.reset()
 
+    def _layout(self, n: int) -> tuple[bool, bool, bool]:
+        """(tool, near, grasp): which feature groups to append to an env's environment_state of ``n`` values so
+        that it is as long as the checkpoint's; ConfigError when no combination fits."""
+        from rx200_learn.envs.grasp_state import grasp_state_size
+        from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state_size
+
+        goal = n - BLOCK_STRIDE * self.max_blocks  # the env gives the block slots and the goal (no tool features)
+        grasp = None if self.goal_size is None else grasp_state_size(self.max_blocks, self.goal_size)
+        layouts = {}
+        if grasp is not None:
+            layouts[n + grasp] = (False, False, True)
+        if goal >= 0 and goal % 2 == 0:
+            for near in (False, True):
+                tool = n + tool_state_size(self.max_blocks, goal, near)
+                layouts.setdefault(tool, (True, near, False))
+                if grasp is not None and self.goal_size == goal:
+                    layouts.setdefault(tool + grasp, (True, near, True))
+        if self.env_state_size not in layouts:
+            raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} "
+                              f"values; the env gives {n}, and with the tool features (max_blocks="
+                              f"{self.max_blocks}; with or without their near-field group) or the grasp-pose "
+                              f"features that is not {self.env_state_size} either: trained on a different task or "
+                              f"max_blocks?")
+        return layouts[self.env_state_size]
+
     def _with_tool_state(self, obs: dict[str, Any]) -> dict[str, Any]:
-        """``obs`` with the tool features appended to environment_state when the checkpoint expects them there."""
-        from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state, tool_state_size
+        """``obs`` with the tool features and / or the grasp-pose features appended to environment_state when the
+        checkpoint expects them there."""
+        from rx200_learn.envs.grasp_state import grasp_state
+        from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state
 
         state = obs.get("environment_state")
         if self.env_state_size is None or state is None or np.shape(state)[-1] == self.env_state_size:
             return obs
         n = np.shape(state)[-1]
-        if n != self._checked_size and self.env_state == "perceived":
-            raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} values; "
-                              f"the env gives the perceived object state of {n}. The checkpoint was trained on "
-                              f"another layout: on the simulator's truth (evaluate it as that ablation with "
-                              f"--env_state=truth; lerobot-eval: --env.env_state=truth), or on another task or "
-                              f"max_blocks")
         if n != self._checked_size:  # the layout check once per env-state length, not every step
-            goal = n - BLOCK_STRIDE * self.max_blocks
-            layouts = {} if goal < 0 or goal % 2 else {
-                n + tool_state_size(self.max_blocks, goal, near): near for near in (False, True)}
-            if self.env_state_size not in layouts:
+            try:
+                layout = self._layout(n)
+            except ConfigError:
+                if self.env_state != "perceived":
+                    raise
+                layout = None
+            if layout is None or (self.env_state == "perceived" and layout[0]):
                 raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} "
-                                  f"values; the env gives {n}, and with the tool features (max_blocks="
-                                  f"{self.max_blocks}; with or without their near-field group) that is not "
-                                  f"{self.env_state_size} either: trained on a different task or max_blocks?")
-            self._checked_size, self._near_field = n, layouts[self.env_state_size]
-        extra = tool_state(obs["agent_pos"], state, self.max_blocks, self._near_field)
-        return {**obs, "environment_state": np.concatenate([state, extra], axis=-1).astype(np.float32)}
+                                  f"values; the env gives the perceived object state of {n}. The checkpoint was "
+                                  f"trained on another layout: on the simulator's truth (evaluate it as that "
+                                  f"ablation with --env_state=truth; lerobot-eval: --env.env_state=truth), or on "
+                                  f"another task or max_blocks")
+            self._checked_size, self._layout_found = n, layout
+        tool, near, grasp = self._layout_found
+        parts = [state]
+        if tool:
+            parts.append(tool_state(obs["agent_pos"], state, self.max_blocks, near))
+        if grasp:
+            plain = BLOCK_STRIDE * self.max_blocks + self.goal_size
+            parts.append(grasp_state(np.asarray(state)[..., :plain], self.max_blocks))
+        return {**obs, "environment_state": np.concatenate(parts, axis=-1).astype(np.float32)}
 
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
         from lerobot.envs.utils import preprocess_observation

@@ -31,7 +31,7 @@ from rx200_learn.errors import ConfigError, check_writable
 from rx200_learn.schema import ENV_STATE_KEY
 from rx200_learn.stops import run_child
 from rx200_learn.tasks.registry import task_names
-from rx200_learn.training.train import NEAR_GROUP, TOOL_GROUP
+from rx200_learn.training.train import GRASP_GROUP, NEAR_GROUP, TOOL_GROUP
 
 
 @dataclass
@@ -146,9 +146,9 @@ def evaluate(cfg: DaggerConfig, ckpt: Path, out: Path) -> dict:
 
 def checkpoint_inputs(ckpt: Path, data: Path) -> str:
     """The checkpoint's input feature keys, comma-separated (rx200-train --inputs: a policy without images then
-    fine-tunes on the dataset's no-video view), plus ``tool`` when its environment_state is longer than the
-    dataset's (it was trained with the tool features) and ``near`` when it is as long as the tool features with
-    their near-field group make it."""
+    fine-tunes on the dataset's no-video view), plus the groups that make its environment_state longer than the
+    dataset's: ``tool`` (and ``near``, their near-field group) and / or ``grasp``, told apart by the length."""
+    from rx200_learn.envs.grasp_state import grasp_state_size
     from rx200_learn.envs.tool_state import tool_state_size
     from rx200_learn.training.views import dataset_goal_size, dataset_max_blocks
 
@@ -158,10 +158,17 @@ def checkpoint_inputs(ckpt: Path, data: Path) -> str:
     info = json.loads((data / "meta" / "info.json").read_text())
     recorded = info["features"].get(ENV_STATE_KEY)
     if env is not None and recorded is not None and env["shape"][0] > recorded["shape"][0]:
-        keys.append(TOOL_GROUP)
+        extra = env["shape"][0] - recorded["shape"][0]
         blocks, goal = dataset_max_blocks(info), dataset_goal_size(info)
-        if goal % 2 == 0 and env["shape"][0] == recorded["shape"][0] + tool_state_size(blocks, goal, True):
-            keys.append(NEAR_GROUP)
+        groups = {}
+        if goal % 2 == 0:
+            grasp = grasp_state_size(blocks, goal)
+            groups[grasp] = [GRASP_GROUP]
+            for near, names in ((False, [TOOL_GROUP]), (True, [TOOL_GROUP, NEAR_GROUP])):
+                tool = tool_state_size(blocks, goal, near)
+                groups.setdefault(tool, names)
+                groups.setdefault(tool + grasp, [*names, GRASP_GROUP])
+        keys += groups.get(extra, [TOOL_GROUP])  # an unknown length: rx200-train names the mismatch
     return ",".join(keys)
 
 

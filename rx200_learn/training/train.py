@@ -11,6 +11,8 @@ frame table in memory (rx200_learn.training.memory: the same samples, ~10x faste
 appends the tool features (rx200_learn.envs.tool_state) to environment_state in that copy; evaluation computes the
 same features live (rx200-eval: automatically from the checkpoint's input size; lerobot-eval: --env.tool_state=true).
 ``near`` (with ``tool``) appends their near-field group too (lerobot-eval: also --env.near_field=true).
+``grasp`` appends the grasp-pose features last (rx200_learn.envs.grasp_state: the joint angles of a straight-down
+grasp at each block slot and goal point; rx200-eval: automatically; lerobot-eval: --env.grasp_state=true).
 ``--action_space=tool`` trains the policy to predict the tool pose (rx200_learn.envs.tool_action) on that copy
 with its actions converted; the checkpoint's postprocessor turns predictions back into joint targets, so it runs
 wherever a joint-target checkpoint does. Without
@@ -47,6 +49,7 @@ INPUT_GROUPS = {"state": "observation.state", "environment_state": "observation.
                 "images": "observation.images.", "depth": "observation.images.overhead_depth"}
 TOOL_GROUP = "tool"  # not a recorded feature: appended to environment_state by the training view
 NEAR_GROUP = "near"  # the tool features' near-field group (rx200_learn.envs.tool_state), after them
+GRASP_GROUP = "grasp"  # the grasp-pose features (rx200_learn.envs.grasp_state), appended last by the training view
 # integer flags checked here (lerobot-train would fail on them after loading the dataset): the least value allowed
 INT_FLAGS = {"steps": 1, "batch_size": 1, "num_processes": 1, "save_freq": 1, "log_freq": 1, "eval_freq": 0,
              "num_workers": 0, "seed": 0}
@@ -117,8 +120,11 @@ def input_features(root: str | Path, inputs: str, truth: bool = False) -> str:
             raise ConfigError("--inputs: 'near' is the near-field copy of the tool features; add 'tool' "
                               "(e.g. --inputs=state,environment_state,tool,near)")
         names.remove(NEAR_GROUP)
+    if GRASP_GROUP in names:  # sized from the recorded layout, before the tool features widen it
+        info = _with_appended_group(root, info, names, GRASP_GROUP)
+        names.remove(GRASP_GROUP)
     if TOOL_GROUP in names:
-        info = _with_tool_feature(root, info, names, near)
+        info = _with_appended_group(root, info, names, TOOL_GROUP, near)
         names.remove(TOOL_GROUP)
     features = {k: f for k, f in dataset_to_policy_features(info["features"]).items()
                 if f.type is not FeatureType.ACTION}
@@ -135,27 +141,30 @@ def input_features(root: str | Path, inputs: str, truth: bool = False) -> str:
     return json.dumps({k: {"type": f.type.name, "shape": list(f.shape)} for k, f in chosen.items()})
 
 
-def _with_tool_feature(root: str | Path, info: dict, names: list[str], near_field: bool = False) -> dict:
-    """``info`` with environment_state as long as the training view makes it (``--inputs`` with ``tool``, and
-    ``near`` when ``near_field``)."""
+def _with_appended_group(root: str | Path, info: dict, names: list[str], group: str,
+                         near_field: bool = False) -> dict:
+    """``info`` with environment_state as long as the training view makes it with ``group`` appended: ``tool``
+    (the tool features, and their near-field group when ``near_field``) or ``grasp`` (the grasp poses)."""
+    from rx200_learn.envs.grasp_state import grasp_state_size
     from rx200_learn.envs.tool_state import tool_state_size
     from rx200_learn.schema import ENV_STATE_KEY
     from rx200_learn.training.views import dataset_goal_size, dataset_max_blocks
 
     if not {"environment_state", ENV_STATE_KEY} & set(names):
-        raise ConfigError("--inputs: 'tool' is appended to environment_state; add environment_state "
-                          "(e.g. --inputs=state,environment_state,tool)")
+        raise ConfigError(f"--inputs: '{group}' is appended to environment_state; add environment_state "
+                          f"(e.g. --inputs=state,environment_state,{group})")
     if any(n in ("images", "depth") or n.startswith("observation.images.") for n in names):
-        raise ConfigError("--inputs: 'tool' is available for policies without images (the training view that adds"
-                          " it drops the videos)")
+        raise ConfigError(f"--inputs: '{group}' is available for policies without images (the training view that "
+                          f"adds it drops the videos)")
     feature = info["features"].get(ENV_STATE_KEY)
     if feature is None or dataset_max_blocks(info) == 0:
-        raise ConfigError(f"--inputs: 'tool' needs {ENV_STATE_KEY} with block slots, which {root} lacks")
+        raise ConfigError(f"--inputs: '{group}' needs {ENV_STATE_KEY} with block slots, which {root} lacks")
     blocks, goal = dataset_max_blocks(info), dataset_goal_size(info)
     if goal % 2:
-        raise ConfigError(f"--inputs: 'tool' reads the goal part of {ENV_STATE_KEY} as xy points; {root} has "
+        raise ConfigError(f"--inputs: '{group}' reads the goal part of {ENV_STATE_KEY} as xy points; {root} has "
                           f"{goal} goal values")
-    wide = {**feature, "shape": [feature["shape"][0] + tool_state_size(blocks, goal, near_field)]}
+    extra = tool_state_size(blocks, goal, near_field) if group == TOOL_GROUP else grasp_state_size(blocks, goal)
+    wide = {**feature, "shape": [feature["shape"][0] + extra]}
     return {**info, "features": {**info["features"], ENV_STATE_KEY: wide}}
 
 
@@ -281,7 +290,8 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 groups = _groups(inputs)
                 flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in groups,
                                                         near_field=NEAR_GROUP in groups, truth=truth,
-                                                        tool_action=action_space == "tool"))
+                                                        tool_action=action_space == "tool",
+                                                        grasp_state=GRASP_GROUP in groups))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     if norm == "mean_std":

@@ -5,7 +5,9 @@ frame per sample (on this CPU decoding cost more than the update of a low-dimens
 ``lowdim_view(src, dst, tool_state=True)`` also appends the tool features (``rx200_learn.envs.tool_state``: the tool
 point, and each block and goal point relative to it) to ``observation.environment_state``, computed from each frame's
 ``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them;
-``near_field=True`` appends the near-field group as well (training input group ``near``).
+``near_field=True`` appends the near-field group as well (training input group ``near``); ``grasp_state=True``
+appends the grasp-pose features last (``rx200_learn.envs.grasp_state``, training input group ``grasp``: the joint
+angles of a straight-down grasp at each block slot and goal point).
 ``lowdim_view(src, dst, truth=True)`` (rx200-train ``--env_state=truth``, an ablation) puts the simulator's truth that a
 perceived-state recording keeps under ``truth.environment_state`` in place of ``observation.environment_state`` (the
 tool features, if asked for, are then computed from the truth).
@@ -43,7 +45,7 @@ def _link_or_copy(src: Path, dst: Path) -> None:
 
 
 def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: bool = False,
-                 tool_action: bool = False) -> dict:
+                 tool_action: bool = False, grasp_state: bool = False) -> dict:
     info = src / "meta" / "info.json"
     note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size,
             "env_std_floor": ENV_STD_FLOOR}
@@ -55,6 +57,8 @@ def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: b
         note["near_field"] = True
     if tool_action:
         note["tool_action"] = True
+    if grasp_state:
+        note["grasp_state"] = True
     return note
 
 
@@ -101,6 +105,20 @@ def _check_tool_source(src: Path, info: dict) -> int:
     return max_blocks
 
 
+def _check_grasp_source(src: Path, info: dict) -> int:
+    feature = info["features"].get(ENV_STATE_KEY)
+    if feature is None:
+        raise ConfigError(f"{src}: the grasp-pose features need {ENV_STATE_KEY} (block poses), which this dataset "
+                          f"lacks (a real-arm recording); train without 'grasp' in --inputs")
+    if any(str(n).startswith("grasp.") for n in feature.get("names") or []):
+        raise ConfigError(f"{src}: {ENV_STATE_KEY} already holds the grasp-pose features")
+    max_blocks = dataset_max_blocks(info)
+    if max_blocks == 0 or dataset_goal_size(info) % 2:
+        raise ConfigError(f"{src}: {ENV_STATE_KEY} needs block slots (block{{i}}.present) and a goal vector of xy "
+                          f"points for the grasp-pose features")
+    return max_blocks
+
+
 def _check_tool_action_source(src: Path, info: dict) -> None:
     names = info["features"].get(ACTION, {}).get("names")
     if list(names or []) != list(ACTION_NAMES):
@@ -140,6 +158,20 @@ def _with_tool_state(table, max_blocks: int, near_field: bool):
     return table.set_column(table.column_names.index(ENV_STATE_KEY), ENV_STATE_KEY, column), wide
 
 
+def _with_grasp_state(table, max_blocks: int, goal_size: int):
+    """The data table with the grasp-pose features appended to each frame's environment_state (read from its block
+    slots and goal vector)."""
+    import numpy as np
+    import pyarrow as pa
+
+    from rx200_learn.envs.grasp_state import grasp_state
+
+    env = np.asarray(table.column(ENV_STATE_KEY).to_pylist(), np.float32)
+    wide = np.concatenate([env, grasp_state(env[:, :BLOCK_STRIDE * max_blocks + goal_size], max_blocks)], axis=1)
+    column = pa.array(list(wide), type=table.schema.field(ENV_STATE_KEY).type)
+    return table.set_column(table.column_names.index(ENV_STATE_KEY), ENV_STATE_KEY, column), wide
+
+
 def _with_tool_action(table):
     """The data table with each frame's action as the tool pose it commands (rx200_learn.envs.tool_action)."""
     import numpy as np
@@ -169,11 +201,12 @@ def _episode_stats_columns(table, key: str, values_by_episode: dict):
 
 
 def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near_field: bool = False,
-                truth: bool = False, tool_action: bool = False) -> Path:
+                truth: bool = False, tool_action: bool = False, grasp_state: bool = False) -> Path:
     """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``;
     with ``tool_state`` the tool features are appended to environment_state, with ``near_field`` (which needs
     ``tool_state``) their near-field group too, with ``truth`` the simulator's truth is environment_state, with
-    ``tool_action`` each action is the tool pose it commands (module docstring)."""
+    ``tool_action`` each action is the tool pose it commands, with ``grasp_state`` the grasp-pose features are
+    appended last (module docstring)."""
     import numpy as np
     import pyarrow.parquet as pq
 
@@ -181,7 +214,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     check_near_field(tool_state, near_field)
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
-    fingerprint = _fingerprint(src, tool_state, near_field, truth, tool_action)
+    fingerprint = _fingerprint(src, tool_state, near_field, truth, tool_action, grasp_state)
     note = dst / VIEW_NOTE
     if note.is_file() and json.loads(note.read_text()) == fingerprint:
         return dst
@@ -195,12 +228,14 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     if tool_action:
         _check_tool_action_source(src, info)
     max_blocks = _check_tool_source(src, info) if tool_state else 0
+    if grasp_state:
+        grasp_blocks, goal_size = _check_grasp_source(src, info), dataset_goal_size(info)
     videos = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
     tmp = dst.with_name(dst.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     files = sorted(p for p in src.rglob("*") if p.is_file())
-    rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state), (ACTION, tool_action)) if on}
-    rewrite_data = tool_state or truth or tool_action  # the frames' parquet files change
+    rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state or grasp_state), (ACTION, tool_action)) if on}
+    rewrite_data = tool_state or truth or tool_action or grasp_state  # the frames' parquet files change
 
     def is_frames(rel: Path) -> bool:
         return rel.parts[0] == "data" and rel.suffix == ".parquet"
@@ -215,6 +250,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
         new = {}
         if tool_state:
             table, new[ENV_STATE_KEY] = _with_tool_state(table, max_blocks, near_field)
+        if grasp_state:
+            table, new[ENV_STATE_KEY] = _with_grasp_state(table, grasp_blocks, goal_size)
         if tool_action:
             table, new[ACTION] = _with_tool_action(table)
         episodes = np.asarray(table.column("episode_index").to_pylist())
@@ -244,6 +281,12 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     if tool_state:
         feature = info["features"][ENV_STATE_KEY]
         feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, dataset_goal_size(info), near_field)
+        feature["shape"] = [len(feature["names"])]
+    if grasp_state:
+        from rx200_learn.envs.grasp_state import grasp_state_names
+
+        feature = info["features"][ENV_STATE_KEY]
+        feature["names"] = list(feature["names"]) + grasp_state_names(grasp_blocks, goal_size)
         feature["shape"] = [len(feature["names"])]
     if tool_action:
         from rx200_learn.envs.tool_action import TOOL_ACTION_NAMES

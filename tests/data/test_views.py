@@ -104,6 +104,36 @@ def test_near_field_view_appends_both_groups(recorded_truth, tmp_path):
     assert json.loads((view / "meta" / "rx200_view.json").read_text())["near_field"] is True
 
 
+def test_grasp_view_appends_the_grasp_poses_last(recorded, recorded_truth, tmp_path):
+    """--inputs=...,grasp on a perceived recording (after its tool features) and on a truth one with the tool
+    features (after them): each frame's grasp poses from its block slots and goal, the stats recomputed."""
+    import pyarrow.parquet as pq
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.envs.grasp_state import grasp_state, grasp_state_names
+
+    for (src, _summary), tool, name in ((recorded, False, "perc"), (recorded_truth, True, "truth")):
+        plain = LeRobotDataset(f"local/{name}", root=lowdim_view(src, tmp_path / f"{name}_plain", tool_state=tool))
+        view = lowdim_view(src, tmp_path / f"{name}_grasp", tool_state=tool, grasp_state=True)
+        wide = LeRobotDataset(f"local/{name}_g", root=view)
+        n = plain.meta.features["observation.environment_state"]["shape"][0]
+        names = wide.meta.features["observation.environment_state"]["names"]
+        assert names[n:] == grasp_state_names(16, 4) and len(names) == n + 90
+        rows = []
+        for i in (0, len(wide) // 2, len(wide) - 1):
+            x = plain[i]["observation.environment_state"].numpy()
+            y = wide[i]["observation.environment_state"].numpy()
+            assert np.array_equal(y[:n], x)
+            assert np.array_equal(y[n:], grasp_state(x[:84], 16))
+            rows.append(y)
+        assert np.any(np.stack(rows)[:, n:n + 5] != 0)  # the cube's grasp pose is there
+        first = pq.read_table(sorted((view / "meta" / "episodes").rglob("*.parquet"))[0]).to_pylist()[0]
+        assert len(first["stats/observation.environment_state/mean"]) == n + 90
+        assert json.loads((view / "meta" / "rx200_view.json").read_text())["grasp_state"] is True
+    with pytest.raises(ConfigError, match="lacks"):
+        lowdim_view(SAMPLE, tmp_path / "sample_grasp", grasp_state=True)
+
+
 def test_tool_view_needs_block_poses(tmp_path):
     with pytest.raises(ConfigError, match="lacks"):
         lowdim_view(SAMPLE, tmp_path / "v", tool_state=True)

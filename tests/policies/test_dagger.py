@@ -88,7 +88,10 @@ def test_fine_tuning_keeps_the_checkpoint_inputs_and_its_tool_features(tmp_path)
     ckpt.mkdir()
     for size, expected in ((84, "observation.state,observation.environment_state"),
                            (139, "observation.state,observation.environment_state,tool"),
-                           (255, "observation.state,observation.environment_state,tool,near")):
+                           (255, "observation.state,observation.environment_state,tool,near"),
+                           (174, "observation.state,observation.environment_state,grasp"),
+                           (229, "observation.state,observation.environment_state,tool,grasp"),
+                           (345, "observation.state,observation.environment_state,tool,near,grasp")):
         (ckpt / "config.json").write_text(json.dumps({"input_features": {
             "observation.state": {"type": "STATE", "shape": [6]},
             "observation.environment_state": {"type": "ENV", "shape": [size]}}}))

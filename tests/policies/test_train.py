@@ -158,6 +158,23 @@ def _shorter_chunks_are_executed(ckpt: Path) -> None:
         PolicySpec(type="hold", n_action_steps=2).check()
 
 
+def _act_alike(a, env_a, b, env_b, steps: int, seed: int = 7) -> dict:
+    """Roll policies ``a`` in ``env_a`` and ``b`` in ``env_b`` side by side from one seed, checking that they act
+    the same every step; ``env_a``'s last observation."""
+    import numpy as np
+
+    oa, _ = env_a.reset(seed=seed)
+    ob, _ = env_b.reset(seed=seed)
+    a.reset(seed)
+    b.reset(seed)
+    for _ in range(steps):
+        xa, xb = a.select_action(oa), b.select_action(ob)
+        np.testing.assert_allclose(xa, xb, atol=1e-6)
+        oa, *_ = env_a.step(xa)
+        ob, *_ = env_b.step(xb)
+    return oa
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("near", [False, True])
 def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes_truth, near):
@@ -165,7 +182,6 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
     near-field group); the adapter appends them to a plain env's observation exactly as an env made with
     tool_state=True (near_field=True) does."""
     import gymnasium as gym
-    import numpy as np
 
     from rx200_learn.envs.registration import env_id
     from rx200_learn.envs.tool_state import tool_state_size
@@ -186,19 +202,10 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
         n = plain.unwrapped.state_size
         extra = tool_state_size(plain.unwrapped.max_blocks, plain.unwrapped.goal_size, near)
         assert feats["observation.environment_state"]["shape"] == [n + extra]
-        a, b = LeRobotPolicy(ckpt), LeRobotPolicy(ckpt)
-        oa, _ = plain.reset(seed=7)
-        ob, _ = tool.reset(seed=7)
-        a.reset(7)
-        b.reset(7)
-        for _ in range(12):
-            xa, xb = a.select_action(oa), b.select_action(ob)
-            np.testing.assert_allclose(xa, xb, atol=1e-6)
-            oa, *_ = plain.step(xa)
-            ob, *_ = tool.step(xb)
+        oa = _act_alike(LeRobotPolicy(ckpt), plain, LeRobotPolicy(ckpt), tool, steps=12)
         wrong = {**oa, "environment_state": oa["environment_state"][:-1]}
         with pytest.raises(ConfigError, match="expects environment_state of"):
-            a.select_action(wrong)
+            LeRobotPolicy(ckpt).select_action(wrong)
         perceived = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)  # the default env
         op, _ = perceived.reset(seed=7)
         perceived.close()
@@ -207,6 +214,40 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
     finally:
         plain.close()
         tool.close()
+
+
+@pytest.mark.slow
+def test_grasp_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes):
+    """--inputs=...,grasp on a perceived recording: the adapter appends the grasp poses to the default env's
+    observation exactly as an env made with grasp_state=True gives them, and refuses a layout that fits neither."""
+    import gymnasium as gym
+
+    from rx200_learn.envs.grasp_state import grasp_state_size
+    from rx200_learn.envs.registration import env_id
+    from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+    out = tmp_path / "train"
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={two_episodes}",
+                    "--preset=act_state_cpu", "--inputs=state,environment_state,grasp", "--steps=2",
+                    "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
+                   capture_output=True)
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    feats = json.loads((ckpt / "config.json").read_text())["input_features"]
+    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
+    grasp = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, grasp_state=True)
+    try:
+        u = plain.unwrapped
+        assert feats["observation.environment_state"]["shape"] == [u.state_size + grasp_state_size(u.max_blocks, 4)]
+        oa = _act_alike(LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), plain,
+                        LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), grasp, steps=8)
+        with pytest.raises(ConfigError, match="trained on another layout"):
+            LeRobotPolicy(ckpt, env_state="perceived", goal_size=4).select_action(
+                {**oa, "environment_state": oa["environment_state"][:-1]})
+        with pytest.raises(ConfigError, match="or the grasp-pose features"):
+            LeRobotPolicy(ckpt, goal_size=4).select_action({**oa, "environment_state": oa["environment_state"][:-1]})
+    finally:
+        plain.close()
+        grasp.close()
 
 
 def test_cosine_lr_replaces_the_constant_preset_and_decays_to_one_percent(tmp_path):
@@ -260,6 +301,17 @@ def test_tool_inputs_widen_environment_state_and_are_checked(tmp_path):
     assert feats["observation.environment_state"]["shape"] == [82 + tool_state_size(16, 2, near_field=True)]
     with pytest.raises(ConfigError, match="add 'tool'"):
         build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=state,environment_state,near"])
+    from rx200_learn.envs.grasp_state import grasp_state_size
+
+    for inputs, size in (("grasp", 82 + grasp_state_size(16, 2)),
+                         ("tool,grasp", 82 + tool_state_size(16, 2) + grasp_state_size(16, 2))):
+        _cmd, flags = build_command([f"--dataset.root={root}", "--policy.type=act", out, "--print_command=true",
+                                     f"--inputs=state,environment_state,{inputs}"])
+        assert json.loads(flags["policy.input_features"])["observation.environment_state"]["shape"] == [size]
+    with pytest.raises(ConfigError, match="'grasp' is appended to environment_state"):
+        build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=state,grasp"])
+    with pytest.raises(ConfigError, match="'grasp' is available for policies without images"):
+        build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=environment_state,images,grasp"])
     with pytest.raises(ConfigError, match="add environment_state"):
         build_command([f"--dataset.root={root}", "--policy.type=act", out, "--inputs=state,tool"])
     with pytest.raises(ConfigError, match="without images"):
