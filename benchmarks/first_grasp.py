@@ -4,7 +4,8 @@ the gripper command first drops below half open, per seed, for any policy rx200-
 height above the cube's centre then (mm) and how far the commanded tool point (forward kinematics of the action's
 joint targets) is ahead of the measured one (mm: the arm still moving when it closes). A diagnostic of
 reach precision for learned policies next to the expert; it reads the simulator's true cube pose for the
-measurement only (the policies see what they always see).
+measurement only (the policies see what they always see). Each seed also gives the cube's waist angle, and the
+summary splits the high closes by it: beside and behind the base (|waist| > REAR_WAIST_DEG) or in front.
 
     MUJOCO_GL=egl python benchmarks/first_grasp.py --policy.type=expert --episodes=20 --seed=90000 \\
         --output=outputs/benchmarks/first_grasp_expert.json
@@ -26,6 +27,7 @@ PROG = "benchmarks/first_grasp.py"
 
 CLOSED_BELOW = 0.5  # gripper command (0 closed .. 1 open) that counts as closing
 MAX_STEPS = 900  # 30 s at 30 Hz
+REAR_WAIST_DEG = 100.0  # |waist| beyond this: the cube beside or behind the base
 
 
 @dataclass
@@ -46,20 +48,22 @@ def first_close(env, make_policy, seed: int) -> dict:
     policy = make_policy()
     policy.reset(seed)
     world = env.unwrapped.world
+    x, y = world.block_states()[0].position[:2]
+    waist_deg = round(math.degrees(math.atan2(-x, y)), 1)
     for step in range(MAX_STEPS):
         action = np.asarray(policy.select_action(obs), np.float32).reshape(6)
         if action[5] < CLOSED_BELOW:
             tip = forward(np.asarray(obs["agent_pos"][:5], float), world.robot)[:3, 3]
             commanded = forward(np.asarray(action[:5], float), world.robot)[:3, 3]
             cube = world.block_states()[0].position
-            return {"seed": seed, "step": step, "xy_error_mm": round(math.hypot(*(tip[:2] - cube[:2])), 1),
+            return {"seed": seed, "cube_waist_deg": waist_deg, "step": step, "xy_error_mm": round(math.hypot(*(tip[:2] - cube[:2])), 1),
                     "height_above_cube_mm": round(float(tip[2] - cube[2]), 1),
                     "command_ahead_mm": round(float(np.linalg.norm(commanded - tip)), 1),
                     "tip_mm": [round(float(v), 1) for v in tip], "cube_mm": [round(float(v), 1) for v in cube]}
         obs, _r, terminated, truncated, _info = env.step(action)
         if terminated or truncated:
             break
-    return {"seed": seed, "step": None, "xy_error_mm": None, "height_above_cube_mm": None, "command_ahead_mm": None}
+    return {"seed": seed, "cube_waist_deg": waist_deg, "step": None, "xy_error_mm": None, "height_above_cube_mm": None, "command_ahead_mm": None}
 
 
 def main(argv=None) -> int:
@@ -92,6 +96,10 @@ def main(argv=None) -> int:
                "within_10mm": int((errs <= 10).sum()),
                "median_height_above_cube_mm": median(above), "closed_over_10mm_above": int((above > 10).sum()),
                "median_command_ahead_mm": median(ahead), "command_over_10mm_ahead": int((ahead > 10).sum())}
+    for region, rear in (("beside_or_behind_base", True), ("in_front", False)):
+        rows_in = [r for r in rows if (abs(r["cube_waist_deg"]) > REAR_WAIST_DEG) == rear]
+        summary[region] = {"episodes": len(rows_in), "closed_over_10mm_above": sum(
+            1 for r in rows_in if r["height_above_cube_mm"] is not None and r["height_above_cube_mm"] > 10)}
     write_result({"benchmark": "first_grasp", "task": "click_to_grab", "level": 1, "policy": spec.label,
                   "episodes": args.episodes, "seed": args.seed, **summary, "per_seed": rows}, args.output)
     return 0

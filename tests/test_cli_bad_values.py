@@ -163,6 +163,7 @@ BENCHMARK_FLAGS: dict[str, list[str]] = {
     "benchmarks/record.py": ["--output", "--task", "--level", "--episodes", "--seed", "--height", "--width",
                              "--vcodec", "--preset", "--encoder_threads", "--breakdown"],
     "benchmarks/sim.py": ["--output", "--seconds", "--frames", "--trials", "--repeats"],
+    "benchmarks/training_fit.py": ["--policy_path", "--dataset_root", "--every", "--output"],
 }
 BENCHMARK_CASES: list[tuple[str, list[str]]] = [
     ("benchmarks/expert_grid.py", ["--camera={IN}/eval_broken"]),
@@ -182,6 +183,9 @@ BENCHMARK_CASES: list[tuple[str, list[str]]] = [
     ("benchmarks/record.py", ["--level=9"]),
     ("benchmarks/record.py", ["--encoder_threads=0"]),
     ("benchmarks/sim.py", ["--seconds=abc"]),
+    ("benchmarks/training_fit.py", ["--dataset_root={IN}/missing"]),
+    ("benchmarks/training_fit.py", ["--every=0"]),
+    ("benchmarks/training_fit.py", ["--policy_path={IN}/ckpt_broken_config", "--dataset_root={IN}/ds"]),
 ]
 
 

@@ -157,6 +157,28 @@ def test_first_grasp_benchmark_measures_the_experts_reach(tmp_path):
     r = json.loads(path.read_text())
     assert r["closed"] == 2 and r["median_mm"] < 5.0 and r["within_10mm"] == 2  # the expert grasps at the centre
     assert [row["seed"] for row in r["per_seed"]] == [90000, 90001]
+    assert all(-180 <= row["cube_waist_deg"] <= 180 for row in r["per_seed"])
+    regions = (r["beside_or_behind_base"], r["in_front"])
+    assert sum(g["episodes"] for g in regions) == 2 and all(g["closed_over_10mm_above"] == 0 for g in regions)
+
+
+def test_training_fit_benchmark_on_a_recorded_episode(tmp_path):
+    """The shipped checkpoint on one freshly recorded expert episode: its first actions near the grasp land within
+    a few centimetres of the expert's targets (the benchmark's own measurement, offline)."""
+    from rx200_learn.data.record import DatasetConfig, RecordConfig, record
+
+    root = tmp_path / "ds"
+    record(RecordConfig(task="click_to_grab", level=1, episodes=1, seed=90000, obs_width=64, obs_height=36,
+                        progress=False, dataset=DatasetConfig(repo_id="local/fit", root=str(root))))
+    path = tmp_path / "fit.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "training_fit.py"),
+                    f"--policy_path={ROOT / 'models' / 'click_to_grab_act'}", f"--dataset_root={root}", "--every=1",
+                    f"--output={path}"], capture_output=True, text=True, check=True, cwd=ROOT)
+    r = json.loads(path.read_text())
+    groups = (r["beside_or_behind_base"], r["in_front"])
+    assert sum(g["episodes"] for g in groups) == 1 and sum(g["frames"] for g in groups) == 3
+    measured = next(g for g in groups if g["frames"])
+    assert 0 <= measured["median_mm"] <= measured["max_mm"] < 50
 
 
 def test_frame_reads_benchmark_small_run(tmp_path):
