@@ -56,14 +56,16 @@ def first_close(env, make_policy, seed: int) -> dict:
             tip = forward(np.asarray(obs["agent_pos"][:5], float), world.robot)[:3, 3]
             commanded = forward(np.asarray(action[:5], float), world.robot)[:3, 3]
             cube = world.block_states()[0].position
-            return {"seed": seed, "cube_waist_deg": waist_deg, "step": step, "xy_error_mm": round(math.hypot(*(tip[:2] - cube[:2])), 1),
+            return {"seed": seed, "cube_waist_deg": waist_deg, "step": step,
+                    "xy_error_mm": round(math.hypot(*(tip[:2] - cube[:2])), 1),
                     "height_above_cube_mm": round(float(tip[2] - cube[2]), 1),
                     "command_ahead_mm": round(float(np.linalg.norm(commanded - tip)), 1),
                     "tip_mm": [round(float(v), 1) for v in tip], "cube_mm": [round(float(v), 1) for v in cube]}
         obs, _r, terminated, truncated, _info = env.step(action)
         if terminated or truncated:
             break
-    return {"seed": seed, "cube_waist_deg": waist_deg, "step": None, "xy_error_mm": None, "height_above_cube_mm": None, "command_ahead_mm": None}
+    return {"seed": seed, "cube_waist_deg": waist_deg, "step": None, "xy_error_mm": None, "height_above_cube_mm": None,
+            "command_ahead_mm": None}
 
 
 def main(argv=None) -> int:
