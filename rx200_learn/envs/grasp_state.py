@@ -6,9 +6,10 @@ by the analytic IK (``rx200_learn.kinematics``), appended after everything else 
 
 A policy that outputs joint targets from positions in mm has to learn the inverse kinematics, and it learns it
 worst where the map bends most: beside and behind the base (|waist| > 100 deg), where the waist is ``atan2(-x, y)``
-of a point near y = 0 and the wrist roll wraps every 90 deg. There the shipped click_to_grab ACT misses the expert's
-targets on its own training frames by 6.1 mm (median, 3.0 mm in front; ``benchmarks/training_fit.py``) and lands a finger on the cube. With these
-features the joint targets of a grasp and of a place are inputs the policy can pass on.
+of a point near y = 0 and the wrist roll wraps every 90 deg. There the shipped click_to_grab ACT misses the
+expert's targets on its own training frames by 6.1 mm (median; 3.0 mm in front, ``benchmarks/training_fit.py``)
+and lands a finger on the cube. With these features the joint targets of a grasp and of a place are inputs the
+policy can pass on.
 
 Block slot i: at the slot's centre (x, y, z mm), the wrist roll that aligns the jaws with its faces
 (``top_down_roll`` of its yaw); goal point j: at (x, y, GOAL_POINT_Z_MM), the roll for a cube of yaw 0. Straight
