@@ -133,13 +133,14 @@ class PolicySpec:
         if self.type == "skill":
             from rx200_learn.policies.lerobot_policy import LeRobotPolicy
             from scripted_experts.runner import make_expert
+            from scripted_experts.skill import SKILL_GOAL_SIZE
 
             _check_skill(self.checkpoint, _checkpoint_config(self.checkpoint), getattr(u, "max_blocks", None))
             skill = LeRobotPolicy(self.checkpoint, self.device, task="click_to_grab",
                                   n_action_steps=self.n_action_steps,
                                   temporal_ensemble_coeff=self.temporal_ensemble_coeff,
                                   max_blocks=getattr(u, "max_blocks", None), env_state="perceived",
-                                  goal_size=4)  # the skill's click_to_grab goal: [pick x, y, place x, y]
+                                  goal_size=SKILL_GOAL_SIZE)
             return lambda: make_expert(env, skill=skill)
         if self.type == "replay":
             return _replay_factory(self.path, self.repo_id, env)
@@ -154,7 +155,8 @@ class PolicySpec:
 
 def _check_skill(path: str, cfg: dict, max_blocks: int | None = None) -> None:
     """ConfigError unless the checkpoint reads what the skill gives it: the joint state and a perceived
-    click_to_grab environment_state (for ``max_blocks`` slots when given), no images."""
+    click_to_grab environment_state (for ``max_blocks`` slots when given; with the grasp poses or without), no
+    images."""
     from rx200_learn.envs.state_layout import environment_state_size
     from scripted_experts.skill import SKILL_GOAL_SIZE
 
@@ -162,7 +164,8 @@ def _check_skill(path: str, cfg: dict, max_blocks: int | None = None) -> None:
     images = sorted(k for k in feats if k.startswith("observation.images."))
     size = (feats.get("observation.environment_state") or {}).get("shape", [None])[0]
     blocks = [max_blocks] if max_blocks else range(1, 65)
-    sizes = {environment_state_size(b, SKILL_GOAL_SIZE, "perceived", True): b for b in blocks}
+    sizes = {environment_state_size(b, SKILL_GOAL_SIZE, "perceived", True, False, grasp): b
+             for b in blocks for grasp in (False, True)}
     if images or size not in sizes:
         raise ConfigError(f"--policy.path={path}: a skill checkpoint reads observation.state and the perceived "
                           f"click_to_grab observation.environment_state ({', '.join(map(str, sorted(sizes)[:3]))} "

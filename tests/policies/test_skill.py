@@ -137,6 +137,20 @@ def test_policy_spec_skill(tmp_path, tiny_act):
     PolicySpec(type="skill", temporal_ensemble_coeff=0.01).check()
 
 
+def test_a_skill_checkpoint_may_read_the_grasp_poses_too():
+    from rx200_learn.envs.grasp_state import grasp_state_size
+    from rx200_learn.policies.factory import _check_skill
+
+    def cfg(n):
+        return {"input_features": {"observation.state": {"type": "STATE", "shape": [6]},
+                                   "observation.environment_state": {"type": "ENV", "shape": [n]}}}
+
+    _check_skill("ckpt", cfg(187), 16)  # the shipped layout
+    _check_skill("ckpt", cfg(187 + grasp_state_size(16, 4)), 16)  # trained with --inputs=...,grasp
+    with pytest.raises(ConfigError, match="a skill checkpoint reads"):
+        _check_skill("ckpt", cfg(186), 16)
+
+
 def test_make_expert_refuses_a_skill_on_the_truth():
     env = gym.make(env_id("pick_and_sort"), level=1, render_pixels=False, env_state="truth")
     try:
