@@ -5,7 +5,9 @@ height above the cube's centre then (mm) and how far the commanded tool point (f
 joint targets) is ahead of the measured one (mm: the arm still moving when it closes). A diagnostic of
 reach precision for learned policies next to the expert; it reads the simulator's true cube pose for the
 measurement only (the policies see what they always see). Each seed also gives the cube's waist angle, and the
-summary splits the high closes by it: beside and behind the base (|waist| > REAR_WAIST_DEG) or in front.
+summary splits the high closes by it: beside and behind the base (|waist| > REAR_WAIST_DEG) or in front; and
+``closest_xy_mm``, the least horizontal tool-to-cube distance while the tool is within NEAR_ABOVE_MM above the cube
+before the close (a policy that was over the cube and drifted off shows a small closest and a large close error).
 
     MUJOCO_GL=egl python benchmarks/first_grasp.py --policy.type=expert --episodes=20 --seed=90000 \\
         --output=outputs/benchmarks/first_grasp_expert.json
@@ -28,6 +30,7 @@ PROG = "benchmarks/first_grasp.py"
 CLOSED_BELOW = 0.5  # gripper command (0 closed .. 1 open) that counts as closing
 MAX_STEPS = 900  # 30 s at 30 Hz
 REAR_WAIST_DEG = 100.0  # |waist| beyond this: the cube beside or behind the base
+NEAR_ABOVE_MM = 100.0  # closest_xy_mm counts the steps with the tool at most this high above the cube's centre
 
 
 @dataclass
@@ -50,22 +53,26 @@ def first_close(env, make_policy, seed: int) -> dict:
     world = env.unwrapped.world
     x, y = world.block_states()[0].position[:2]
     waist_deg = round(math.degrees(math.atan2(-x, y)), 1)
+    closest = math.inf
     for step in range(MAX_STEPS):
         action = np.asarray(policy.select_action(obs), np.float32).reshape(6)
+        tip = forward(np.asarray(obs["agent_pos"][:5], float), world.robot)[:3, 3]
+        cube = world.block_states()[0].position
+        if tip[2] - cube[2] <= NEAR_ABOVE_MM:
+            closest = min(closest, math.hypot(*(tip[:2] - cube[:2])))
         if action[5] < CLOSED_BELOW:
-            tip = forward(np.asarray(obs["agent_pos"][:5], float), world.robot)[:3, 3]
             commanded = forward(np.asarray(action[:5], float), world.robot)[:3, 3]
-            cube = world.block_states()[0].position
             return {"seed": seed, "cube_waist_deg": waist_deg, "step": step,
                     "xy_error_mm": round(math.hypot(*(tip[:2] - cube[:2])), 1),
+                    "closest_xy_mm": round(closest, 1) if math.isfinite(closest) else None,
                     "height_above_cube_mm": round(float(tip[2] - cube[2]), 1),
                     "command_ahead_mm": round(float(np.linalg.norm(commanded - tip)), 1),
                     "tip_mm": [round(float(v), 1) for v in tip], "cube_mm": [round(float(v), 1) for v in cube]}
         obs, _r, terminated, truncated, _info = env.step(action)
         if terminated or truncated:
             break
-    return {"seed": seed, "cube_waist_deg": waist_deg, "step": None, "xy_error_mm": None, "height_above_cube_mm": None,
-            "command_ahead_mm": None}
+    return {"seed": seed, "cube_waist_deg": waist_deg, "step": None, "xy_error_mm": None, "closest_xy_mm": None,
+            "height_above_cube_mm": None, "command_ahead_mm": None}
 
 
 def main(argv=None) -> int:

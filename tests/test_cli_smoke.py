@@ -158,6 +158,7 @@ def test_first_grasp_benchmark_measures_the_experts_reach(tmp_path):
     assert r["closed"] == 2 and r["median_mm"] < 5.0 and r["within_10mm"] == 2  # the expert grasps at the centre
     assert [row["seed"] for row in r["per_seed"]] == [90000, 90001]
     assert all(-180 <= row["cube_waist_deg"] <= 180 for row in r["per_seed"])
+    assert all(row["closest_xy_mm"] <= row["xy_error_mm"] + 0.05 for row in r["per_seed"])
     regions = (r["beside_or_behind_base"], r["in_front"])
     assert sum(g["episodes"] for g in regions) == 2 and all(g["closed_over_10mm_above"] == 0 for g in regions)
 
