@@ -92,7 +92,7 @@ def main(argv=None) -> int:
         episodes[region] += 1
         for back in FRAMES_BEFORE_CLOSE:
             k = max(close - back, 0)
-            obs = policy._with_tool_state({"agent_pos": states[k].astype(np.float32),
+            obs = policy.with_appended_features({"agent_pos": states[k].astype(np.float32),
                                            "environment_state": envs[k].astype(np.float32)})
             batch = {key: v for key, v in preprocess_observation(obs).items() if key in policy.input_keys}
             batch["task"] = ["click_to_grab"]

@@ -128,7 +128,7 @@ class LeRobotPolicy:
                               f"max_blocks?")
         return layouts[self.env_state_size]
 
-    def _with_tool_state(self, obs: dict[str, Any]) -> dict[str, Any]:
+    def with_appended_features(self, obs: dict[str, Any]) -> dict[str, Any]:
         """``obs`` with the tool features and / or the grasp-pose features appended to environment_state when the
         checkpoint expects them there."""
         from rx200_learn.envs.grasp_state import grasp_state
@@ -164,7 +164,7 @@ class LeRobotPolicy:
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
         from lerobot.envs.utils import preprocess_observation
 
-        obs = self._with_tool_state(obs)
+        obs = self.with_appended_features(obs)
         batch = {k: v for k, v in preprocess_observation(obs).items() if k in self.input_keys}
         missing = self.input_keys - set(batch)
         if missing:
