@@ -219,8 +219,8 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
 @pytest.mark.slow
 def test_grasp_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes):
     """--inputs=...,grasp on a perceived recording: the adapter appends the grasp poses to the default env's
-    observation exactly as an env made with grasp_state=True gives them, and refuses a layout that fits neither;
-    rx200-eval and stock lerobot-eval with --env.grasp_state=true run it alike."""
+    observation exactly as an env made with grasp_state=True gives them (the env stock lerobot-eval makes with
+    --env.grasp_state=true, test_grasp_state), and refuses a layout that fits neither."""
     import gymnasium as gym
 
     from rx200_learn.envs.grasp_state import grasp_state_size
@@ -249,19 +249,6 @@ def test_grasp_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episo
     finally:
         plain.close()
         grasp.close()
-    ours, stock = tmp_path / "ours", tmp_path / "stock"
-    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval", "--policy.type=lerobot",
-                    f"--policy.path={ckpt}", "--task=click_to_grab", "--level=1", "--episodes=1", "--seed=500",
-                    "--max_episode_seconds=3", f"--output_dir={ours}"],
-                   check=True, cwd=ROOT, capture_output=True)
-    subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={ckpt}",
-                    "--env.type=rx200", "--env.task=click_to_grab", "--env.level=1", "--env.grasp_state=true",
-                    "--env.obs_width=64", "--env.obs_height=36", "--env.max_episode_seconds=3", "--eval.n_episodes=1",
-                    "--eval.batch_size=1", "--seed=500", "--policy.device=cpu", f"--output_dir={stock}"],
-                   check=True, cwd=ROOT, capture_output=True)
-    a = json.loads((ours / "eval_info.json").read_text())["per_task"][0]["metrics"]
-    b = json.loads((stock / "eval_info.json").read_text())["per_task"][0]["metrics"]
-    assert a["sum_rewards"] == pytest.approx(b["sum_rewards"], abs=1e-4)
 
 
 def test_cosine_lr_replaces_the_constant_preset_and_decays_to_one_percent(tmp_path):
