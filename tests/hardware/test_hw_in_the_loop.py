@@ -152,6 +152,32 @@ def test_the_real_backend_gives_the_sim_envs_environment_state(vclock, monkeypat
         env.close()
 
 
+def test_the_real_backend_appends_the_grasp_poses_as_the_sim_env_does(vclock, monkeypatch, tmp_path):
+    """grasp_state=True: the backend's environment_state ends with the grasp poses of its own slots and goal, the
+    names and the observation space as the sim env's with the option."""
+    import gymnasium as gym
+
+    import rx200_learn  # noqa: F401
+    from rx200_learn.envs.grasp_state import grasp_state
+    from rx200_learn.envs.registration import env_id
+
+    env = gym.make(env_id("click_to_grab"), level=1, env_state="perceived", grasp_state=True)
+    try:
+        env.reset(seed=0)
+        u = env.unwrapped
+        backend, _ = coupled_backend(u.world, vclock, monkeypatch, tmp_path, task="click_to_grab",
+                                     goal=clicks(u.episode), grasp_state=True)
+        obs, _ = backend.reset()
+        assert backend.observation_space == env.observation_space
+        names = backend.environment_state_names
+        assert len(names) == u.state_size and names[-1] == "grasp.goal_point1.wrist_rotate"
+        state, plain = obs["environment_state"], 5 * u.max_blocks + u.goal_size
+        np.testing.assert_array_equal(state[-90:], grasp_state(state[:plain], u.max_blocks))
+        assert np.any(state[-90:-85] != 0)  # the seen cube's grasp pose
+    finally:
+        env.close()
+
+
 def test_the_perceived_state_without_tags_in_view_is_a_clear_error(vclock, monkeypatch, tmp_path):
     from rx200_learn.sim import SimWorld
     from rx200_learn.tasks.registry import make_task
