@@ -24,6 +24,9 @@ def paper_move_time(q0, q1, timing: PaperTiming | None = None) -> tuple[float, f
     return T, timing.accel_fraction * T
 
 
+MIN_MOVE_RAD = 1e-12  # a smaller joint change is no move (encoder steps are ~1.5e-3 rad)
+
+
 def fast_move_time(q0, q1, velocity_limits, acceleration_limits) -> tuple[float, float]:
     """Shortest synchronised trapezoid (move time, accel time) keeping every joint inside its limits.
 
@@ -33,10 +36,10 @@ def fast_move_time(q0, q1, velocity_limits, acceleration_limits) -> tuple[float,
     (T - t_a = Dv, t_a = Da / Dv).
     """
     d = np.abs(np.asarray(q1, float) - np.asarray(q0, float))
+    if float(np.max(d)) <= MIN_MOVE_RAD:  # no move (and no subnormal ramp whose peaks round above the limits)
+        return 0.0, 0.0
     dv = float(np.max(d / np.asarray(velocity_limits, float)))
     da = float(np.max(d / np.asarray(acceleration_limits, float)))
-    if da <= 0.0:
-        return 0.0, 0.0
     root = math.sqrt(da)
     if root >= dv:
         return 2.0 * root, root

@@ -78,6 +78,9 @@ def test_fast_is_faster_than_the_paper_rule_for_typical_moves():
     q0, q1 = np.zeros(5), np.array([0.6, 0.3, -0.4, 0.8, 0.2])
     assert plan_fast([q0, q1]).duration < plan_paper([q0, q1]).duration
     assert fast_move_time(q0, q0, M.velocity_limits, M.acceleration_limits) == (0.0, 0.0)
+    # a subnormal change (hypothesis found 5e-324 rad) is no move, not a ramp whose peaks round above the limits
+    tiny = np.array([0.0, 0.0, 5e-324, 0.0, 0.0])
+    assert fast_move_time(q0 * 0, tiny, M.velocity_limits, M.acceleration_limits) == (0.0, 0.0)
 
 
 def test_bad_trajectory_input():
