@@ -41,9 +41,10 @@ def pytest_collection_modifyitems(config, items):
 @pytest.fixture
 def tiny_act():
     """Factory: ``tiny_act(path, image=True)`` saves a randomly initialised, never-trained ACT (a LeRobot
-    pretrained_model folder) on the joints, and the overhead image with ``image``: what a LeRobot Robot observes."""
+    pretrained_model folder) on the joints (not with ``state=False``), the overhead image with ``image`` (what a
+    LeRobot Robot observes) and an environment_state of ``env_state`` values when > 0."""
 
-    def make(path, image: bool = True):
+    def make(path, image: bool = True, state: bool = True, env_state: int = 0):
         from lerobot.configs import FeatureType, PolicyFeature
         from lerobot.policies.act.configuration_act import ACTConfig
         from lerobot.policies.act.modeling_act import ACTPolicy
@@ -52,7 +53,9 @@ def tiny_act():
         act = ACTConfig(device="cpu", pretrained_backbone_weights=None, dim_model=32, n_heads=2, dim_feedforward=64,
                         n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1, chunk_size=10,
                         n_action_steps=10, push_to_hub=False)
-        act.input_features = {"observation.state": PolicyFeature(FeatureType.STATE, (6,))}
+        act.input_features = {"observation.state": PolicyFeature(FeatureType.STATE, (6,))} if state else {}
+        if env_state:
+            act.input_features["observation.environment_state"] = PolicyFeature(FeatureType.ENV, (env_state,))
         if image:
             act.input_features["observation.images.overhead"] = PolicyFeature(FeatureType.VISUAL, (3, 180, 320))
         act.output_features = {"action": PolicyFeature(FeatureType.ACTION, (6,))}

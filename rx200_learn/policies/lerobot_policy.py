@@ -165,7 +165,12 @@ class LeRobotPolicy:
         from lerobot.envs.utils import preprocess_observation
 
         obs = self.with_appended_features(obs)
-        batch = {k: v for k, v in preprocess_observation(obs).items() if k in self.input_keys}
+        converted = preprocess_observation(obs)
+        batch = {k: v for k, v in converted.items() if k in self.input_keys}
+        if "observation.state" in converted and "observation.state" not in batch:
+            # LeRobot 0.7.1's ACT without its VAE reads the joint state's device even when it is not an input
+            # (modeling_act.py, the latent): pass it along, unread otherwise (trained with --inputs=environment_state)
+            batch["observation.state"] = converted["observation.state"]
         missing = self.input_keys - set(batch)
         if missing:
             raise ConfigError(f"{self.path}: the policy expects {sorted(missing)}, which the observation lacks "

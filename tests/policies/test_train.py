@@ -543,3 +543,23 @@ def _acts_through_the_ik(ckpt: Path) -> None:
         np.testing.assert_allclose(action, expected[0], atol=1e-4)
     finally:
         env.close()
+
+
+def test_an_act_without_the_joint_state_runs_in_the_adapter(tmp_path, tiny_act):
+    """--inputs=environment_state (no observation.state): LeRobot 0.7.1's ACT still reads the joint state's device;
+    the adapter passes it along, and the action comes back."""
+    import gymnasium as gym
+
+    from rx200_learn.envs.registration import env_id
+    from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+    env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
+    try:
+        obs, _ = env.reset(seed=1)
+        n = env.unwrapped.state_size
+        policy = LeRobotPolicy(tiny_act(tmp_path / "nostate", image=False, state=False, env_state=n))
+        assert "observation.state" not in policy.input_keys
+        policy.reset(1)
+        assert policy.select_action(obs).shape == (6,)
+    finally:
+        env.close()
