@@ -22,11 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from rx200_learn.envs.tool_state import BLOCK_STRIDE
 from rx200_learn.kinematics import default_model
-from rx200_learn.kinematics.ik import inverse_batch
+from rx200_learn.kinematics.ik import inverse_batch, top_down_rolls
 from rx200_learn.kinematics.model import JOINT_NAMES
 
-BLOCK_STRIDE = 5  # [x, y, z, yaw, present] per block slot (rx200_env.BLOCK_FIELDS)
 GOAL_POINT_Z_MM = 19.0  # a goal point's height: the centre of a large cube (38 mm) standing on the board
 ARM_JOINTS = tuple(JOINT_NAMES[:5])
 
@@ -40,12 +40,6 @@ def grasp_state_names(max_blocks: int, goal_size: int) -> list[str]:
     """``grasp.block{i}.{joint}`` for each slot, then ``grasp.goal_point{j}.{joint}``."""
     return ([f"grasp.block{i}.{j}" for i in range(max_blocks) for j in ARM_JOINTS]
             + [f"grasp.goal_point{p}.{j}" for p in range(int(goal_size) // 2) for j in ARM_JOINTS])
-
-
-def _roll(x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """``top_down_roll`` over arrays: the roll in [-pi/4, pi/4) aligning the jaws with a cube of yaw ``yaw``."""
-    waist = np.where(np.hypot(x, y) > 1e-9, np.arctan2(-x, y), 0.0)
-    return (waist - yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4
 
 
 def _down_joints(points: np.ndarray, roll: np.ndarray) -> np.ndarray:
@@ -81,10 +75,10 @@ def grasp_state(environment_state: np.ndarray, max_blocks: int) -> np.ndarray:
     present = blocks[..., 4] > 0.5
     q_blocks = np.zeros((len(flat), int(max_blocks), len(ARM_JOINTS)))
     b = blocks[present]
-    q_blocks[present] = _down_joints(b[:, :3], _roll(b[:, 0], b[:, 1], b[:, 3]))
+    q_blocks[present] = _down_joints(b[:, :3], top_down_rolls(b[:, 0], b[:, 1], b[:, 3]))
     points = flat[:, n_blocks:].reshape(len(flat), -1, 2)
     p = points.reshape(-1, 2)
     xyz = np.concatenate([p, np.full((len(p), 1), GOAL_POINT_Z_MM)], axis=1)
-    q_goals = _down_joints(xyz, _roll(p[:, 0], p[:, 1], np.zeros(len(p)))).reshape(len(flat), -1, len(ARM_JOINTS))
+    q_goals = _down_joints(xyz, top_down_rolls(p[:, 0], p[:, 1], np.zeros(len(p)))).reshape(len(flat), -1, len(ARM_JOINTS))
     out = np.concatenate([q_blocks.reshape(len(flat), -1), q_goals.reshape(len(flat), -1)], axis=1)
     return out.reshape(*lead, -1).astype(np.float32)

@@ -325,8 +325,11 @@ def top_down_roll(position, block_yaw: float) -> float:
     Pointing down, the jaw axis lies at world angle (waist - roll), waist = atan2(-x, y); a cube looks the
     same every pi/2, so the roll closest to zero that aligns the jaws with a pair of faces is chosen.
     """
-    x, y = float(position[0]), float(position[1])
-    waist = math.atan2(-x, y) if math.hypot(x, y) > 1e-9 else 0.0
-    r = waist - float(block_yaw)
-    r = (r + math.pi / 4) % (math.pi / 2) - math.pi / 4
-    return r
+    return float(top_down_rolls(np.array([float(position[0])]), np.array([float(position[1])]),
+                                np.array([float(block_yaw)]))[0])
+
+
+def top_down_rolls(x: np.ndarray, y: np.ndarray, block_yaw: np.ndarray) -> np.ndarray:
+    """``top_down_roll`` over arrays of positions (mm) and yaws (rad)."""
+    waist = np.where(np.hypot(x, y) > 1e-9, np.arctan2(-x, y), 0.0)
+    return (waist - block_yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4
