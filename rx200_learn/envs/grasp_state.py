@@ -79,6 +79,7 @@ def grasp_state(environment_state: np.ndarray, max_blocks: int) -> np.ndarray:
     points = flat[:, n_blocks:].reshape(len(flat), -1, 2)
     p = points.reshape(-1, 2)
     xyz = np.concatenate([p, np.full((len(p), 1), GOAL_POINT_Z_MM)], axis=1)
-    q_goals = _down_joints(xyz, top_down_rolls(p[:, 0], p[:, 1], np.zeros(len(p)))).reshape(len(flat), -1, len(ARM_JOINTS))
+    rolls = top_down_rolls(p[:, 0], p[:, 1], np.zeros(len(p)))
+    q_goals = _down_joints(xyz, rolls).reshape(len(flat), -1, len(ARM_JOINTS))
     out = np.concatenate([q_blocks.reshape(len(flat), -1), q_goals.reshape(len(flat), -1)], axis=1)
     return out.reshape(*lead, -1).astype(np.float32)
