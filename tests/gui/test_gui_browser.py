@@ -114,15 +114,19 @@ def test_teach_and_repeat_with_plots(page, api, artifacts):
     for k, pose in enumerate(poses):
         for i, v in enumerate(pose):
             page.fill(f"#joint-{i}", v)
+        run_before = (api.state()["last_run"] or {}).get("id", 0)
         page.click("#move-joints")
-        api.wait(lambda s: s["busy"] is None and s["last_run"]["name"] == "move joints", 30, "the move")
+        # this move's own run (the previous move's record satisfies a check by name alone: the click would race it)
+        api.wait(lambda s: s["busy"] is None and s["last_run"]["id"] > run_before
+                 and s["last_run"]["name"] == "move joints", 30, "the move")
         if k == 1:
             page.click("#grip-close")
             api.wait(lambda s: s["busy"] is None and s["arm"]["gripper_command"] == 0.0, 30, "the gripper")
         page.click("#teach")
         page.wait_for_function(f"() => document.querySelectorAll('#teach-list li').length === {k + 1}")
+    run_before = api.state()["last_run"]["id"]
     page.click("#sleep")
-    api.wait(lambda s: s["busy"] is None and s["last_run"]["name"] == "move joints", 30, "the sleep pose")
+    api.wait(lambda s: s["busy"] is None and s["last_run"]["id"] > run_before, 30, "the sleep pose")
     run_before = api.state()["last_run"]["id"]
     page.click("#repeat")
     s = api.wait(lambda s: s["busy"] is None and s["last_run"]["id"] > run_before, 60, "the repeat")
