@@ -550,10 +550,13 @@ class SimWorld:
         and size. The same pixels as one render of everything (no shadows and no multisampling, so each pixel is
         its nearest geom's colour): the table and the board cover the image and cost half of a render in software
         OpenGL. The third value is the moving geoms' pixels (H, W) bool. With shadows or multisampling on, or before
-        the first reset, it is one render and the moving pixels are not known (None)."""
+        the first reset, it is one render and the moving pixels are not known (None). The composite copies only the
+        moving pixels (a few thousand of 77k at 320x240) into a copy of the background, in OpenGL's row order, and
+        flips once at the end."""
         c = self.config
         if c.shadows or c.multisample or self._backgrounds is None:
-            return (*self._render_pass(width, height, None), None)
+            rgb, raw = self._render_pass(width, height, None)
+            return np.ascontiguousarray(rgb[::-1]), raw[::-1], None
         m, i = self.model, self._cam_id
         key = (width, height, *m.cam_resolution[i], *m.cam_intrinsic[i])
         background = self._backgrounds.get(key)
@@ -561,20 +564,29 @@ class SimWorld:
             background = self._backgrounds[key] = self._render_pass(width, height, self._static_only)
         rgb, raw = self._render_pass(width, height, self._moving_only)
         nearer = raw > background[1]
-        return np.where(nearer[..., None], rgb, background[0]), np.where(nearer, raw, background[1]), nearer
+        moving = np.flatnonzero(nearer)
+        out_rgb, out_raw = background[0].copy(), background[1].copy()
+        out_rgb.reshape(-1, 3)[moving] = rgb.reshape(-1, 3)[moving]
+        out_raw.reshape(-1)[moving] = raw.reshape(-1)[moving]
+        return np.ascontiguousarray(out_rgb[::-1]), out_raw[::-1], nearer[::-1]
 
     def _render_pass(self, width: int, height: int, option: mujoco.MjvOption | None
                      ) -> tuple[np.ndarray, np.ndarray]:
-        """One render of the geoms ``option`` shows (None: MuJoCo's defaults): colour and raw depth buffer."""
+        """One render of the geoms ``option`` shows (None: MuJoCo's defaults): colour (H, W, 3) uint8 and raw depth
+        buffer (H, W) float32 from one read of the framebuffer, in OpenGL's row order (bottom row first)."""
         r = self._renderer(width, height, depth=False)
         r.update_scene(self.data, camera=self._cam_id, scene_option=option)
-        rgb = r.render()
+        rgb = np.empty((height, width, 3), np.uint8)
         raw = np.empty((height, width), np.float32)
         try:
-            mujoco.mjr_readPixels(None, raw, r._rect, r._mjr_context)  # the pass mujoco.Renderer just made
+            if r._gl_context:
+                r._gl_context.make_current()
+            mujoco.mjr_render(r._rect, r._scene, r._mjr_context)
+            mujoco.mjr_readPixels(rgb, raw, r._rect, r._mjr_context)
         except AttributeError as exc:
-            raise RuntimeError(f"this mujoco ({mujoco.__version__}) has no Renderer._rect/_mjr_context") from exc
-        return rgb, raw[::-1]
+            raise RuntimeError(f"this mujoco ({mujoco.__version__}) has no Renderer._rect/_scene/_mjr_context/"
+                               f"_gl_context") from exc
+        return rgb, raw
 
     def block_states(self) -> list[BlockState]:
         """Ground-truth poses of the layout's blocks (success checks and tests only)."""
