@@ -492,7 +492,7 @@ class SimWorld:
                                    noise=self.config.depth_noise if noise is None else noise)[1]
         r = self._renderer(w, h, depth=True)
         r.update_scene(self.data, camera=self._cam_id)
-        z = r.render().astype(np.float64) * 1000.0
+        z = r.render() * np.float32(1000.0)
         noisy = self.config.depth_noise if noise is None else noise
         return depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
 
@@ -503,7 +503,7 @@ class SimWorld:
         if self.config.realism:
             return self._realistic(self.camera.intrinsics.scaled(width, height), rng or self._rng)
         rgb, raw = self._render_composited(width, height)
-        z = _metric_depth(raw, self.model, False).astype(np.float64) * 1000.0
+        z = _metric_depth(raw, self.model, False) * np.float32(1000.0)
         noisy = self.config.depth_noise
         return rgb, depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
 
@@ -631,28 +631,41 @@ def _metric_depth(buffer: np.ndarray, model: mujoco.MjModel, orthographic: bool)
     return (d / (z + c)).astype(np.float32)
 
 
+def _depth_edges(z: np.ndarray, jump: float) -> np.ndarray:
+    """Flat indices of the pixels of depth ``z`` (H, W) mm that differ from a 4-neighbour by more than ``jump`` mm."""
+    edge = np.zeros(z.shape, bool)
+    dx = z[:, 1:] - z[:, :-1]
+    np.abs(dx, out=dx)
+    dx = dx > jump
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    dy = z[1:] - z[:-1]
+    np.abs(dy, out=dy)
+    dy = dy > jump
+    edge[1:] |= dy
+    edge[:-1] |= dy
+    return np.flatnonzero(edge)
+
+
 def depth_to_uint16(z_mm: np.ndarray, model: DepthNoise, rng: np.random.Generator | None) -> np.ndarray:
     """Apply the depth sensor model to true depth (mm): noise growing with z^2, dropouts on depth edges and at
     random, out-of-range returns zeroed, rounded to uint16 mm. ``rng=None`` gives the noiseless depth. (In place on
-    one float64 copy: fresh full-frame temporaries cost more than the arithmetic, 3x at 640x360.)"""
-    z = np.array(z_mm, dtype=np.float64)
+    one float32 copy: fresh full-frame temporaries cost more than the arithmetic, 3x at 640x360. The dropouts are
+    drawn only where they can fall, the edge pixels and a binomial count of random ones: the same distribution as
+    two uniform draws per pixel, at a fraction of the cost.)"""
+    z = np.array(z_mm, dtype=np.float32)  # mm: float32 resolves 0.001 mm at 9 m, far below the 1 mm rounding
     valid = (z >= model.min_range) & (z <= model.max_range)
     if rng is not None:
-        noise = rng.standard_normal(z.shape)
-        noise *= model.noise_at_1m
-        scale = np.divide(z, 1000.0)
-        scale *= scale
-        noise *= scale
-        z += noise
-        jump = np.zeros(z.shape, bool)
-        dzx = np.abs(np.diff(z_mm, axis=1)) > model.edge_jump
-        dzy = np.abs(np.diff(z_mm, axis=0)) > model.edge_jump
-        jump[:, 1:] |= dzx
-        jump[:, :-1] |= dzx
-        jump[1:, :] |= dzy
-        jump[:-1, :] |= dzy
-        drop = (jump & (rng.random(z.shape) < model.edge_dropout)) | (rng.random(z.shape) < model.random_dropout)
-        valid &= ~drop
+        edges = _depth_edges(z, model.edge_jump)  # on the true depth, before the noise
+        noise = rng.standard_normal(z.shape, dtype=np.float32)
+        scale = np.multiply(z, z)
+        scale *= np.float32(model.noise_at_1m / 1e6)  # sigma(z) = noise_at_1m (z / 1000 mm)^2
+        scale *= noise
+        z += scale
+        flat = valid.reshape(-1)
+        flat[edges[rng.random(edges.size) < model.edge_dropout]] = False
+        n = flat.size  # each pixel drops with probability random_dropout: a binomial count of distinct picks
+        flat[rng.choice(n, size=rng.binomial(n, model.random_dropout), replace=False)] = False
     np.rint(z, out=z)
     z[~valid] = 0.0
     np.clip(z, 0.0, 65535.0, out=z)
