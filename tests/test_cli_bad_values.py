@@ -70,6 +70,8 @@ CASES: list[tuple[str, list[str]]] = [
     ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/missing", "--output_dir={OUT}/tr"]),
     ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/ds", "--inputs=state", "--action_space=cartesian",
                      "--output_dir={OUT}/tr"]),
+    ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/ds", "--inputs=state", "--action_labels=waypoints",
+                     "--output_dir={OUT}/tr"]),
     ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/ds_broken_info", "--output_dir={OUT}/tr"]),
     ("rx200-train", ["--policy.type=act", "--dataset.root={IN}/ds", "--inputs=state",
                      "--output_dir={IN}/blocker/tr"]),

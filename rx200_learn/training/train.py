@@ -2,9 +2,10 @@
 offline-safe defaults and presets from configs/train/.
 
 ``build_command(argv)`` takes ``--key=value`` arguments: its own (``OWN``: --preset, --print_command,
---num_processes, --inputs, --cosine_lr, --env_state, --env_state_norm) and every other flag, which goes to
-lerobot-train unchanged (hence a parser of its own rather than draccus). Precedence: the command line > the preset >
-the built-in defaults (no backbone download, no hub push, no trackio, PyAV video decoding, device auto).
+--num_processes, --inputs, --cosine_lr, --env_state, --env_state_norm, --action_space, --action_labels) and every
+other flag, which goes to lerobot-train unchanged (hence a parser of its own rather than draccus). Precedence: the
+command line > the preset > the built-in defaults (no backbone download, no hub push, no trackio, PyAV video
+decoding, device auto).
 ``--inputs`` picks what the policy sees (``--policy.input_features``); without images, training reads a copy of
 the dataset without its videos (OUT.lowdim_dataset, rx200_learn.training.views), decodes no frames and holds the
 frame table in memory (rx200_learn.training.memory: the same samples, ~10x faster than LeRobot's Arrow reads). ``tool``
@@ -13,9 +14,11 @@ same features live (rx200-eval: automatically from the checkpoint's input size; 
 ``near`` (with ``tool``) appends their near-field group too (lerobot-eval: also --env.near_field=true).
 ``grasp`` appends the grasp-pose features last (rx200_learn.envs.grasp_state: the joint angles of a straight-down
 grasp at each block slot and goal point; rx200-eval: automatically; lerobot-eval: --env.grasp_state=true).
-``--action_space=tool`` trains the policy to predict the tool pose (rx200_learn.envs.tool_action) on that copy
-with its actions converted; the checkpoint's postprocessor turns predictions back into joint targets, so it runs
-wherever a joint-target checkpoint does. Without
+``--action_labels=move_end`` labels each frame with the joint targets at the end of its move instead of the
+recorded trajectory point (rx200_learn.training.labels: the policy predicts waypoints, the servos' profile moves the
+arm there; on the same training view). ``--action_space=tool`` trains the policy to predict the tool pose
+(rx200_learn.envs.tool_action) on that copy with its actions converted; the checkpoint's postprocessor turns
+predictions back into joint targets, so it runs wherever a joint-target checkpoint does. Without
 ``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
 diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
 ``rx200-eval --policy.type=lerobot --policy.path=...`` and stock ``lerobot-eval --policy.path=...`` take.
@@ -41,7 +44,7 @@ DEFAULTS = {
     "dataset.video_backend": "pyav",  # torchcodec needs system FFmpeg libraries
 }
 OWN = ("preset", "print_command", "num_processes", "inputs", "cosine_lr", "env_state", "env_state_norm",
-       "action_space")
+       "action_space", "action_labels")
 ENV_STATE_NORMS = ("identity", "mean_std")  # --env_state_norm: LeRobot's default for ENV features, or mean/std
 COSINE_WARMUP_STEPS = 300  # --cosine_lr: linear warm-up (at most a tenth of the run), then cosine decay
 COSINE_FLOOR = 0.01  # --cosine_lr: the learning rate decays to this fraction of the peak by the last step
@@ -264,6 +267,7 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
     if norm not in ENV_STATE_NORMS:
         raise ConfigError(f"--env_state_norm must be one of {list(ENV_STATE_NORMS)}, got {norm!r}")
     action_space = _action_space(own.get("action_space"), flags.get("policy.path"), inputs)
+    move_end = _move_end_labels(own.get("action_labels"), inputs)
     if norm == "mean_std" and ("policy.path" in flags or "policy.type" not in flags or not inputs):
         raise ConfigError("--env_state_norm=mean_std is for a new policy trained on the low-dimensional view "
                           "(--policy.type or --preset, with --inputs); a checkpoint (--policy.path) keeps the "
@@ -274,6 +278,9 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
             raise ConfigError("--env_state=truth is for policies without images (its training view drops the videos)")
         if action_space == "tool" and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--action_space=tool is for policies without images (its actions are converted in "
+                              "the training view, which drops the videos)")
+        if move_end and "observation.images." in flags["policy.input_features"]:
+            raise ConfigError("--action_labels=move_end is for policies without images (its labels are rewritten in "
                               "the training view, which drops the videos)")
         if norm == "mean_std" and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--env_state_norm=mean_std is for policies without images: their training view floors "
@@ -291,7 +298,7 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in groups,
                                                         near_field=NEAR_GROUP in groups, truth=truth,
                                                         tool_action=action_space == "tool",
-                                                        grasp_state=GRASP_GROUP in groups))
+                                                        grasp_state=GRASP_GROUP in groups, move_end=move_end))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     if norm == "mean_std":
@@ -326,6 +333,18 @@ def _action_space(asked: str | None, checkpoint: str | None, inputs: str | None)
         raise ConfigError("--action_space=tool trains on a view of the dataset: name the inputs, e.g. "
                           "--inputs=state,environment_state")
     return space
+
+
+def _move_end_labels(asked: str | None, inputs: str | None) -> bool:
+    """``--action_labels``: recorded (the default) or move_end (rx200_learn.training.labels); whether to relabel."""
+    from rx200_learn.training.labels import ACTION_LABELS
+
+    if asked is not None and asked not in ACTION_LABELS:
+        raise ConfigError(f"--action_labels must be one of {list(ACTION_LABELS)}, got {asked!r}")
+    if asked == "move_end" and not inputs:
+        raise ConfigError("--action_labels=move_end trains on a view of the dataset: name the inputs, e.g. "
+                          "--inputs=state,environment_state")
+    return asked == "move_end"
 
 
 def _resume_command(cli: dict[str, str]) -> tuple[list[str], dict[str, str]]:

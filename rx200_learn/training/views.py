@@ -13,6 +13,8 @@ perceived-state recording keeps under ``truth.environment_state`` in place of ``
 tool features, if asked for, are then computed from the truth).
 ``lowdim_view(src, dst, tool_action=True)`` (rx200-train ``--action_space=tool``) turns each frame's ``action`` (joint
 targets) into the tool pose it commands (``rx200_learn.envs.tool_action``), its names and stats with it.
+``lowdim_view(src, dst, move_end=True)`` (rx200-train ``--action_labels=move_end``) labels each frame with the joint
+targets at the end of its move (``rx200_learn.training.labels``), before any tool-space conversion.
 Every view's ``observation.environment_state`` std in meta/stats.json is floored at ENV_STD_FLOOR, so that a policy
 normalising it (rx200-train ``--env_state_norm=mean_std``) scales the mm features, only centres those already within
 +-1 (yaw, flags, tanh features) and passes a feature constant in the data (an empty slot) through unscaled instead of
@@ -45,7 +47,7 @@ def _link_or_copy(src: Path, dst: Path) -> None:
 
 
 def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: bool = False,
-                 tool_action: bool = False, grasp_state: bool = False) -> dict:
+                 tool_action: bool = False, grasp_state: bool = False, move_end: bool = False) -> dict:
     info = src / "meta" / "info.json"
     note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size,
             "env_std_floor": ENV_STD_FLOOR}
@@ -59,6 +61,8 @@ def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: b
         note["tool_action"] = True
     if grasp_state:
         note["grasp_state"] = True
+    if move_end:
+        note["move_end"] = True
     return note
 
 
@@ -184,6 +188,24 @@ def _with_tool_action(table):
     return table.set_column(table.column_names.index(ACTION), ACTION, column), tool
 
 
+def _with_move_end_actions(table):
+    """The data table with each frame's joint targets those at the end of its move, episode by episode
+    (rx200_learn.training.labels; an episode's frames are contiguous and in one file, as LeRobot writes them)."""
+    import numpy as np
+    import pyarrow as pa
+
+    from rx200_learn.training.labels import move_end_actions
+
+    actions = np.asarray(table.column(ACTION).to_pylist(), np.float32)
+    episodes = np.asarray(table.column("episode_index").to_pylist())
+    out = actions.copy()
+    for e in np.unique(episodes):
+        rows = np.flatnonzero(episodes == e)
+        out[rows] = move_end_actions(actions[rows])
+    column = pa.array(list(out), type=table.schema.field(ACTION).type)
+    return table.set_column(table.column_names.index(ACTION), ACTION, column), out
+
+
 def _episode_stats_columns(table, key: str, values_by_episode: dict):
     """The episodes table with its ``key`` stats columns recomputed from the rewritten frames."""
     import numpy as np
@@ -201,12 +223,14 @@ def _episode_stats_columns(table, key: str, values_by_episode: dict):
 
 
 def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near_field: bool = False,
-                truth: bool = False, tool_action: bool = False, grasp_state: bool = False) -> Path:
+                truth: bool = False, tool_action: bool = False, grasp_state: bool = False,
+                move_end: bool = False) -> Path:
     """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``;
     with ``tool_state`` the tool features are appended to environment_state, with ``near_field`` (which needs
     ``tool_state``) their near-field group too, with ``truth`` the simulator's truth is environment_state, with
     ``tool_action`` each action is the tool pose it commands, with ``grasp_state`` the grasp-pose features are
-    appended last (module docstring)."""
+    appended last, with ``move_end`` each frame is labelled with the joint targets at the end of its move (module
+    docstring)."""
     import numpy as np
     import pyarrow.parquet as pq
 
@@ -214,7 +238,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     check_near_field(tool_state, near_field)
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
-    fingerprint = _fingerprint(src, tool_state, near_field, truth, tool_action, grasp_state)
+    fingerprint = _fingerprint(src, tool_state, near_field, truth, tool_action, grasp_state, move_end)
     note = dst / VIEW_NOTE
     if note.is_file() and json.loads(note.read_text()) == fingerprint:
         return dst
@@ -234,8 +258,9 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     tmp = dst.with_name(dst.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     files = sorted(p for p in src.rglob("*") if p.is_file())
-    rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state or grasp_state), (ACTION, tool_action)) if on}
-    rewrite_data = tool_state or truth or tool_action or grasp_state  # the frames' parquet files change
+    rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state or grasp_state),
+                                         (ACTION, tool_action or move_end)) if on}
+    rewrite_data = tool_state or truth or tool_action or grasp_state or move_end  # the frames' parquet files change
 
     def is_frames(rel: Path) -> bool:
         return rel.parts[0] == "data" and rel.suffix == ".parquet"
@@ -252,6 +277,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
             table, new[ENV_STATE_KEY] = _with_tool_state(table, max_blocks, near_field)
         if grasp_state:
             table, new[ENV_STATE_KEY] = _with_grasp_state(table, grasp_blocks, goal_size)
+        if move_end:  # before the tool-space conversion: the tool pose of each move's end
+            table, new[ACTION] = _with_move_end_actions(table)
         if tool_action:
             table, new[ACTION] = _with_tool_action(table)
         episodes = np.asarray(table.column("episode_index").to_pylist())

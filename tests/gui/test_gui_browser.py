@@ -117,7 +117,7 @@ def test_teach_and_repeat_with_plots(page, api, artifacts):
         run_before = (api.state()["last_run"] or {}).get("id", 0)
         page.click("#move-joints")
         # this move's own run (the previous move's record satisfies a check by name alone: the click would race it)
-        api.wait(lambda s: s["busy"] is None and s["last_run"]["id"] > run_before
+        api.wait(lambda s, before=run_before: s["busy"] is None and s["last_run"]["id"] > before
                  and s["last_run"]["name"] == "move joints", 30, "the move")
         if k == 1:
             page.click("#grip-close")

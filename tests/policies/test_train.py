@@ -563,3 +563,37 @@ def test_an_act_without_the_joint_state_runs_in_the_adapter(tmp_path, tiny_act):
         assert policy.select_action(obs).shape == (6,)
     finally:
         env.close()
+
+
+def test_move_end_labels_rewrite_the_views_actions_and_are_checked(tmp_path, two_episodes):
+    """--action_labels=move_end: the training view's actions are each episode's move ends (the gripper as
+    recorded), its action stats recomputed from them; bad values, no inputs and images are refused."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from rx200_learn.training.labels import move_end_actions
+
+    out = tmp_path / "train"
+    common = [f"--dataset.root={two_episodes}", "--preset=act_state_cpu", f"--output_dir={out}"]
+    for bad, match in ((["--action_labels=waypoints", "--inputs=state"], "--action_labels must be one of"),
+                       (["--action_labels=move_end", "--inputs=state,images"], "for policies without images")):
+        with pytest.raises(ConfigError, match=match):
+            build_command([*common, *bad])
+    with pytest.raises(ConfigError, match="name the inputs"):
+        build_command([f"--dataset.root={two_episodes}", "--policy.type=act", f"--output_dir={out}",
+                       "--action_labels=move_end"])
+    build_command([*common, "--inputs=state,environment_state", "--action_labels=move_end"])
+    view = Path(f"{out}.lowdim_dataset")
+
+    def frames(root):
+        t = pq.read_table(sorted((root / "data").rglob("*.parquet"))[0])
+        return np.asarray(t.column("action").to_pylist()), np.asarray(t.column("episode_index").to_pylist())
+
+    recorded, episodes = frames(two_episodes)
+    labels, _ = frames(view)
+    for e in np.unique(episodes):
+        np.testing.assert_allclose(labels[episodes == e], move_end_actions(recorded[episodes == e]), atol=1e-6)
+    assert np.abs(labels - recorded).max() > 0.05  # relabelled, not copied
+    stats = json.loads((view / "meta" / "stats.json").read_text())["action"]
+    np.testing.assert_allclose(stats["mean"], labels.mean(0), rtol=1e-4, atol=1e-5)
+    assert json.loads((view / "meta" / "rx200_view.json").read_text())["move_end"] is True
