@@ -261,8 +261,8 @@ def camera_xml(camera: CameraModel, name: str = "overhead") -> str:
 
 # Sides and rings of the drawn cylinders, capsules and spheres (the arm's links; MuJoCo's defaults 28 and 16): at
 # the camera's sizes a link spans at most ~60 px, where 12 sides differ from 28 in a few hundred edge pixels of a
-# 320x240 image, and software OpenGL draws the observation ~16 % faster (benchmarks/results/record). Boxes (the
-# cubes, the board) are drawn as before.
+# 320x240 image, and fewer triangles are what makes software OpenGL's pass over the arm cheaper (its cost is the
+# geometry, not the pixels). Boxes (the cubes, the board) are drawn as before.
 PRIMITIVE_SLICES, PRIMITIVE_STACKS = 12, 6
 
 
