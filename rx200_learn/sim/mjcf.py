@@ -259,13 +259,6 @@ def camera_xml(camera: CameraModel, name: str = "overhead") -> str:
             f'sensorsize="{_f([k.width * 1e-6, k.height * 1e-6])}"/>')
 
 
-# Sides and rings of the drawn cylinders, capsules and spheres (the arm's links; MuJoCo's defaults 28 and 16): at
-# the camera's sizes a link spans at most ~60 px, where 12 sides differ from 28 in a few hundred edge pixels of a
-# 320x240 image, and fewer triangles are what makes software OpenGL's pass over the arm cheaper (its cost is the
-# geometry, not the pixels). Boxes (the cubes, the board) are drawn as before.
-PRIMITIVE_SLICES, PRIMITIVE_STACKS = 12, 6
-
-
 def scene_xml(
     board: BoardSpec | None = None,
     camera: CameraModel | None = None,
@@ -300,8 +293,7 @@ def scene_xml(
           noslip_iterations="{ph.noslip_iterations}"/>
   <visual>
     <global offwidth="{max(1280, camera.intrinsics.width)}" offheight="{max(720, camera.intrinsics.height)}"/>
-    <quality shadowsize="{4096 if shadows else 0}" offsamples="{multisample}" numslices="{PRIMITIVE_SLICES}"
-             numstacks="{PRIMITIVE_STACKS}"/>
+    <quality shadowsize="{4096 if shadows else 0}" offsamples="{multisample}"/>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0.02 0.02 0.02"/>
     <map znear="0.01" zfar="20"/>
   </visual>

@@ -5,8 +5,7 @@
           noslip_iterations="0"/>
   <visual>
     <global offwidth="1280" offheight="720"/>
-    <quality shadowsize="0" offsamples="0" numslices="12"
-             numstacks="6"/>
+    <quality shadowsize="0" offsamples="0"/>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0.02 0.02 0.02"/>
     <map znear="0.01" zfar="20"/>
   </visual>
