@@ -649,10 +649,10 @@ def _depth_edges(z: np.ndarray, jump: float) -> np.ndarray:
 
 def depth_to_uint16(z_mm: np.ndarray, model: DepthNoise, rng: np.random.Generator | None) -> np.ndarray:
     """Apply the depth sensor model to true depth (mm): noise growing with z^2, dropouts on depth edges and at
-    random, out-of-range returns zeroed, rounded to uint16 mm. ``rng=None`` gives the noiseless depth. (In place on
-    one float32 copy: fresh full-frame temporaries cost more than the arithmetic, 3x at 640x360. The dropouts are
-    drawn only where they can fall, the edge pixels and a binomial count of random ones: the same distribution as
-    two uniform draws per pixel, at a fraction of the cost.)"""
+    random, out-of-range returns zeroed, rounded to uint16 mm. ``rng=None`` gives the noiseless depth. (On one
+    float32 copy with two full-frame temporaries, the Gaussian and its scale; the dropouts are drawn only where they
+    can fall, the edge pixels and a binomial count of random ones: the same distribution as two uniform draws per
+    pixel, at a fraction of the cost.)"""
     z = np.array(z_mm, dtype=np.float32)  # mm: float32 resolves 0.001 mm at 9 m, far below the 1 mm rounding
     valid = (z >= model.min_range) & (z <= model.max_range)
     if rng is not None:
