@@ -38,6 +38,11 @@ from rx200_learn.vision.camera import NO_DISTORTION, CameraModel, Intrinsics, lo
 _LIVE_WORLDS: weakref.WeakSet = weakref.WeakSet()
 PARKED_GROUP = 5  # geom group of the parked pool bodies, which MuJoCo's default visual options do not draw
 STATIC_GROUP = 2  # geom group of the table and the board (drawn by default; the composited renders split on it)
+# Sides and rings of the cylinders, capsules and spheres (the arm's links) in the dataset camera's images (MuJoCo's
+# defaults, 28 and 16, everywhere else: the perceived state's and the expert's RGB-D frames, the GUI). At the
+# dataset sizes a link spans at most ~60 px, where 12 sides differ from 28 in a few hundred arm-edge pixels of a
+# 320x240 image, and software OpenGL draws the observation about twice as fast (benchmarks/results/record).
+OBSERVATION_SLICES, OBSERVATION_STACKS = 12, 6
 
 
 @atexit.register
@@ -166,8 +171,8 @@ class SimWorld:
         self._amax = self.robot.acceleration_limits * self.params.servos.profile_acceleration_factor
         self._targets = self.robot.sleep_pose.copy()
         self._gripper_cmd = 1.0
-        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
-        self._depth_renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._renderers: dict[tuple[int, int, bool], mujoco.Renderer] = {}  # (width, height, coarse)
+        self._depth_renderers: dict[tuple[int, int, bool], mujoco.Renderer] = {}
         m.geom_group[m.geom_bodyid == 0] = STATIC_GROUP  # the world body's geoms: table and board
         self._moving_only, self._static_only = mujoco.MjvOption(), mujoco.MjvOption()
         self._moving_only.geomgroup[STATIC_GROUP] = 0
@@ -394,14 +399,23 @@ class SimWorld:
             return cam
         return cam.at_resolution(width, height)
 
-    def _renderer(self, width: int, height: int, depth: bool) -> mujoco.Renderer:
+    def _renderer(self, width: int, height: int, depth: bool, coarse: bool = False) -> mujoco.Renderer:
+        """A cached renderer of that size; ``coarse``: its round geoms drawn with OBSERVATION_SLICES sides (the
+        context builds them from the model's quality settings when it is made)."""
         cache = self._depth_renderers if depth else self._renderers
-        r = cache.get((width, height))
+        r = cache.get((width, height, coarse))
         if r is None:
-            r = mujoco.Renderer(self.model, height=height, width=width)
+            q = self.model.vis.quality
+            saved = q.numslices, q.numstacks
+            if coarse:
+                q.numslices, q.numstacks = OBSERVATION_SLICES, OBSERVATION_STACKS
+            try:
+                r = mujoco.Renderer(self.model, height=height, width=width)
+            finally:
+                q.numslices, q.numstacks = saved
             if depth:
                 r.enable_depth_rendering()
-            cache[(width, height)] = r
+            cache[(width, height, coarse)] = r
         return r
 
     def render_rgb(self, width: int | None = None, height: int | None = None,
@@ -438,22 +452,24 @@ class SimWorld:
         return np.ascontiguousarray(image[y0:y0 + c.obs_height, x0:x0 + c.obs_width])
 
     def render_observation(self) -> np.ndarray:
-        """The dataset camera image (obs_height, obs_width, 3) uint8. With obs_crop the crop's own frustum is
-        rendered at obs_width x obs_height (the pixels of the centre crop of the 16:9 render, without rendering the
-        columns cut away: 25 % fewer pixels at 320x240)."""
+        """The dataset camera image (obs_height, obs_width, 3) uint8, its round geoms with OBSERVATION_SLICES
+        sides. With obs_crop the crop's own frustum is rendered at obs_width x obs_height (the pixels of the centre
+        crop of the 16:9 render, without rendering the columns cut away: 25 % fewer pixels at 320x240)."""
         c = self.config
         if c.realism:
-            return self._realistic(self.observation_intrinsics(), self._rng, depth=False)[0]
+            return self._realistic(self.observation_intrinsics(), self._rng, depth=False, coarse=True)[0]
         if not c.obs_crop:
-            return self._render_composited(c.obs_width, c.obs_height)[0]
+            return self._render_composited(c.obs_width, c.obs_height, coarse=True)[0]
         with self._camera_as(self.observation_intrinsics()):
-            return self._render_composited(c.obs_width, c.obs_height)[0]
+            return self._render_composited(c.obs_width, c.obs_height, coarse=True)[0]
 
     def render_observation_cropped(self) -> np.ndarray:
-        """``render_observation`` made the long way (render the 16:9 size, crop): the reference it is tested
-        against."""
+        """``render_observation`` made the long way (one plain render of the 16:9 size, cropped): the reference it
+        is tested against."""
         w, h, _, _ = self._observation_window()
-        return self._crop(self.render_rgb(w, h))
+        r = self._renderer(w, h, depth=False, coarse=True)
+        r.update_scene(self.data, camera=self._cam_id)
+        return self._crop(r.render())
 
     @contextmanager
     def _camera_as(self, k: Intrinsics):
@@ -475,11 +491,11 @@ class SimWorld:
         """Depth (obs_height, obs_width) uint16 mm aligned with ``render_observation`` (rendered the same way)."""
         c = self.config
         if c.realism:
-            return self._realistic(self.observation_intrinsics(), self._rng, colour=False)[1]
+            return self._realistic(self.observation_intrinsics(), self._rng, colour=False, coarse=True)[1]
         if not c.obs_crop:
-            return self.render_depth(c.obs_width, c.obs_height)
+            return self._depth(c.obs_width, c.obs_height, None, None, coarse=True)
         with self._camera_as(self.observation_intrinsics()):
-            return self.render_depth(c.obs_width, c.obs_height)
+            return self._depth(c.obs_width, c.obs_height, None, None, coarse=True)
 
     def render_depth(self, width: int | None = None, height: int | None = None, noise: bool | None = None,
                      rng: np.random.Generator | None = None) -> np.ndarray:
@@ -490,7 +506,12 @@ class SimWorld:
         if self.config.realism:
             return self._realistic(k.scaled(w, h), rng or self._rng, colour=False,
                                    noise=self.config.depth_noise if noise is None else noise)[1]
-        r = self._renderer(w, h, depth=True)
+        return self._depth(w, h, noise, rng)
+
+    def _depth(self, w: int, h: int, noise: bool | None, rng: np.random.Generator | None,
+               coarse: bool = False) -> np.ndarray:
+        """``render_depth`` without realism, from the ``coarse`` renderer or not."""
+        r = self._renderer(w, h, depth=True, coarse=coarse)
         r.update_scene(self.data, camera=self._cam_id)
         z = r.render() * np.float32(1000.0)
         noisy = self.config.depth_noise if noise is None else noise
@@ -508,13 +529,14 @@ class SimWorld:
         return rgb, depth_to_uint16(z, self.depth_model, (rng or self._rng) if noisy else None)
 
     def _realistic(self, k: Intrinsics, rng: np.random.Generator, colour: bool = True, depth: bool = True,
-                   noise: bool = True) -> tuple[np.ndarray | None, np.ndarray | None]:
+                   noise: bool = True, coarse: bool = False) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The realism profile's colour (H, W, 3) uint8 and depth (H, W) uint16 mm of a ``k`` frame (None where not
         asked for): a pinhole render wide enough for the lens, warped through it, then degraded (colour first,
-        then depth, from ``rng``). ``noise=False``: the depth warped and misaligned but not degraded."""
+        then depth, from ``rng``). ``noise=False``: the depth warped and misaligned but not degraded. ``coarse``: as in
+        ``_renderer``."""
         maps = camera_realism.lens_maps(k, self.realism)
         with self._camera_as(maps.render):
-            rgb, raw, moving = self._render_layers(k.width, k.height)
+            rgb, raw, moving = self._render_layers(k.width, k.height, coarse)
         if colour and moving is not None and self.realism.exposure_ms > 0:
             rgb = camera_realism.motion_blur(rgb, moving, self._tool_image_motion(maps.render))
         clean = camera_realism.warp_colour(rgb, maps)
@@ -541,10 +563,11 @@ class SimWorld:
         uv, _ = cam.project(np.stack([before, now]))
         return float(uv[1, 0] - uv[0, 0]), float(uv[1, 1] - uv[0, 1])
 
-    def _render_composited(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
-        return self._render_layers(width, height)[:2]
+    def _render_composited(self, width: int, height: int, coarse: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        return self._render_layers(width, height, coarse)[:2]
 
-    def _render_layers(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    def _render_layers(self, width: int, height: int, coarse: bool = False
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The overhead camera's colour (H, W, 3) uint8 and raw depth buffer (H, W) float32 (reversed z: larger is
         nearer), made as the moving geoms (arm, blocks) over the static table and board rendered once per episode
         and size. The same pixels as one render of everything (no shadows and no multisampling, so each pixel is
@@ -552,17 +575,17 @@ class SimWorld:
         OpenGL. The third value is the moving geoms' pixels (H, W) bool. With shadows or multisampling on, or before
         the first reset, it is one render and the moving pixels are not known (None). The composite copies only the
         moving pixels (a few thousand of 77k at 320x240) into a copy of the background, in OpenGL's row order, and
-        flips once at the end."""
+        flips once at the end. ``coarse``: as in ``_renderer``."""
         c = self.config
         if c.shadows or c.multisample or self._backgrounds is None:
-            rgb, raw = self._render_pass(width, height, None)
+            rgb, raw = self._render_pass(width, height, None, coarse)
             return np.ascontiguousarray(rgb[::-1]), raw[::-1], None
         m, i = self.model, self._cam_id
-        key = (width, height, *m.cam_resolution[i], *m.cam_intrinsic[i])
+        key = (width, height, coarse, *m.cam_resolution[i], *m.cam_intrinsic[i])
         background = self._backgrounds.get(key)
         if background is None:
-            background = self._backgrounds[key] = self._render_pass(width, height, self._static_only)
-        rgb, raw = self._render_pass(width, height, self._moving_only)
+            background = self._backgrounds[key] = self._render_pass(width, height, self._static_only, coarse)
+        rgb, raw = self._render_pass(width, height, self._moving_only, coarse)
         nearer = raw > background[1]
         moving = np.flatnonzero(nearer)
         out_rgb, out_raw = background[0].copy(), background[1].copy()
@@ -570,11 +593,11 @@ class SimWorld:
         out_raw.reshape(-1)[moving] = raw.reshape(-1)[moving]
         return np.ascontiguousarray(out_rgb[::-1]), out_raw[::-1], nearer[::-1]
 
-    def _render_pass(self, width: int, height: int, option: mujoco.MjvOption | None
+    def _render_pass(self, width: int, height: int, option: mujoco.MjvOption | None, coarse: bool = False
                      ) -> tuple[np.ndarray, np.ndarray]:
         """One render of the geoms ``option`` shows (None: MuJoCo's defaults): colour (H, W, 3) uint8 and raw depth
         buffer (H, W) float32 from one read of the framebuffer, in OpenGL's row order (bottom row first)."""
-        r = self._renderer(width, height, depth=False)
+        r = self._renderer(width, height, depth=False, coarse=coarse)
         r.update_scene(self.data, camera=self._cam_id, scene_option=option)
         rgb = np.empty((height, width, 3), np.uint8)
         raw = np.empty((height, width), np.float32)

@@ -57,7 +57,7 @@ def test_cropped_observation_is_the_centre_of_the_aspect_correct_render(width, h
         assert depth.shape == (240, 320)
         clean = w.render_observation_depth  # noiseless: the direct render against the 16:9 render cropped
         w.config = dataclasses.replace(w.config, depth_noise=False)
-        crop_ref = w.render_depth(427, 240)[:, 53:373].astype(int)
+        crop_ref = w._depth(427, 240, noise=False, rng=None, coarse=True)[:, 53:373].astype(int)
         assert (np.abs(clean().astype(int) - crop_ref) > 1).mean() < 1e-3
         # a world point lands on the same pixel through the crop's intrinsics as through the full render's, shifted
         cam = w.camera_model()

@@ -107,6 +107,28 @@ def test_composited_renders_follow_the_arm_and_each_episodes_camera_and_lights()
         w.close()
 
 
+def test_observation_images_draw_the_round_links_coarser_and_nothing_else():
+    """The dataset camera's images draw cylinders and capsules with OBSERVATION_SLICES sides: they differ from the
+    full-quality render of the same frustum only on a few arm-edge pixels, its composite equals its own plain
+    render, and every other render (the perceived state's RGB-D frames) keeps MuJoCo's default quality."""
+    from rx200_learn.sim import SimConfig, SimWorld
+
+    w = SimWorld(SimConfig(obs_width=320, obs_height=180, obs_crop=False))
+    try:
+        layout = Layout.of([PlacedBlock(BlockSpec("cube", "large", "green"), 60, 230)])
+        w.reset(layout, seed=0)
+        w.set_joint_targets(np.array([0.3, -0.2, 0.3, 0.6, 0.0]))
+        w.step(1.0)
+        obs, full = w.render_observation().astype(int), w.render_rgb(320, 180).astype(int)
+        differ = np.abs(obs - full).max(axis=-1) > 0
+        assert 0 < differ.sum() < 0.01 * differ.size  # the coarse links are there, on edge pixels only
+        np.testing.assert_array_equal(w.render_observation(), w.render_observation_cropped())
+        np.testing.assert_array_equal(w.render_rgbd(320, 180)[0], full)
+        assert (w.model.vis.quality.numslices, w.model.vis.quality.numstacks) == (28, 16)  # the model as it was
+    finally:
+        w.close()
+
+
 def test_the_recorders_renderer_setting_gives_the_same_pixels_and_state():
     """rx200-record runs Mesa's llvmpipe without rasterizer threads (LP_NUM_THREADS=0, ``quiet()``); the observation
     images and the perceived object state of an episode's first steps equal those of the default thread count."""
