@@ -5,8 +5,10 @@ with three changes, measured in ``benchmarks/record.py``:
   control loop on time; a simulator has no deadline, and a dropped frame leaves a video shorter than its rows;
 - RGB frames go to the encoder as arrays (LeRobot's thread makes a PIL image of each first);
 - the per-channel image statistics (meta/episodes' stats, used to normalise images) are taken from every
-  ``STATS_STRIDE``-th frame, as LeRobot's own non-streaming path samples frames for them: updating the quantile
-  histograms with every 320x240 frame cost ~4 ms of CPU per frame, more than the AV1 encoding.
+  ``STATS_STRIDE``-th frame, as LeRobot's own non-streaming path samples frames for them, and from every k-th
+  pixel of each row and column (about ``STATS_PIXELS`` pixels): updating the quantile histograms with every
+  320x240 frame at LeRobot's 160x120 cost ~4 ms of CPU per frame, more than the AV1 encoding, and every 5th frame
+  at 160x120 still ~1.3 ms; per-channel means, spreads and quantiles of a camera image do not need every pixel.
 
 Depth videos keep LeRobot's thread (its depth quantisation is the format's definition).
 """
@@ -27,6 +29,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.datasets.video_utils import StreamingVideoEncoder, _CameraEncoderThread
 
 STATS_STRIDE = 5  # image statistics from every 5th frame (300 of a 50 s episode)
+STATS_PIXELS = 4096  # about this many pixels of each such frame (64x48 of a 320x240 or a 128x96 image)
 QUEUE_FRAMES = 30  # frames buffered per camera before the recorder waits
 
 logger = logging.getLogger(__name__)
@@ -39,12 +42,20 @@ def video_frame(frame: np.ndarray, index: int, fps: int) -> av.VideoFrame:
     return out
 
 
+def stats_pixels(frame: np.ndarray) -> np.ndarray:
+    """The pixels of an (H, W, 3) frame that its statistics are taken from, (N, 3): every k-th row and column,
+    k the least stride that leaves at most ``STATS_PIXELS`` (k = 1 for small frames)."""
+    h, w = frame.shape[:2]
+    k = max(1, int(np.ceil(np.sqrt(h * w / STATS_PIXELS))))
+    return frame[::k, ::k].reshape(-1, frame.shape[2])
+
+
 class _RGBEncoderThread(_CameraEncoderThread):
     """LeRobot's per-camera encoder thread for RGB frames (H, W, 3) uint8, without the PIL round trip and with
     strided statistics; it reports ("ok", stats) or ("error", message) on ``result_queue`` as LeRobot's does."""
 
     def run(self) -> None:
-        from lerobot.datasets.compute_stats import RunningQuantileStats, auto_downsample_height_width
+        from lerobot.datasets.compute_stats import RunningQuantileStats
 
         container = stream = None
         stats = RunningQuantileStats()
@@ -76,8 +87,7 @@ class _RGBEncoderThread(_CameraEncoderThread):
                 for packet in stream.encode(video_frame(frame, count, self.fps)):
                     container.mux(packet)
                 if count % STATS_STRIDE == 0 or count == 1:  # >= 2 samples from any video of 2+ frames
-                    small = auto_downsample_height_width(frame.transpose(2, 0, 1))
-                    stats.update(small.transpose(1, 2, 0).reshape(-1, small.shape[0]))
+                    stats.update(stats_pixels(frame))
                 count += 1
             if container is not None:
                 for packet in stream.encode():

@@ -329,3 +329,34 @@ def test_the_encoder_thread_count_reaches_the_codec(tmp_path, monkeypatch):
         s.close()
     assert ["lp=1" in o.get("svtav1-params", "") for o in opened] == [True, True, False], opened
     assert load(root, "local/s").num_episodes == 3
+
+
+def test_image_statistics_from_sampled_frames_and_pixels_match_the_exact_ones(tmp_path):
+    """The episode's per-channel image statistics, taken from about STATS_PIXELS pixels of every STATS_STRIDE-th
+    frame (and frame 1), agree with the exact ones over every pixel of those frames: mean and std within 0.01, the
+    quantiles within 0.02 (values in [0, 1], as LeRobot stores them)."""
+    from rx200_learn.data.video import STATS_PIXELS, STATS_STRIDE, stats_pixels
+
+    h, w, n = 240, 320, 50
+    assert len(stats_pixels(np.zeros((h, w, 3), np.uint8))) <= STATS_PIXELS
+    feats = dataset_features(h, w, None)
+    yy, xx = np.mgrid[0:h, 0:w]
+    frames = []
+    for t in range(n):  # a scene-like image: smooth ramps, a moving bright block, per-channel differences
+        img = np.stack([(xx * 200 // w + t) % 256, yy * 180 // h + 20, (xx + yy + 3 * t) * 120 // (w + h)], axis=-1)
+        img[60 + t:100 + t, 100 + 2 * t:150 + 2 * t] = (250, 240, 30)
+        frames.append(img.astype(np.uint8))
+    root = tmp_path / "ds"
+    s = EpisodeStore(root, "local/s", feats, 30, tmp_path / "work")
+    for t, img in enumerate(frames):
+        obs = {"pixels": {"overhead": img}, "agent_pos": np.zeros(6, np.float32)}
+        s.add_frame(make_frame(obs, np.zeros(6, np.float32), 0.0, t == n - 1, False, "t", feats))
+    s.commit({"seed": 0})
+    s.close()
+    stats = load(root, "local/s").meta.stats["observation.images.overhead"]
+    sampled = [f for t, f in enumerate(frames) if t % STATS_STRIDE == 0 or t == 1]
+    every = np.stack(sampled).reshape(-1, 3) / 255.0
+    np.testing.assert_allclose(np.ravel(stats["mean"]), every.mean(0), atol=0.01)
+    np.testing.assert_allclose(np.ravel(stats["std"]), every.std(0), atol=0.01)
+    for q in ("q10", "q50", "q90"):
+        np.testing.assert_allclose(np.ravel(stats[q]), np.quantile(every, float(q[1:]) / 100, axis=0), atol=0.02)
