@@ -199,5 +199,21 @@ class EpisodeStore:
                                        robot_type=self.robot_type, use_videos=True, rgb_encoder=self._encoder(),
                                        encoder_threads=self.encoder_threads, streaming_encoding=self.streaming,
                                        video_backend="pyav")
+        _cache_task_indices(ds.meta)
         self._ds, self._staging = ds, staging
 
+
+def _cache_task_indices(meta) -> None:
+    """LeRobot's ``save_episode`` looks up each frame's task in the tasks table (a pandas ``.loc``, ~0.4 ms a
+    frame); an index once given never changes, so ``meta.get_task_index`` answers found tasks from a dict."""
+    lookup, found = meta.get_task_index, {}
+
+    def get_task_index(task: str) -> int | None:
+        if task not in found:
+            index = lookup(task)
+            if index is None:
+                return None  # not in the table yet: asked again after save_episode_tasks adds it
+            found[task] = index
+        return found[task]
+
+    meta.get_task_index = get_task_index

@@ -360,3 +360,20 @@ def test_image_statistics_from_sampled_frames_and_pixels_match_the_exact_ones(tm
     np.testing.assert_allclose(np.ravel(stats["std"]), every.std(0), atol=0.01)
     for q in ("q10", "q50", "q90"):
         np.testing.assert_allclose(np.ravel(stats[q]), np.quantile(every, float(q[1:]) / 100, axis=0), atol=0.02)
+
+
+def test_each_frame_keeps_its_episodes_task_index(tmp_path):
+    """Episodes with different tasks, and a task seen again, get the task indices of meta/tasks."""
+    import pandas as pd
+
+    root = tmp_path / "ds"
+    s = _store(root)
+    for value in (3, 5, 3):
+        for f in _frames(4, value):
+            s.add_frame(f)
+        s.commit({"seed": value})
+    s.close()
+    rows = pd.concat(pd.read_parquet(p) for p in sorted(root.glob("data/*/*.parquet"))).sort_values("index")
+    tasks = load(root, "local/s").meta.tasks
+    expected = [int(tasks.loc[f"task {v}"].task_index) for v in (3, 5, 3) for _ in range(4)]
+    assert rows["task_index"].tolist() == expected and len(set(expected)) == 2
