@@ -26,7 +26,7 @@ from pathlib import Path
 
 from _results import write_result
 
-from rx200_learn.data.record import DatasetConfig, RecordConfig, plan, quiet, record
+from rx200_learn.data.record import DatasetConfig, RecordConfig, encoder_preset, plan, quiet, record
 from rx200_learn.errors import fail, parse_config
 
 PROG = "benchmarks/record.py"
@@ -44,7 +44,7 @@ class RecordBenchConfig:
     height: int = 240  # observation image height (px)
     width: int = 320  # observation image width (px)
     vcodec: str = "libsvtav1"  # the default codec's figures (LeRobot's: libsvtav1)
-    preset: str | None = None  # encoder preset (libsvtav1 0..13, h264 ultrafast..); None: the encoder's default
+    preset: str | None = None  # encoder preset (libsvtav1 0..13, h264 ultrafast..); None: rx200-record's default
     encoder_threads: int | None = None  # threads per video encoder (rx200-record --dataset.encoder_threads)
     breakdown: bool = False  # add an instrumented 1-worker run (wall time per stage)
 
@@ -246,9 +246,9 @@ def per_frame_cpu(args, n: int = 300) -> dict:
         env.close()
     out["perceived_state"] = out["env_step_perceived_no_image"] - out["env_step_truth_no_image"]
     out["observation_image"] = out["env_step_perceived_with_image"] - out["env_step_perceived_no_image"]
-    preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
-    out[f"video_encode_{args.vcodec}"] = _encode_cpu_ms(frames, args.vcodec, preset, args.encoder_threads)
-    out["video_encode_h264"] = _encode_cpu_ms(frames, "h264", None, args.encoder_threads)
+    out[f"video_encode_{args.vcodec}"] = _encode_cpu_ms(frames, args.vcodec, encoder_preset(args.vcodec, args.preset),
+                                                        args.encoder_threads)
+    out["video_encode_h264"] = _encode_cpu_ms(frames, "h264", encoder_preset("h264", None), args.encoder_threads)
     return {k: round(v, 2) for k, v in out.items()}
 
 
@@ -319,7 +319,8 @@ def main(argv=None) -> int:
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                         "load_average_before": [round(x, 2) for x in load0]},
             "setup": {"task": args.task, "level": args.level, "episodes": args.episodes, "seed": args.seed,
-                      "vcodec": args.vcodec, "preset": args.preset, "encoder_threads": args.encoder_threads,
+                      "vcodec": args.vcodec, "preset": args.preset, "h264_preset": encoder_preset("h264", None),
+                      "encoder_threads": args.encoder_threads,
                       "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"), "fps": 30, "source": "expert",
                       "env_state": "perceived"},
             "height": args.height, "width": args.width,

@@ -54,7 +54,8 @@ class DatasetConfig:
     root: str = ""  # the dataset folder (required); failures go to ROOT-failures
     fps: int = 30  # control and dataset rate (Hz)
     vcodec: str = "libsvtav1"  # RGB video codec: libsvtav1 (LeRobot's default), h264, hevc
-    preset: str | None = None  # encoder speed preset: 0..13 for libsvtav1, ultrafast..veryslow for h264/hevc
+    preset: str | None = None  # encoder speed preset: 0..13 for libsvtav1, ultrafast..veryslow for h264/hevc; None:
+    # DEFAULT_PRESETS for the codec, else LeRobot's
     encoder_threads: int | None = None  # threads per video encoder (libsvtav1 lp, h264 threads); None: the codec's
     include_depth: bool = False  # also observation.images.overhead_depth (uint16 mm, lossless video)
     environment_state: bool = True  # observation.environment_state (see --env_state; the real arm: perceived only)
@@ -243,6 +244,17 @@ def _check_real_env_state(cfg: RecordConfig) -> None:
                           f"--dataset.environment_state=false (or give RealArmBackend goal={{'p1': .., 'p2': ..}})")
 
 
+# The recorder's preset where it is not LeRobot's: x264's default (medium) costs 2.7 ms of CPU per 320x240 frame
+# and veryfast 1.5, for a file 4 % larger with the same error at LeRobot's crf 30 (benchmarks/results/record).
+DEFAULT_PRESETS = {"h264": "veryfast"}
+
+
+def encoder_preset(vcodec: str, preset: str | int | None) -> str | int | None:
+    """The preset a recording with ``--dataset.vcodec``/``--dataset.preset`` encodes with (digits as an int)."""
+    preset = DEFAULT_PRESETS.get(vcodec) if preset is None else preset
+    return int(preset) if isinstance(preset, str) and preset.isdigit() else preset
+
+
 def _check_encoder(vcodec: str, preset) -> None:
     from lerobot.configs import RGBEncoderConfig
 
@@ -308,8 +320,7 @@ def _record_of(outcome, cfg: RecordConfig, plan_: Plan, source_name: str, index:
 
 
 def _store(root: Path, work: Path, cfg: RecordConfig, plan_: Plan, suffix: str = "") -> EpisodeStore:
-    preset = cfg.dataset.preset
-    preset = int(preset) if isinstance(preset, str) and preset.isdigit() else preset
+    preset = encoder_preset(cfg.dataset.vcodec, cfg.dataset.preset)
     return EpisodeStore(root, cfg.dataset.repo_id + suffix, plan_.features, cfg.dataset.fps, work,
                         ROBOT_TYPE, cfg.dataset.vcodec, preset=preset, encoder_threads=cfg.dataset.encoder_threads,
                         pack_every=COMPACT_EVERY if cfg.dataset.compact else None)
