@@ -195,8 +195,10 @@ def no_writer(args) -> dict:
     return _rates(frames, sim_s, wall, cpu, args.episodes)
 
 
-def _encode_cpu_ms(frames: list, vcodec: str, preset, threads: int | None = None) -> float:
-    """CPU ms per frame to encode ``frames`` as the recorder's encoder thread does (its settings, no statistics)."""
+def _encode_cpu_ms(frames: list, vcodec: str, preset, threads: int | None = None, quality: dict | None = None
+                   ) -> float:
+    """CPU ms per frame to encode ``frames`` as the recorder's encoder thread does (its settings, no statistics);
+    ``quality``, when given, receives the file's size (KiB) and the decoded frames' mean absolute error (0..255)."""
     import av
     from lerobot.configs import RGBEncoderConfig
 
@@ -214,8 +216,16 @@ def _encode_cpu_ms(frames: list, vcodec: str, preset, threads: int | None = None
                 container.mux(packet)
         for packet in stream.encode():
             container.mux(packet)
+    ms = 1000 * (_cpu() - c0) / len(frames)
+    if quality is not None:
+        import numpy as np
+
+        with av.open(str(path)) as c:
+            decoded = [f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])]
+        quality.update(kib=round(path.stat().st_size / 1024, 1), mean_abs_error=round(float(np.mean(
+            [np.abs(d.astype(np.int16) - f).mean() for d, f in zip(decoded, frames, strict=True)])), 2))
     shutil.rmtree(path.parent, ignore_errors=True)
-    return 1000 * (_cpu() - c0) / len(frames)
+    return ms
 
 
 def per_frame_cpu(args, n: int = 300) -> dict:
@@ -249,7 +259,13 @@ def per_frame_cpu(args, n: int = 300) -> dict:
     out[f"video_encode_{args.vcodec}"] = _encode_cpu_ms(frames, args.vcodec, encoder_preset(args.vcodec, args.preset),
                                                         args.encoder_threads)
     out["video_encode_h264"] = _encode_cpu_ms(frames, "h264", encoder_preset("h264", None), args.encoder_threads)
-    return {k: round(v, 2) for k, v in out.items()}
+    out = {k: round(v, 2) for k, v in out.items()}
+    presets = {}
+    for preset in ("medium", "veryfast", "ultrafast"):  # x264's default, the recorder's, the fastest
+        q = {}
+        presets[preset] = {"cpu_ms": round(_encode_cpu_ms(frames, "h264", preset, args.encoder_threads, q), 2), **q}
+    out["h264_presets"] = presets
+    return out
 
 
 def render_cpu(args, n: int = 200) -> dict:
