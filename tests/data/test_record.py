@@ -179,13 +179,14 @@ def test_depth_is_recorded_as_a_lossless_depth_video(tmp_path):
     assert np.median(np.abs(got[valid] - want[valid])) < 5.0  # mm, through the 12-bit log quantizer
 
 
-@pytest.mark.parametrize("vcodec, preset, expected", [("h264", None, "veryfast"), ("h264", "ultrafast", "ultrafast"),
-                                                      ("libsvtav1", None, "12")])
-def test_the_recorder_encodes_h264_veryfast_unless_told(tmp_path, monkeypatch, vcodec, preset, expected):
+def test_the_recorder_encodes_h264_veryfast_unless_told(tmp_path, monkeypatch):
     """rx200-record's h264 preset is veryfast (x264's medium costs ~1.8x the CPU for the same error); a given
     --dataset.preset wins; libsvtav1 keeps LeRobot's."""
     from rx200_learn.data import video
+    from rx200_learn.data.record import encoder_preset
 
+    assert (encoder_preset("h264", "ultrafast"), encoder_preset("libsvtav1", None), encoder_preset("libsvtav1", "8")
+            ) == ("ultrafast", None, 8)
     opened = []
     init = video._RGBEncoderThread.__init__
 
@@ -195,8 +196,8 @@ def test_the_recorder_encodes_h264_veryfast_unless_told(tmp_path, monkeypatch, v
 
     monkeypatch.setattr(video._RGBEncoderThread, "__init__", spy)
     record(small_config(tmp_path / "ds", episodes=1, episode_seconds=0.3, keep_failures=True,
-                        dataset={"vcodec": vcodec, "preset": preset}))
-    assert opened and {o.get("preset") for o in opened} == {expected}, opened
+                        dataset={"vcodec": "h264"}))
+    assert opened and {o.get("preset") for o in opened} == {"veryfast"}, opened
 
 
 def test_real_backend_that_cannot_be_imported_is_a_clear_error(tmp_path, monkeypatch):
