@@ -220,7 +220,8 @@ def _slow_move(arm) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("second", [signal.SIGINT, signal.SIGTERM], ids=["int-int", "int-term"])
+# a second Ctrl-C while stopping: tests/hardware/test_hw_record.py
+@pytest.mark.parametrize("second", [signal.SIGTERM], ids=["int-term"])
 def test_a_second_signal_while_lerobot_record_disconnects_does_not_cut_the_safe_stop_short(second, real_time_arm,
                                                                                           tmp_path):
     """Ctrl-C ends lerobot-record through its ``finally``: the follower's disconnect lifts the tool, goes to the
@@ -240,7 +241,8 @@ def test_a_second_signal_while_lerobot_record_disconnects_does_not_cut_the_safe_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["term", "hup"])
+@pytest.mark.parametrize("sig", [signal.SIGHUP], ids=["hup"])  # one handler for both (stops.STOP_SIGNALS); SIGTERM
+# in the other hardware tests and tests/test_stops.py
 def test_sigterm_or_sighup_to_lerobot_record_rests_the_arm_as_ctrl_c_does(sig, real_time_arm, tmp_path):
     """lerobot-record has no SIGTERM / SIGHUP handler; while connected the follower turns them into Ctrl-C
     (KeyboardInterrupt), so lerobot-record's ``finally`` disconnects it: the arm lifts, goes to the sleep pose and

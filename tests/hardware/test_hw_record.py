@@ -62,8 +62,8 @@ class SignallingClock:
             os.kill(os.getpid(), self.signals.pop(0))
 
 
-@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGHUP,), (signal.SIGINT, signal.SIGINT),
-                                     (signal.SIGINT, signal.SIGTERM)], ids=["term", "hup", "int-int", "int-term"])
+@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGINT, signal.SIGINT)], ids=["term", "int-int"])
+# SIGHUP and a SIGTERM after Ctrl-C: the same handlers (stops.STOP_SIGNALS), tested with lerobot-record's follower
 def test_stop_signals_mid_episode_keep_the_committed_episodes_and_rest_the_arm(signals, arm_env, fake_arm, vclock,
                                                                               tmp_path, capsys):
     from rx200_learn.data.integrity import check_dataset
