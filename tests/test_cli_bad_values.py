@@ -150,6 +150,7 @@ FRESH_CASES: list[tuple[str, list[str]]] = [
 # The benchmark scripts (``python benchmarks/NAME.py``): the flags each one's --help must list (the commands on the
 # results pages use them), and bad values as in CASES
 BENCHMARK_FLAGS: dict[str, list[str]] = {
+    "benchmarks/dataset_offpath.py": ["--dataset_root", "--frames", "--output"],
     "benchmarks/expert_grid.py": ["--camera", "--oracle", "--realism", "--output"],
     "benchmarks/first_grasp.py": ["--policy.type", "--policy.path", "--policy.n_action_steps",
                                   "--policy.temporal_ensemble_coeff", "--episodes", "--seed", "--output"],
@@ -168,6 +169,9 @@ BENCHMARK_FLAGS: dict[str, list[str]] = {
     "benchmarks/training_fit.py": ["--policy_path", "--dataset_root", "--every", "--output"],
 }
 BENCHMARK_CASES: list[tuple[str, list[str]]] = [
+    ("benchmarks/dataset_offpath.py", ["--dataset_root={IN}/missing"]),
+    ("benchmarks/dataset_offpath.py", ["--frames=0"]),
+    ("benchmarks/dataset_offpath.py", ["--dataset_root={IN}/ds_broken_records"]),
     ("benchmarks/expert_grid.py", ["--camera={IN}/eval_broken"]),
     ("benchmarks/expert_grid.py", ["--oracle={IN}/eval_a"]),
     ("benchmarks/expert_grid.py", ["--camera={IN}/eval_a", "--realism={IN}/eval_a"]),  # an ideal-camera run

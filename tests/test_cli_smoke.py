@@ -182,6 +182,19 @@ def test_training_fit_benchmark_on_a_recorded_episode(tmp_path):
     assert 0 <= measured["median_mm"] <= measured["max_mm"] < 50
 
 
+def test_dataset_offpath_benchmark_on_the_sample_dataset(tmp_path):
+    """The sample dataset's expert episodes as it acts (no noise): its arm within a millimetre of the expert's
+    targets just before each grasp."""
+    path = tmp_path / "offpath.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "dataset_offpath.py"),
+                    f"--dataset_root={ROOT / 'datasets' / 'rx200_sample'}", f"--output={path}"],
+                   capture_output=True, text=True, check=True, cwd=ROOT)
+    r = json.loads(path.read_text())
+    assert list(r["by_noise_setting"]) == ["none"]
+    clean = r["by_noise_setting"]["none"]
+    assert clean["episodes"] >= 3 and 0 <= clean["median_mm"] <= clean["max_mm"] < 1.0
+
+
 def test_frame_reads_benchmark_small_run(tmp_path):
     path = tmp_path / "frame_reads.json"
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "frame_reads.py"), "--samples=20",
