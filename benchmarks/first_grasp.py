@@ -8,6 +8,10 @@ measurement only (the policies see what they always see). Each seed also gives t
 summary splits the high closes by it: beside and behind the base (|waist| > REAR_WAIST_DEG) or in front; and
 ``closest_xy_mm``, the least horizontal tool-to-cube distance while the tool is within NEAR_ABOVE_MM above the cube
 before the close (a policy that was over the cube and drifted off shows a small closest and a large close error).
+After the close the rollout goes on to the first open command (the release, within MAX_STEPS of the start):
+``release`` gives the horizontal distances (mm) from the place point to the tool point, to the commanded one and
+to the cube then, the cube's offset from the tool in the fingers and its height (a policy that carries the cube
+well and lets go beside the point shows a small cube-to-tool and a large tool-to-place distance).
 
     MUJOCO_GL=egl python benchmarks/first_grasp.py --policy.type=expert --episodes=20 --seed=90000 \\
         --output=outputs/benchmarks/first_grasp_expert.json
@@ -44,13 +48,15 @@ class FirstGraspConfig:
 
 
 def first_close(env, make_policy, seed: int) -> dict:
-    """Roll out until the first close command; the tool-to-cube distance then (None if it never closes)."""
+    """Roll out until the first close command, then on to the first open one: the tool-to-cube distance at the
+    close (None if it never closes) and where the cube is let go (``release``, None if it never opens)."""
     from rx200_learn.kinematics import forward
 
     obs, _ = env.reset(seed=seed)
     policy = make_policy()
     policy.reset(seed)
     world = env.unwrapped.world
+    place = np.asarray(env.unwrapped.episode.goal["place_xy"], float)  # the truth, for the measurement only
     x, y = world.block_states()[0].position[:2]
     waist_deg = round(math.degrees(math.atan2(-x, y)), 1)
     closest = math.inf
@@ -67,12 +73,36 @@ def first_close(env, make_policy, seed: int) -> dict:
                     "closest_xy_mm": round(closest, 1) if math.isfinite(closest) else None,
                     "height_above_cube_mm": round(float(tip[2] - cube[2]), 1),
                     "command_ahead_mm": round(float(np.linalg.norm(commanded - tip)), 1),
-                    "tip_mm": [round(float(v), 1) for v in tip], "cube_mm": [round(float(v), 1) for v in cube]}
+                    "tip_mm": [round(float(v), 1) for v in tip], "cube_mm": [round(float(v), 1) for v in cube],
+                    "release": _first_release(env, policy, obs, action, place, step)}
         obs, _r, terminated, truncated, _info = env.step(action)
         if terminated or truncated:
             break
     return {"seed": seed, "cube_waist_deg": waist_deg, "step": None, "xy_error_mm": None, "closest_xy_mm": None,
-            "height_above_cube_mm": None, "command_ahead_mm": None}
+            "height_above_cube_mm": None, "command_ahead_mm": None, "release": None}
+
+
+def _first_release(env, policy, obs, action, place: np.ndarray, close_step: int) -> dict | None:
+    """From the close command ``action`` at ``close_step`` on to the first open command: where the tool, the command and
+    the cube are then, relative to the place point ``place`` (xy mm); None if it never opens."""
+    from rx200_learn.kinematics import forward
+
+    world = env.unwrapped.world
+    for step in range(close_step, MAX_STEPS):
+        if action[5] >= CLOSED_BELOW:
+            tip = forward(np.asarray(obs["agent_pos"][:5], float), world.robot)[:3, 3]
+            commanded = forward(np.asarray(action[:5], float), world.robot)[:3, 3]
+            cube = world.block_states()[0].position
+            return {"step": step, "tool_to_place_mm": round(math.hypot(*(tip[:2] - place)), 1),
+                    "command_to_place_mm": round(math.hypot(*(commanded[:2] - place)), 1),
+                    "cube_to_place_mm": round(math.hypot(*(cube[:2] - place)), 1),
+                    "cube_to_tool_mm": round(math.hypot(*(cube[:2] - tip[:2])), 1),
+                    "cube_height_mm": round(float(cube[2]), 1)}
+        obs, _r, terminated, truncated, _info = env.step(action)
+        if terminated or truncated:
+            return None
+        action = np.asarray(policy.select_action(obs), np.float32).reshape(6)
+    return None
 
 
 def main(argv=None) -> int:
@@ -105,6 +135,10 @@ def main(argv=None) -> int:
                "within_10mm": int((errs <= 10).sum()),
                "median_height_above_cube_mm": median(above), "closed_over_10mm_above": int((above > 10).sum()),
                "median_command_ahead_mm": median(ahead), "command_over_10mm_ahead": int((ahead > 10).sum())}
+    released = [r["release"] for r in closed if r["release"] is not None]
+    summary["released"] = len(released)
+    for key in ("tool_to_place_mm", "cube_to_place_mm", "cube_to_tool_mm"):
+        summary[f"release_median_{key}"] = median(np.array([r[key] for r in released], float))
     for region, rear in (("beside_or_behind_base", True), ("in_front", False)):
         rows_in = [r for r in rows if (abs(r["cube_waist_deg"]) > REAR_WAIST_DEG) == rear]
         summary[region] = {"episodes": len(rows_in), "closed_over_10mm_above": sum(

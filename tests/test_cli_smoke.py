@@ -149,7 +149,7 @@ def test_grasp_benchmark_small_run(tmp_path):
         assert r[size]["grasped"] == 2 and r[size]["slip_mm"]["under_1mm"] == 2
 
 
-def test_first_grasp_benchmark_measures_the_experts_reach(tmp_path):
+def test_first_grasp_benchmark_measures_the_experts_reach_and_release(tmp_path):
     path = tmp_path / "first_grasp.json"
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "first_grasp.py"), "--policy.type=expert",
                     "--episodes=2", "--seed=90000", f"--output={path}"], capture_output=True, text=True, check=True,
@@ -161,6 +161,9 @@ def test_first_grasp_benchmark_measures_the_experts_reach(tmp_path):
     assert all(row["closest_xy_mm"] <= row["xy_error_mm"] + 0.05 for row in r["per_seed"])
     regions = (r["beside_or_behind_base"], r["in_front"])
     assert sum(g["episodes"] for g in regions) == 2 and all(g["closed_over_10mm_above"] == 0 for g in regions)
+    # the expert lets go over the place point with the cube centred in its fingers
+    assert r["released"] == 2 and r["release_median_tool_to_place_mm"] < 3.0
+    assert all(row["release"]["cube_to_place_mm"] < 5.0 for row in r["per_seed"])
 
 
 def test_training_fit_benchmark_on_a_recorded_episode(tmp_path):
