@@ -6,8 +6,9 @@ converted with ``lerobot.envs.utils.preprocess_observation``; only the features 
 are passed. Actions come back as (6,) float32 in the env's units (rad, gripper 0..1). A checkpoint trained with
 ``rx200-train --inputs=...,tool`` expects environment_state with the tool features appended (``...,tool,near``: and
 their near-field group), one trained with ``...,grasp`` the grasp-pose features last; when the env does not append
-them (``tool_state=False`` or ``grasp_state=False``) the adapter does, with the same functions, the layout told
-apart by the checkpoint's environment_state size.
+them (``tool_state=False``, ``near_field=False`` or ``grasp_state=False``) the adapter does, with the same
+functions, the layout told apart by the checkpoint's environment_state size (the perceived layout holds the tool
+features: only their near-field group is appended to it).
 """
 
 from __future__ import annotations
@@ -128,11 +129,25 @@ class LeRobotPolicy:
                               f"max_blocks?")
         return layouts[self.env_state_size]
 
+    def _perceived_near_layout(self, n: int) -> tuple | None:
+        """("near", True, False) when ``n`` is the perceived layout's length (block slots, goal, status flags, tool
+        features) and the checkpoint expects the tool features' near-field group after it (``rx200-train
+        --inputs=state,environment_state,tool,near`` on a perceived recording); else None."""
+        from rx200_learn.envs.state_layout import environment_state_size
+        from rx200_learn.envs.tool_state import tool_state_size
+
+        if self.goal_size is None or self.env_state_size is None:
+            return None
+        perceived = environment_state_size(self.max_blocks, self.goal_size, "perceived", True)
+        near = tool_state_size(self.max_blocks, self.goal_size, True) - tool_state_size(self.max_blocks,
+                                                                                         self.goal_size)
+        return ("near", True, False) if n == perceived and self.env_state_size == n + near else None
+
     def with_appended_features(self, obs: dict[str, Any]) -> dict[str, Any]:
         """``obs`` with the tool features and / or the grasp-pose features appended to environment_state when the
         checkpoint expects them there."""
         from rx200_learn.envs.grasp_state import grasp_state
-        from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state
+        from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state, tool_state_size
 
         state = obs.get("environment_state")
         if self.env_state_size is None or state is None or np.shape(state)[-1] == self.env_state_size:
@@ -140,12 +155,12 @@ class LeRobotPolicy:
         n = np.shape(state)[-1]
         if n != self._checked_size:  # the layout check once per env-state length, not every step
             try:
-                layout = self._layout(n)
+                layout = self._perceived_near_layout(n) or self._layout(n)
             except ConfigError:
                 if self.env_state != "perceived":
                     raise
                 layout = None
-            if layout is None or (self.env_state == "perceived" and layout[0]):
+            if layout is None or (self.env_state == "perceived" and layout[0] is True):
                 raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} "
                                   f"values; the env gives the perceived object state of {n}. The checkpoint was "
                                   f"trained on another layout: on the simulator's truth (evaluate it as that "
@@ -154,7 +169,11 @@ class LeRobotPolicy:
             self._checked_size, self._layout_found = n, layout
         tool, near, grasp = self._layout_found
         parts = [state]
-        if tool:
+        if tool == "near":  # the perceived layout ends with the tool features: their near-field group after them
+            plain = BLOCK_STRIDE * self.max_blocks + self.goal_size
+            wide = tool_state(obs["agent_pos"], np.asarray(state)[..., :plain], self.max_blocks, True)
+            parts.append(wide[..., tool_state_size(self.max_blocks, self.goal_size):])
+        elif tool:
             parts.append(tool_state(obs["agent_pos"], state, self.max_blocks, near))
         if grasp:
             plain = BLOCK_STRIDE * self.max_blocks + self.goal_size

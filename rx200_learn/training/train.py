@@ -11,7 +11,8 @@ the dataset without its videos (OUT.lowdim_dataset, rx200_learn.training.views),
 frame table in memory (rx200_learn.training.memory: the same samples, ~10x faster than LeRobot's Arrow reads). ``tool``
 appends the tool features (rx200_learn.envs.tool_state) to environment_state in that copy; evaluation computes the
 same features live (rx200-eval: automatically from the checkpoint's input size; lerobot-eval: --env.tool_state=true).
-``near`` (with ``tool``) appends their near-field group too (lerobot-eval: also --env.near_field=true).
+``near`` (with ``tool``) appends their near-field group too (lerobot-eval: also --env.near_field=true); on a
+perceived-state recording, which holds the tool features already, ``tool,near`` recomputes them with the group.
 ``grasp`` appends the grasp-pose features last (rx200_learn.envs.grasp_state: the joint angles of a straight-down
 grasp at each block slot and goal point; rx200-eval: automatically; lerobot-eval: --env.grasp_state=true).
 ``--action_labels=move_end`` labels each frame with the joint targets at the end of its move instead of the
@@ -151,7 +152,7 @@ def _with_appended_group(root: str | Path, info: dict, names: list[str], group: 
     from rx200_learn.envs.grasp_state import grasp_state_size
     from rx200_learn.envs.tool_state import tool_state_size
     from rx200_learn.schema import ENV_STATE_KEY
-    from rx200_learn.training.views import dataset_goal_size, dataset_max_blocks
+    from rx200_learn.training.views import dataset_goal_size, dataset_max_blocks, recorded_tool_columns
 
     if not {"environment_state", ENV_STATE_KEY} & set(names):
         raise ConfigError(f"--inputs: '{group}' is appended to environment_state; add environment_state "
@@ -166,7 +167,8 @@ def _with_appended_group(root: str | Path, info: dict, names: list[str], group: 
     if goal % 2:
         raise ConfigError(f"--inputs: '{group}' reads the goal part of {ENV_STATE_KEY} as xy points; {root} has "
                           f"{goal} goal values")
-    extra = tool_state_size(blocks, goal, near_field) if group == TOOL_GROUP else grasp_state_size(blocks, goal)
+    extra = (tool_state_size(blocks, goal, near_field) - recorded_tool_columns(info) if group == TOOL_GROUP
+             else grasp_state_size(blocks, goal))  # a perceived recording's tool features are recomputed in place
     wide = {**feature, "shape": [feature["shape"][0] + extra]}
     return {**info, "features": {**info["features"], ENV_STATE_KEY: wide}}
 

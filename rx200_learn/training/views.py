@@ -4,7 +4,8 @@ a policy that sees only ``observation.state`` / ``observation.environment_state`
 frame per sample (on this CPU decoding cost more than the update of a low-dimensional ACT).
 ``lowdim_view(src, dst, tool_state=True)`` also appends the tool features (``rx200_learn.envs.tool_state``: the tool
 point, and each block and goal point relative to it) to ``observation.environment_state``, computed from each frame's
-``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them;
+``observation.state``, with its stats recomputed (per episode and overall) the way LeRobot computes them (a
+perceived-state recording ends with them already: they are recomputed in place, identical);
 ``near_field=True`` appends the near-field group as well (training input group ``near``); ``grasp_state=True``
 appends the grasp-pose features last (``rx200_learn.envs.grasp_state``, training input group ``grasp``: the joint
 angles of a straight-down grasp at each block slot and goal point).
@@ -91,14 +92,22 @@ def dataset_goal_size(info: dict) -> int:
     return info["features"][ENV_STATE_KEY]["shape"][0] - BLOCK_STRIDE * dataset_max_blocks(info)
 
 
+def recorded_tool_columns(info: dict) -> int:
+    """How many of environment_state's trailing values are tool features the recording holds already (the
+    perceived layout's, from ``tool.x`` on; 0 for the truth layout)."""
+    names = [str(n) for n in info["features"].get(ENV_STATE_KEY, {}).get("names") or []]
+    return len(names) - names.index("tool.x") if "tool.x" in names else 0
+
+
 def _check_tool_source(src: Path, info: dict) -> int:
+    """The dataset's block slots, checked for the tool features (appended, or recomputed where it holds them)."""
     feature = info["features"].get(ENV_STATE_KEY)
     if feature is None:
         raise ConfigError(f"{src}: the tool features need {ENV_STATE_KEY} (block poses), which this dataset lacks "
                           f"(a real-arm recording); train without 'tool' in --inputs")
-    names = feature.get("names") or []
-    if any(str(n).startswith("tool.") for n in names):
-        raise ConfigError(f"{src}: {ENV_STATE_KEY} already holds the tool features")
+    names = [str(n) for n in feature.get("names") or []]
+    if any(n.startswith("near.") for n in names):
+        raise ConfigError(f"{src}: {ENV_STATE_KEY} already holds the tool features' near-field group")
     max_blocks = dataset_max_blocks(info)
     if max_blocks == 0:
         raise ConfigError(f"{src}: {ENV_STATE_KEY} names no block slots (block{{i}}.present); cannot place the tool "
@@ -150,14 +159,18 @@ def _swap_truth_columns(table, prefix: str = ""):
                                  if c.startswith(prefix + TRUTH_KEY) else c for c in table.column_names])
 
 
-def _with_tool_state(table, max_blocks: int, near_field: bool):
-    """The data table with the tool features appended to each frame's environment_state."""
+def _with_tool_state(table, max_blocks: int, goal_size: int, recorded: int, near_field: bool):
+    """The data table with the tool features (and their near-field group) at the end of each frame's
+    environment_state, in place of the ``recorded`` tool values it ends with (the perceived layout's: recomputed by
+    the same function, so identical)."""
     import numpy as np
     import pyarrow as pa
 
     state = np.asarray(table.column(STATE_KEY).to_pylist(), np.float32)
     env = np.asarray(table.column(ENV_STATE_KEY).to_pylist(), np.float32)
-    wide = np.concatenate([env, tool_features(state, env, max_blocks, near_field)], axis=1)
+    env = env[:, :env.shape[1] - recorded]
+    plain = env[:, :BLOCK_STRIDE * max_blocks + goal_size]  # the block slots and the goal
+    wide = np.concatenate([env, tool_features(state, plain, max_blocks, near_field)], axis=1)
     column = pa.array(list(wide), type=table.schema.field(ENV_STATE_KEY).type)
     return table.set_column(table.column_names.index(ENV_STATE_KEY), ENV_STATE_KEY, column), wide
 
@@ -252,6 +265,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     if tool_action:
         _check_tool_action_source(src, info)
     max_blocks = _check_tool_source(src, info) if tool_state else 0
+    recorded_tool = recorded_tool_columns(info) if tool_state else 0
     if grasp_state:
         grasp_blocks, goal_size = _check_grasp_source(src, info), dataset_goal_size(info)
     videos = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
@@ -274,7 +288,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
             table = _swap_truth_columns(table)
         new = {}
         if tool_state:
-            table, new[ENV_STATE_KEY] = _with_tool_state(table, max_blocks, near_field)
+            table, new[ENV_STATE_KEY] = _with_tool_state(table, max_blocks, dataset_goal_size(info), recorded_tool,
+                                                         near_field)
         if grasp_state:
             table, new[ENV_STATE_KEY] = _with_grasp_state(table, grasp_blocks, goal_size)
         if move_end:  # before the tool-space conversion: the tool pose of each move's end
@@ -307,7 +322,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     info["features"] = {k: f for k, f in info["features"].items() if k not in videos}
     if tool_state:
         feature = info["features"][ENV_STATE_KEY]
-        feature["names"] = list(feature["names"]) + tool_state_names(max_blocks, dataset_goal_size(info), near_field)
+        kept = list(feature["names"])[:len(feature["names"]) - recorded_tool]
+        feature["names"] = kept + tool_state_names(max_blocks, dataset_goal_size(info), near_field)
         feature["shape"] = [len(feature["names"])]
     if grasp_state:
         from rx200_learn.envs.grasp_state import grasp_state_names

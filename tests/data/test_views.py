@@ -104,6 +104,27 @@ def test_near_field_view_appends_both_groups(recorded_truth, tmp_path):
     assert json.loads((view / "meta" / "rx200_view.json").read_text())["near_field"] is True
 
 
+def test_near_field_view_of_a_perceived_recording_recomputes_its_tool_features_with_the_group(recorded, tmp_path):
+    """A perceived recording ends with the tool features: tool_state=True, near_field=True keeps every recorded
+    value and puts the near-field group after them, in the layout the env makes with near_field=True."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from rx200_learn.envs.state_layout import environment_state_names
+    from rx200_learn.envs.tool_state import tool_state, tool_state_size
+
+    src, _summary = recorded
+    plain = LeRobotDataset("local/p", root=lowdim_view(src, tmp_path / "plain"))
+    near = LeRobotDataset("local/n", root=lowdim_view(src, tmp_path / "near", tool_state=True, near_field=True))
+    assert near.meta.features["observation.environment_state"]["names"] == environment_state_names(
+        16, 4, "perceived", tool_state=True, near_field=True)
+    tool_n = tool_state_size(16, 4)
+    for i in (0, len(near) // 2, len(near) - 1):
+        x, y = plain[i]["observation.environment_state"].numpy(), near[i]["observation.environment_state"].numpy()
+        assert np.array_equal(y[:len(x)], x)  # the recorded tool features, recomputed, are the same values
+        wide = tool_state(near[i]["observation.state"].numpy(), y[:16 * 5 + 4], 16, near_field=True)
+        assert np.array_equal(y[len(x):], wide[tool_n:])
+
+
 def test_grasp_view_appends_the_grasp_poses_last(recorded, recorded_truth, tmp_path):
     """--inputs=...,grasp on a perceived recording (after its tool features) and on a truth one with the tool
     features (after them): each frame's grasp poses from its block slots and goal, the stats recomputed."""

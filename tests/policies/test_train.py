@@ -251,6 +251,41 @@ def test_grasp_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episo
         grasp.close()
 
 
+@pytest.mark.slow
+def test_near_field_inputs_on_a_perceived_recording_act_the_same_from_either_env(tmp_path, two_episodes):
+    """--inputs=...,tool,near on a perceived recording (which holds the tool features): the view recomputes them
+    with their near-field group after them; the adapter appends only that group to the default env's observation,
+    exactly as an env made with near_field=True (stock lerobot-eval's --env.near_field=true) gives it."""
+    import gymnasium as gym
+
+    from rx200_learn.envs.registration import env_id
+    from rx200_learn.envs.tool_state import tool_state_size
+    from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+
+    out = tmp_path / "train"
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={two_episodes}",
+                    "--preset=act_state_cpu", "--inputs=state,environment_state,tool,near", "--steps=2",
+                    "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
+                   capture_output=True)
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    feats = json.loads((ckpt / "config.json").read_text())["input_features"]
+    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
+    near = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, near_field=True)
+    try:
+        u = plain.unwrapped
+        extra = tool_state_size(u.max_blocks, u.goal_size, True) - tool_state_size(u.max_blocks, u.goal_size)
+        assert feats["observation.environment_state"]["shape"] == [u.state_size + extra]
+        assert near.unwrapped.state_size == u.state_size + extra
+        oa = _act_alike(LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), plain,
+                        LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), near, steps=8)
+        with pytest.raises(ConfigError, match="trained on another layout"):
+            LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size).select_action(
+                {**oa, "environment_state": oa["environment_state"][:-1]})
+    finally:
+        plain.close()
+        near.close()
+
+
 def test_cosine_lr_replaces_the_constant_preset_and_decays_to_one_percent(tmp_path):
     import torch
     from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
