@@ -175,6 +175,14 @@ def _act_alike(a, env_a, b, env_b, steps: int, seed: int = 7) -> dict:
     return oa
 
 
+def _train_two_steps(root, inputs: str, out: Path) -> Path:
+    """A 2-step state ACT on ``root`` with ``--inputs=inputs``: its pretrained_model folder."""
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={root}",
+                    "--preset=act_state_cpu", f"--inputs={inputs}", "--steps=2", "--batch_size=2", "--save_freq=2",
+                    "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT, capture_output=True)
+    return out / "checkpoints" / "last" / "pretrained_model"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("near", [False, True])
 def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes_truth, near):
@@ -187,13 +195,8 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
     from rx200_learn.envs.tool_state import tool_state_size
     from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
-    out = tmp_path / "train"
-    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={two_episodes_truth}",
-                    "--preset=act_state_cpu", f"--inputs=state,environment_state,tool{',near' if near else ''}",
-                    "--steps=2", "--batch_size=2",
-                    "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
-                   capture_output=True)
-    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    ckpt = _train_two_steps(two_episodes_truth, f"state,environment_state,tool{',near' if near else ''}",
+                            tmp_path / "train")
     feats = json.loads((ckpt / "config.json").read_text())["input_features"]
     plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth")
     tool = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, env_state="truth", tool_state=True,
@@ -217,73 +220,41 @@ def test_tool_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episod
 
 
 @pytest.mark.slow
-def test_grasp_inputs_train_and_act_the_same_from_either_env(tmp_path, two_episodes):
-    """--inputs=...,grasp on a perceived recording: the adapter appends the grasp poses to the default env's
-    observation exactly as an env made with grasp_state=True gives them (the env stock lerobot-eval makes with
-    --env.grasp_state=true, test_grasp_state), and refuses a layout that fits neither."""
+@pytest.mark.parametrize("group", ["grasp", "near"])
+def test_appended_groups_on_a_perceived_recording_act_the_same_from_either_env(tmp_path, two_episodes, group):
+    """--inputs=...,grasp and --inputs=...,tool,near on a perceived recording (which holds the tool features; the
+    view recomputes them with their near-field group after them): the adapter appends the grasp poses, or only the
+    near-field group, to the default env's observation exactly as an env made with grasp_state=True or
+    near_field=True gives them (the envs stock lerobot-eval makes with --env.grasp_state=true /
+    --env.near_field=true), and refuses a layout that fits neither."""
     import gymnasium as gym
 
     from rx200_learn.envs.grasp_state import grasp_state_size
     from rx200_learn.envs.registration import env_id
-    from rx200_learn.policies.lerobot_policy import LeRobotPolicy
-
-    out = tmp_path / "train"
-    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={two_episodes}",
-                    "--preset=act_state_cpu", "--inputs=state,environment_state,grasp", "--steps=2",
-                    "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
-                   capture_output=True)
-    ckpt = out / "checkpoints" / "last" / "pretrained_model"
-    feats = json.loads((ckpt / "config.json").read_text())["input_features"]
-    plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
-    grasp = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, grasp_state=True)
-    try:
-        u = plain.unwrapped
-        assert feats["observation.environment_state"]["shape"] == [u.state_size + grasp_state_size(u.max_blocks, 4)]
-        oa = _act_alike(LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), plain,
-                        LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), grasp, steps=8)
-        with pytest.raises(ConfigError, match="trained on another layout"):
-            LeRobotPolicy(ckpt, env_state="perceived", goal_size=4).select_action(
-                {**oa, "environment_state": oa["environment_state"][:-1]})
-        with pytest.raises(ConfigError, match="or the grasp-pose features"):
-            LeRobotPolicy(ckpt, goal_size=4).select_action({**oa, "environment_state": oa["environment_state"][:-1]})
-    finally:
-        plain.close()
-        grasp.close()
-
-
-@pytest.mark.slow
-def test_near_field_inputs_on_a_perceived_recording_act_the_same_from_either_env(tmp_path, two_episodes):
-    """--inputs=...,tool,near on a perceived recording (which holds the tool features): the view recomputes them
-    with their near-field group after them; the adapter appends only that group to the default env's observation,
-    exactly as an env made with near_field=True (stock lerobot-eval's --env.near_field=true) gives it."""
-    import gymnasium as gym
-
-    from rx200_learn.envs.registration import env_id
     from rx200_learn.envs.tool_state import tool_state_size
     from rx200_learn.policies.lerobot_policy import LeRobotPolicy
 
-    out = tmp_path / "train"
-    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", f"--dataset.root={two_episodes}",
-                    "--preset=act_state_cpu", "--inputs=state,environment_state,tool,near", "--steps=2",
-                    "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"], check=True, cwd=ROOT,
-                   capture_output=True)
-    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    inputs, option = {"grasp": ("grasp", "grasp_state"), "near": ("tool,near", "near_field")}[group]
+    ckpt = _train_two_steps(two_episodes, f"state,environment_state,{inputs}", tmp_path / "train")
     feats = json.loads((ckpt / "config.json").read_text())["input_features"]
     plain = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
-    near = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, near_field=True)
+    wide = gym.make(env_id("click_to_grab"), level=1, render_pixels=False, **{option: True})
     try:
         u = plain.unwrapped
-        extra = tool_state_size(u.max_blocks, u.goal_size, True) - tool_state_size(u.max_blocks, u.goal_size)
+        extra = (grasp_state_size(u.max_blocks, u.goal_size) if group == "grasp" else
+                 tool_state_size(u.max_blocks, u.goal_size, True) - tool_state_size(u.max_blocks, u.goal_size))
         assert feats["observation.environment_state"]["shape"] == [u.state_size + extra]
-        assert near.unwrapped.state_size == u.state_size + extra
+        assert wide.unwrapped.state_size == u.state_size + extra
         oa = _act_alike(LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), plain,
-                        LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), near, steps=8)
+                        LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size), wide, steps=8)
+        short = {**oa, "environment_state": oa["environment_state"][:-1]}
         with pytest.raises(ConfigError, match="trained on another layout"):
-            LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size).select_action(
-                {**oa, "environment_state": oa["environment_state"][:-1]})
+            LeRobotPolicy(ckpt, env_state="perceived", goal_size=u.goal_size).select_action(short)
+        with pytest.raises(ConfigError, match="or the grasp-pose features"):
+            LeRobotPolicy(ckpt, goal_size=u.goal_size).select_action(short)
     finally:
         plain.close()
-        near.close()
+        wide.close()
 
 
 def test_cosine_lr_replaces_the_constant_preset_and_decays_to_one_percent(tmp_path):
