@@ -52,8 +52,28 @@ MSG
     "$PY" -m venv "$VENV"
 fi
 
+# pyrealsense2 (the L515, through LeRobot) loads libusb-1.0, a system library: without it every stock lerobot-*
+# command fails at import (LeRobot imports pyrealsense2 whenever it is installed). Root with apt-get installs it
+# (Debian's libusb-1.0-0); anyone else is told how.
+realsense_libraries() {
+    local err
+    if err="$("$VENV/bin/python" -c 'import pyrealsense2' 2>&1)"; then return 0; fi
+    if [[ "$err" != *libusb* ]]; then return 0; fi  # not installed, or another fault: the camera's own error says
+    if [[ "$(id -u)" == 0 ]] && command -v apt-get >/dev/null; then
+        echo "setup: installing libusb-1.0-0 (pyrealsense2 needs it)"
+        if DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null 2>&1 || {
+            DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null 2>&1 &&
+            DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null 2>&1; }; then
+            return 0
+        fi
+    fi
+    echo "setup: warning: pyrealsense2 cannot load libusb-1.0 (${err##*ImportError: }); stock lerobot-* commands" \
+         "will fail until it is installed: sudo apt-get install libusb-1.0-0" >&2
+}
+
 WANT="$(cat pyproject.toml scripts/setup.sh plugins/*/pyproject.toml | sha256sum | cut -d' ' -f1)"
 if [[ -f "$STAMP" && "$(cat "$STAMP")" == "$WANT" ]]; then
+    realsense_libraries
     exit 0
 fi
 echo "setup: installing rx200-learn and its dependencies into $VENV (first time: a few minutes, torch is large)"
@@ -63,5 +83,6 @@ echo "setup: installing rx200-learn and its dependencies into $VENV (first time:
 # --teleop.type=rx200_leader and --env.type=rx200 by these distributions' names.
 "$VENV/bin/python" -m pip install --quiet --progress-bar off --no-deps \
     -e plugins/lerobot_robot_rx200 -e plugins/lerobot_teleoperator_rx200 -e plugins/lerobot_env_rx200
+realsense_libraries
 echo "$WANT" > "$STAMP"
 echo "setup: done"

@@ -145,7 +145,7 @@ class FakeRS:
 
 
 def install(monkeypatch, device: FakeL515 | None) -> FakeRS:
-    from lerobot.cameras.realsense import camera_realsense
+    from rx200_learn.cameras.l515 import camera_realsense  # LeRobot's, imported where pyrealsense2 cannot load too
 
     fake = FakeRS(device)
     monkeypatch.setattr(camera_realsense, "rs", fake)

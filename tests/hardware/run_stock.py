@@ -8,8 +8,9 @@ import sys
 
 import numpy as np
 from fake_realsense import FakeL515, FakeRS
-from lerobot.cameras.realsense import camera_realsense
 from lerobot.motors import SerialMotorsBus
+
+from rx200_learn.cameras.l515 import camera_realsense  # LeRobot's, imported where pyrealsense2 cannot load too
 
 SerialMotorsBus.default_timeout = 500
 colour = np.full((720, 1280, 3), 128, np.uint8)

@@ -40,8 +40,7 @@ def test_rx200_calibrate_backend_real(l515, board_scene, tmp_path):
 
 
 def test_missing_camera_or_library_is_a_clear_error(monkeypatch, capsys):
-    from lerobot.cameras.realsense import camera_realsense
-
+    from rx200_learn.cameras.l515 import camera_realsense  # LeRobot's, imported where pyrealsense2 cannot load too
     from rx200_learn.cameras.l515.rx200_l515 import open_l515
     from rx200_learn.scripts.rx200_calibrate import main
 
@@ -51,3 +50,33 @@ def test_missing_camera_or_library_is_a_clear_error(monkeypatch, capsys):
     monkeypatch.setattr(camera_realsense, "rs", None)
     assert main(["--backend=real", "--output_dir=/tmp/none"]) == 2
     assert "pyrealsense2 is not installed" in capsys.readouterr().err
+
+
+def test_a_pyrealsense2_that_cannot_load_its_libraries_is_a_clear_error(monkeypatch):
+    """pyrealsense2 installed but failing at import (no libusb-1.0 on the machine): LeRobot's RealSense module is
+    imported with pyrealsense2 treated as absent, and opening the camera names the missing library."""
+    import importlib.abc
+    import sys
+
+    import lerobot.utils.import_utils as import_utils
+
+    import rx200_learn.cameras.l515 as l515
+    from rx200_learn.cameras.l515 import rx200_l515
+
+    class Unloadable(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name == "pyrealsense2":
+                raise ImportError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
+            return None
+
+    stale = ("pyrealsense2", "lerobot.cameras.realsense", "lerobot.cameras.realsense.camera_realsense")
+    for name in [m for m in sys.modules if m in stale or m.startswith("pyrealsense2.")]:
+        monkeypatch.delitem(sys.modules, name)  # the config module stays: its camera type is registered once
+    monkeypatch.setattr(import_utils, "_pyrealsense2_available", True)
+    monkeypatch.setattr(sys, "meta_path", [Unloadable(), *sys.meta_path])
+    module, error = l515._import_realsense_camera()
+    assert module.rs is None and "libusb" in str(error)
+    monkeypatch.setattr(rx200_l515, "_base", module)
+    monkeypatch.setattr(rx200_l515, "REALSENSE_LOAD_ERROR", error)
+    with pytest.raises(CameraError, match="libusb-1.0.*apt install libusb-1.0-0"):
+        rx200_l515.open_l515("123456789")

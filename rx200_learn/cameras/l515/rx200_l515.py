@@ -14,8 +14,9 @@ import time
 
 import cv2
 import numpy as np
-from lerobot.cameras.realsense import camera_realsense as _base
 
+from rx200_learn.cameras.l515 import REALSENSE_LOAD_ERROR
+from rx200_learn.cameras.l515 import camera_realsense as _base
 from rx200_learn.cameras.l515.config_rx200_l515 import RX200L515Config
 from rx200_learn.hardware.errors import CameraError
 from rx200_learn.vision.camera import Intrinsics
@@ -23,12 +24,21 @@ from rx200_learn.vision.camera import Intrinsics
 INSTALL_HINT = "pip install 'lerobot[intelrealsense]' (pyrealsense2; or librealsense's own Python build)"
 
 
+
+def _missing_library_message() -> str:
+    if REALSENSE_LOAD_ERROR is not None:
+        return (f"pyrealsense2 is not installed in a usable form, so the RealSense camera cannot be opened: it fails "
+                f"to load ({REALSENSE_LOAD_ERROR}). Install the system library it names (Debian/Ubuntu: apt "
+                f"install libusb-1.0-0), or {INSTALL_HINT}")
+    return f"pyrealsense2 is not installed: {INSTALL_HINT}"
+
+
 class RX200L515(_base.RealSenseCamera):
     """RealSenseCamera with aligned depth in mm, resized delivery, and the device's colour intrinsics."""
 
     def __init__(self, config: RX200L515Config):
         if _base.rs is None:
-            raise CameraError(f"pyrealsense2 is not installed: {INSTALL_HINT}")
+            raise CameraError(_missing_library_message())
         super().__init__(config)
         self.intrinsics_full: Intrinsics | None = None  # colour stream at capture size, from the device
         self.depth_unit_mm: float | None = None
