@@ -24,8 +24,8 @@ from rx200_learn.vision.camera import Intrinsics
 INSTALL_HINT = "pip install 'lerobot[intelrealsense]' (pyrealsense2; or librealsense's own Python build)"
 
 
-
 def _missing_library_message() -> str:
+    """Why the camera cannot be opened when LeRobot's module has no pyrealsense2 (absent, or failing to load)."""
     if REALSENSE_LOAD_ERROR is not None:
         return (f"pyrealsense2 is not installed in a usable form, so the RealSense camera cannot be opened: it fails "
                 f"to load ({REALSENSE_LOAD_ERROR}). Install the system library it names (Debian/Ubuntu: apt "
