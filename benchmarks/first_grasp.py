@@ -8,7 +8,8 @@ measurement only (the policies see what they always see). Each seed also gives t
 summary splits the high closes by it: beside and behind the base (|waist| > REAR_WAIST_DEG) or in front; and
 ``closest_xy_mm``, the least horizontal tool-to-cube distance while the tool is within NEAR_ABOVE_MM above the cube
 before the close (a policy that was over the cube and drifted off shows a small closest and a large close error).
-After the close the rollout goes on to the first open command (the release, within MAX_STEPS of the start):
+After the close the rollout goes on to the first open command once the cube has been lifted more than LIFTED_MM
+(the release of a carried cube, within MAX_STEPS of the start; opens for a new grasp are passed over):
 ``release`` gives the horizontal distances (mm) from the place point to the tool point, to the commanded one and
 to the cube then, the cube's offset from the tool in the fingers and its height (a policy that carries the cube
 well and lets go beside the point shows a small cube-to-tool and a large tool-to-place distance).
@@ -35,6 +36,7 @@ CLOSED_BELOW = 0.5  # gripper command (0 closed .. 1 open) that counts as closin
 MAX_STEPS = 900  # 30 s at 30 Hz
 REAR_WAIST_DEG = 100.0  # |waist| beyond this: the cube beside or behind the base
 NEAR_ABOVE_MM = 100.0  # closest_xy_mm counts the steps with the tool at most this high above the cube's centre
+LIFTED_MM = 10.0  # an open command counts as the release once the cube has been this far above its start
 
 
 @dataclass
@@ -83,16 +85,19 @@ def first_close(env, make_policy, seed: int) -> dict:
 
 
 def _first_release(env, policy, obs, action, place: np.ndarray, close_step: int) -> dict | None:
-    """From the close command ``action`` at ``close_step`` on to the first open command: where the tool, the command and
-    the cube are then, relative to the place point ``place`` (xy mm); None if it never opens."""
+    """From the close command ``action`` at ``close_step`` on to the first open command after the cube was lifted:
+    where the tool, the command and the cube are then, relative to the place point ``place`` (xy mm); None if a
+    lifted cube is never let go."""
     from rx200_learn.kinematics import forward
 
     world = env.unwrapped.world
+    start_z, lifted = float(world.block_states()[0].position[2]), False
     for step in range(close_step, MAX_STEPS):
-        if action[5] >= CLOSED_BELOW:
+        cube = world.block_states()[0].position
+        lifted = lifted or cube[2] > start_z + LIFTED_MM
+        if action[5] >= CLOSED_BELOW and lifted:
             tip = forward(np.asarray(obs["agent_pos"][:5], float), world.robot)[:3, 3]
             commanded = forward(np.asarray(action[:5], float), world.robot)[:3, 3]
-            cube = world.block_states()[0].position
             return {"step": step, "tool_to_place_mm": round(math.hypot(*(tip[:2] - place)), 1),
                     "command_to_place_mm": round(math.hypot(*(commanded[:2] - place)), 1),
                     "cube_to_place_mm": round(math.hypot(*(cube[:2] - place)), 1),

@@ -130,9 +130,10 @@ class LeRobotPolicy:
         return layouts[self.env_state_size]
 
     def _perceived_near_layout(self, n: int) -> tuple | None:
-        """("near", True, False) when ``n`` is the perceived layout's length (block slots, goal, status flags, tool
-        features) and the checkpoint expects the tool features' near-field group after it (``rx200-train
-        --inputs=state,environment_state,tool,near`` on a perceived recording); else None."""
+        """(tool, near, grasp) = (False, True, False), only the near-field group to append, when ``n`` is the
+        perceived layout's length (block slots, goal, status flags, tool features) and the checkpoint expects that
+        group after it (``rx200-train --inputs=state,environment_state,tool,near`` on a perceived recording); else
+        None."""
         from rx200_learn.envs.state_layout import environment_state_size
         from rx200_learn.envs.tool_state import tool_state_size
 
@@ -141,7 +142,7 @@ class LeRobotPolicy:
         perceived = environment_state_size(self.max_blocks, self.goal_size, "perceived", True)
         near = tool_state_size(self.max_blocks, self.goal_size, True) - tool_state_size(self.max_blocks,
                                                                                          self.goal_size)
-        return ("near", True, False) if n == perceived and self.env_state_size == n + near else None
+        return (False, True, False) if n == perceived and self.env_state_size == n + near else None
 
     def with_appended_features(self, obs: dict[str, Any]) -> dict[str, Any]:
         """``obs`` with the tool features and / or the grasp-pose features appended to environment_state when the
@@ -160,7 +161,7 @@ class LeRobotPolicy:
                 if self.env_state != "perceived":
                     raise
                 layout = None
-            if layout is None or (self.env_state == "perceived" and layout[0] is True):
+            if layout is None or (self.env_state == "perceived" and layout[0]):
                 raise ConfigError(f"{self.path}: the policy expects environment_state of {self.env_state_size} "
                                   f"values; the env gives the perceived object state of {n}. The checkpoint was "
                                   f"trained on another layout: on the simulator's truth (evaluate it as that "
@@ -169,12 +170,12 @@ class LeRobotPolicy:
             self._checked_size, self._layout_found = n, layout
         tool, near, grasp = self._layout_found
         parts = [state]
-        if tool == "near":  # the perceived layout ends with the tool features: their near-field group after them
+        if tool:
+            parts.append(tool_state(obs["agent_pos"], state, self.max_blocks, near))
+        elif near:  # the perceived layout ends with the tool features: their near-field group after them
             plain = BLOCK_STRIDE * self.max_blocks + self.goal_size
             wide = tool_state(obs["agent_pos"], np.asarray(state)[..., :plain], self.max_blocks, True)
             parts.append(wide[..., tool_state_size(self.max_blocks, self.goal_size):])
-        elif tool:
-            parts.append(tool_state(obs["agent_pos"], state, self.max_blocks, near))
         if grasp:
             plain = BLOCK_STRIDE * self.max_blocks + self.goal_size
             parts.append(grasp_state(np.asarray(state)[..., :plain], self.max_blocks))
