@@ -126,6 +126,16 @@ class RX200EnvConfig(EnvConfig):
                 "grasp_state": self.grasp_state, "render_mode": self.render_mode, "randomization": self.randomization,
                 "realism": self.realism}
 
+    def get_env_processors(self):
+        """LeRobot's env pipelines: identity but for one declaration, ``GoalActionAsJoints`` (a goal-relative
+        checkpoint's own postprocessor turns its 9 values into the 6 joint targets; lerobot-eval's checkpoint check
+        reads only these pipelines' features)."""
+        from lerobot.processor import PolicyProcessorPipeline
+
+        from rx200_learn.envs.tool_action import GoalActionAsJoints
+
+        return PolicyProcessorPipeline(steps=[]), PolicyProcessorPipeline(steps=[GoalActionAsJoints()])
+
     def sim_settings(self) -> dict:
         """LeRobot 0.7's simulator settings (``lerobot.sim``): this gym env with absolute joint-position actions
         (rad, gripper 0-1) named as the real follower's (``waist.pos`` ... ``gripper.pos``), so that

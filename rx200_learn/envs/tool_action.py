@@ -17,6 +17,23 @@ nearest the previous output, elbow-up first). So the checkpoint is a joint-targe
 The conversion is exact on the expert's actions (IK of FK gives the joints back to 1e-7 rad: the expert uses the
 elbow-up branch). A prediction the arm cannot reach at its pitch takes the steepest reachable pitch at that point;
 one out of reach at every pitch holds the previous joint targets (``unreachable`` counts them).
+
+Goal-relative tool actions (``rx200-train --action_space=goal``), for tasks whose goal vector starts with a pick
+point and a place point (click_to_grab: ``[pick x, y, place x, y]`` mm, located from the clicked pixels):
+
+    [pick.dx, pick.dy, place.dx, place.dy (mm: the tool point's xy less the pick / place point), tool.z,
+     tool.pitch, tool.roll, gripper.pos, phase.pick (1: the move is about the pick point, 0: about the place)]
+
+A joint-target or absolute tool policy has to output the cube's coordinates themselves (hundreds of mm) to a few mm;
+here the label near a grasp or a place is an offset near zero from a point the policy sees as an input, so the
+precision that matters is that of a small number. The tool point's xy decodes as ``phase * (pick + d_pick) +
+(1 - phase) * (place + d_place)`` (``tool_from_goal_actions``). ``pick_phase`` labels each frame: 1 up to the
+first frame after the first close command whose target is nearer the place point than the pick point, then 0.
+At run time the goal comes from the observation: ``ObserveGoal`` (first in the preprocessor) keeps each batch row's
+goal points from ``observation.environment_state``, ``GoalToJointAction`` (in the postprocessor, after the
+unnormaliser) decodes the tool pose with them and solves the IK as ``ToolToJointAction`` does. The two steps share
+a ``token`` written into both saved pipelines (a module-level table keyed by it), so a checkpoint is again a
+joint-target policy to everything that runs it.
 """
 
 from __future__ import annotations
@@ -25,16 +42,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from lerobot.processor.pipeline import PolicyActionProcessorStep, ProcessorStepRegistry
+from lerobot.processor.pipeline import ObservationProcessorStep, PolicyActionProcessorStep, ProcessorStepRegistry
 
 from rx200_learn.kinematics import forward
 from rx200_learn.kinematics.fk import tool_pitch, tool_roll
 from rx200_learn.kinematics.ik import inverse_batch
 
 TOOL_ACTION_NAMES = ("tool.x", "tool.y", "tool.z", "tool.pitch", "tool.roll", "gripper.pos")
-ACTION_SPACES = ("joint", "tool")  # rx200-train --action_space
+GOAL_ACTION_NAMES = ("pick.dx", "pick.dy", "place.dx", "place.dy", "tool.z", "tool.pitch", "tool.roll",
+                     "gripper.pos", "phase.pick")
+ACTION_SPACES = ("joint", "tool", "goal")  # rx200-train --action_space
 N_JOINTS = 5
 STEP_NAME = "rx200_tool_to_joint_action"  # the step's name in LeRobot's ProcessorStepRegistry and saved pipelines
+GOAL_STEP_NAME = "rx200_goal_to_joint_action"  # the goal-relative postprocessor step
+OBSERVE_GOAL_STEP_NAME = "rx200_observe_goal"  # the preprocessor step that keeps the goal for it
+CLOSED = 0.5  # a gripper command below this closes (0 closed .. 1 open)
+_OBSERVED_GOALS: dict[str, np.ndarray] = {}  # token -> (B, 4) the last observed [pick x, y, place x, y] mm
 
 
 def tool_from_joint_actions(actions: np.ndarray) -> np.ndarray:
@@ -107,18 +130,146 @@ class ToolToJointAction(PolicyActionProcessorStep):
         return features
 
 
-def has_tool_action_step(pretrained_path: str | Path) -> bool:
-    """Whether a pretrained_model folder's saved postprocessor turns tool-space actions into joint targets."""
+def pick_phase(actions: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(N,) 1.0 / 0.0 per frame of one episode: whether its move is about the pick point. ``actions`` (N, 6) joint
+    targets, ``goal`` (N, >=4) mm, the pick and place points first. 1 up to the first frame after the first close
+    command whose commanded tool point is nearer the place point than the pick point (the carry's start), 0 from
+    there; all 1 in an episode that never closes or never leaves the pick point."""
+    a, g = np.asarray(actions, float), np.asarray(goal, float)
+    xy = forward(a[:, :N_JOINTS])[:, :2, 3]
+    phase = np.ones(len(a))
+    closes = np.flatnonzero(a[:, N_JOINTS] < CLOSED)
+    if len(closes):
+        nearer_place = np.linalg.norm(xy - g[:, 2:4], axis=1) < np.linalg.norm(xy - g[:, 0:2], axis=1)
+        leave = np.flatnonzero(nearer_place & (np.arange(len(a)) >= closes[0]))
+        if len(leave):
+            phase[leave[0]:] = 0.0
+    return phase
+
+
+def goal_from_joint_actions(actions: np.ndarray, goal: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """(N, 6) joint targets, (N, >=4) goal points (mm), (N,) phase -> (N, 9) goal-relative actions
+    (``GOAL_ACTION_NAMES``)."""
+    tool = tool_from_joint_actions(actions)
+    g = np.asarray(goal, float)
+    if g.ndim != 2 or g.shape[0] != len(tool) or g.shape[1] < 4:
+        raise ValueError(f"goal must be (N, >=4) [pick x, y, place x, y, ...] mm for {len(tool)} actions; got "
+                         f"shape {g.shape}")
+    return np.concatenate([tool[:, :2] - g[:, 0:2], tool[:, :2] - g[:, 2:4], tool[:, 2:],
+                           np.asarray(phase, float).reshape(-1, 1)], axis=1)
+
+
+def tool_from_goal_actions(goal_actions: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(N, 9) goal-relative actions and (N, >=4) goal points (mm) -> (N, 6) tool-space actions; the phase is
+    clipped to 0..1 before it blends the two decodings of the tool point."""
+    t, g = np.asarray(goal_actions, float), np.asarray(goal, float)
+    if t.ndim != 2 or t.shape[1] != len(GOAL_ACTION_NAMES) or not np.all(np.isfinite(t)):
+        raise ValueError(f"goal-relative actions must be finite, of shape (N, {len(GOAL_ACTION_NAMES)}) "
+                         f"{list(GOAL_ACTION_NAMES)}; got shape {t.shape}")
+    w = np.clip(t[:, 8:9], 0.0, 1.0)
+    xy = w * (g[:, 0:2] + t[:, 0:2]) + (1.0 - w) * (g[:, 2:4] + t[:, 2:4])
+    return np.concatenate([xy, t[:, 4:8]], axis=1)
+
+
+@ProcessorStepRegistry.register(name=OBSERVE_GOAL_STEP_NAME)
+@dataclass
+class ObserveGoal(ObservationProcessorStep):
+    """LeRobot preprocessor step: keeps each batch row's pick and place points (``observation.environment_state``
+    [goal_start : goal_start + 4], mm) for the ``GoalToJointAction`` of the same ``token``; the observation passes
+    unchanged."""
+
+    token: str = ""
+    goal_start: int = 0
+
+    def observation(self, observation):
+        from rx200_learn.schema import ENV_STATE_KEY
+
+        env = observation.get(ENV_STATE_KEY)
+        if env is None:
+            raise ValueError(f"ObserveGoal: a goal-relative policy needs {ENV_STATE_KEY} (its goal points); the "
+                             f"observation has {sorted(observation)}")
+        x = env.detach().to("cpu").double().numpy() if hasattr(env, "detach") else np.asarray(env, float)
+        x = x.reshape(-1, x.shape[-1])
+        if x.shape[1] < self.goal_start + 4:
+            raise ValueError(f"ObserveGoal: {ENV_STATE_KEY} has {x.shape[1]} values; the goal points are at "
+                             f"{self.goal_start}..{self.goal_start + 3}")
+        _OBSERVED_GOALS[self.token] = x[:, self.goal_start:self.goal_start + 4].copy()
+        return observation
+
+    def get_config(self) -> dict:
+        return {"token": self.token, "goal_start": self.goal_start}
+
+    def transform_features(self, features):
+        return features
+
+
+@ProcessorStepRegistry.register(name=GOAL_STEP_NAME)
+@dataclass
+class GoalToJointAction(ToolToJointAction):
+    """LeRobot postprocessor step: a batch of goal-relative actions (B, 9) -> joint targets (B, 6), decoded with
+    the goal points its ``ObserveGoal`` (same ``token``) saw in this step's observation."""
+
+    token: str = ""
+
+    def action(self, action):
+        import torch
+
+        goal = _OBSERVED_GOALS.get(self.token)
+        t = action.detach().to("cpu", torch.float64).numpy()
+        flat = t.reshape(-1, t.shape[-1])
+        if goal is None or len(goal) != len(flat):
+            raise ValueError("GoalToJointAction: no goal points observed for this batch; the policy's "
+                             "preprocessor must start with its ObserveGoal step (load the checkpoint's "
+                             "policy_preprocessor.json with its postprocessor)")
+        tool = tool_from_goal_actions(flat, goal)
+        return super().action(torch.as_tensor(tool, dtype=action.dtype, device=action.device))
+
+    def get_config(self) -> dict:
+        return {"token": self.token}
+
+
+@ProcessorStepRegistry.register(name="rx200_goal_action_as_joints")
+@dataclass
+class GoalActionAsJoints(PolicyActionProcessorStep):
+    """The rx200 env's postprocessor step (``RX200EnvConfig.get_env_processors``): passes the action through, and
+    declares that a goal-relative prediction (9 values) reaches the env as 6 joint targets. A goal-relative
+    checkpoint's own postprocessor (``GoalToJointAction``) does that conversion before the env's pipeline runs, but
+    lerobot-eval checks a checkpoint's action size against the env through the env's pipelines only."""
+
+    def action(self, action):
+        return action
+
+    def get_config(self) -> dict:
+        return {}
+
+    def transform_features(self, features):
+        from lerobot.configs.types import PipelineFeatureType, PolicyFeature
+        from lerobot.utils.constants import ACTION as ACTION_KEY
+
+        feature = features.get(PipelineFeatureType.ACTION, {}).get(ACTION_KEY)
+        if feature is not None and tuple(feature.shape) == (len(GOAL_ACTION_NAMES),):
+            features[PipelineFeatureType.ACTION] = {**features[PipelineFeatureType.ACTION],
+                                                    ACTION_KEY: PolicyFeature(feature.type, (N_JOINTS + 1,))}
+        return features
+
+
+def checkpoint_action_space(pretrained_path: str | Path) -> str:
+    """``joint``, ``tool`` or ``goal``: what a pretrained_model folder's policy predicts, told by the steps of its
+    saved postprocessor."""
     import json
 
     path = Path(pretrained_path) / "policy_postprocessor.json"
-    if not path.is_file():
-        return False
     try:
-        steps = json.loads(path.read_text()).get("steps", [])
+        steps = json.loads(path.read_text()).get("steps", []) if path.is_file() else []
     except (OSError, ValueError, AttributeError):
-        return False
-    return any(isinstance(s, dict) and s.get("registry_name") == STEP_NAME for s in steps)
+        steps = []
+    names = {s.get("registry_name") for s in steps if isinstance(s, dict)}
+    return "goal" if GOAL_STEP_NAME in names else "tool" if STEP_NAME in names else "joint"
+
+
+def has_tool_action_step(pretrained_path: str | Path) -> bool:
+    """Whether a pretrained_model folder's saved postprocessor turns tool-space actions into joint targets."""
+    return checkpoint_action_space(pretrained_path) == "tool"
 
 
 def with_tool_action_step(postprocessor):
@@ -131,3 +282,22 @@ def with_tool_action_step(postprocessor):
     at = names.index("unnormalizer_processor") + 1 if "unnormalizer_processor" in names else 0
     postprocessor.steps = [*steps[:at], ToolToJointAction(), *steps[at:]]
     return postprocessor
+
+
+def with_goal_action_steps(preprocessor, postprocessor, goal_start: int):
+    """The two pipelines with an ``ObserveGoal`` first in ``preprocessor`` (before any normaliser) and a
+    ``GoalToJointAction`` right after ``postprocessor``'s unnormaliser, sharing a new token (each pipeline
+    unchanged when it has its step already)."""
+    import uuid
+
+    pre = list(preprocessor.steps)
+    have = [s for s in pre if isinstance(s, ObserveGoal)]
+    token = have[0].token if have else uuid.uuid4().hex
+    if not have:
+        preprocessor.steps = [ObserveGoal(token=token, goal_start=int(goal_start)), *pre]
+    post = list(postprocessor.steps)
+    if not any(isinstance(s, GoalToJointAction) for s in post):
+        names = [getattr(type(s), "_registry_name", "") for s in post]
+        at = names.index("unnormalizer_processor") + 1 if "unnormalizer_processor" in names else 0
+        postprocessor.steps = [*post[:at], GoalToJointAction(token=token), *post[at:]]
+    return preprocessor, postprocessor

@@ -19,7 +19,9 @@ grasp at each block slot and goal point; rx200-eval: automatically; lerobot-eval
 recorded trajectory point (rx200_learn.training.labels: the policy predicts waypoints, the servos' profile moves the
 arm there; on the same training view). ``--action_space=tool`` trains the policy to predict the tool pose
 (rx200_learn.envs.tool_action) on that copy with its actions converted; the checkpoint's postprocessor turns
-predictions back into joint targets, so it runs wherever a joint-target checkpoint does. Without
+predictions back into joint targets, so it runs wherever a joint-target checkpoint does; ``--action_space=goal``
+likewise with the tool point's xy relative to the goal's pick and place points and a pick phase (its pipelines keep
+each observation's goal to decode the prediction with). Without
 ``--preset``, ``--policy.type=act`` picks ``act_cpu`` or ``act_gpu`` by whether CUDA is available (likewise
 diffusion). The result is a normal LeRobot checkpoint: OUT/checkpoints/last/pretrained_model, which
 ``rx200-eval --policy.type=lerobot --policy.path=...`` and stock ``lerobot-eval --policy.path=...`` take.
@@ -278,9 +280,9 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
         flags["policy.input_features"] = input_features(root, inputs, truth)
         if truth and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--env_state=truth is for policies without images (its training view drops the videos)")
-        if action_space == "tool" and "observation.images." in flags["policy.input_features"]:
-            raise ConfigError("--action_space=tool is for policies without images (its actions are converted in "
-                              "the training view, which drops the videos)")
+        if action_space != "joint" and "observation.images." in flags["policy.input_features"]:
+            raise ConfigError(f"--action_space={action_space} is for policies without images (its actions are "
+                              f"converted in the training view, which drops the videos)")
         if move_end and "observation.images." in flags["policy.input_features"]:
             raise ConfigError("--action_labels=move_end is for policies without images (its labels are rewritten in "
                               "the training view, which drops the videos)")
@@ -300,7 +302,8 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
                 flags["dataset.root"] = str(lowdim_view(root, view, tool_state=TOOL_GROUP in groups,
                                                         near_field=NEAR_GROUP in groups, truth=truth,
                                                         tool_action=action_space == "tool",
-                                                        grasp_state=GRASP_GROUP in groups, move_end=move_end))
+                                                        grasp_state=GRASP_GROUP in groups, move_end=move_end,
+                                                        goal_action=action_space == "goal"))
                 print(f"rx200-train: training on {view} (a copy of {root} without videos, its frames in memory)",
                       flush=True)
     if norm == "mean_std":
@@ -318,22 +321,23 @@ def build_command(argv: list[str]) -> tuple[list[str], dict[str, str]]:
 
 
 def _action_space(asked: str | None, checkpoint: str | None, inputs: str | None) -> str:
-    """``--action_space``: joint (the recorded joint targets, the default) or tool (the tool pose they command); a
-    fine-tune (``--policy.path``) keeps its checkpoint's, and asking for the other is refused."""
-    from rx200_learn.envs.tool_action import ACTION_SPACES, has_tool_action_step
+    """``--action_space``: joint (the recorded joint targets, the default), tool (the tool pose they command) or goal
+    (that pose relative to the goal's pick and place points); a fine-tune (``--policy.path``) keeps its checkpoint's,
+    and asking for another is refused."""
+    from rx200_learn.envs.tool_action import ACTION_SPACES, checkpoint_action_space
 
     if asked is not None and asked not in ACTION_SPACES:
         raise ConfigError(f"--action_space must be one of {list(ACTION_SPACES)}, got {asked!r}")
     if checkpoint is not None:
-        own = "tool" if has_tool_action_step(checkpoint) else "joint"
+        own = checkpoint_action_space(checkpoint)
         if asked is not None and asked != own:
             raise ConfigError(f"--action_space={asked}: --policy.path={checkpoint} predicts {own}-space actions; "
                               f"a fine-tune keeps them (drop --action_space or pass --action_space={own})")
         asked = own
     space = asked or "joint"
-    if space == "tool" and not inputs:
-        raise ConfigError("--action_space=tool trains on a view of the dataset: name the inputs, e.g. "
-                          "--inputs=state,environment_state")
+    if space != "joint" and not inputs:
+        raise ConfigError(f"--action_space={space} trains on a view of the dataset: name the inputs, e.g. "
+                          f"--inputs=state,environment_state")
     return space
 
 

@@ -14,6 +14,9 @@ perceived-state recording keeps under ``truth.environment_state`` in place of ``
 tool features, if asked for, are then computed from the truth).
 ``lowdim_view(src, dst, tool_action=True)`` (rx200-train ``--action_space=tool``) turns each frame's ``action`` (joint
 targets) into the tool pose it commands (``rx200_learn.envs.tool_action``), its names and stats with it.
+``lowdim_view(src, dst, goal_action=True)`` (``--action_space=goal``) turns it into the goal-relative tool action
+(the tool point's xy less the pick and the place point of the frame's goal, and the pick phase:
+``rx200_learn.envs.tool_action``), episode by episode.
 ``lowdim_view(src, dst, move_end=True)`` (rx200-train ``--action_labels=move_end``) labels each frame with the joint
 targets at the end of its move (``rx200_learn.training.labels``), before any tool-space conversion.
 Every view's ``observation.environment_state`` std in meta/stats.json is floored at ENV_STD_FLOOR, so that a policy
@@ -48,7 +51,8 @@ def _link_or_copy(src: Path, dst: Path) -> None:
 
 
 def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: bool = False,
-                 tool_action: bool = False, grasp_state: bool = False, move_end: bool = False) -> dict:
+                 tool_action: bool = False, grasp_state: bool = False, move_end: bool = False,
+                 goal_action: bool = False) -> dict:
     info = src / "meta" / "info.json"
     note = {"source": str(src.resolve()), "info_mtime_ns": info.stat().st_mtime_ns, "info_size": info.stat().st_size,
             "env_std_floor": ENV_STD_FLOOR}
@@ -64,16 +68,28 @@ def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: b
         note["grasp_state"] = True
     if move_end:
         note["move_end"] = True
+    if goal_action:
+        note["goal_action"] = True
     return note
 
 
-def is_tool_action_view(root: str | Path) -> bool:
-    """Whether ``root`` is a training view whose ``action`` holds tool-space actions (``tool_action=True``)."""
+def view_action_space(root: str | Path) -> str:
+    """``tool`` or ``goal`` for a training view whose ``action`` holds tool-space or goal-relative actions
+    (``tool_action`` / ``goal_action``), else ``joint``."""
     note = Path(root) / VIEW_NOTE
     try:
-        return bool(note.is_file() and json.loads(note.read_text()).get("tool_action"))
-    except (OSError, ValueError, AttributeError):
-        return False
+        kept = json.loads(note.read_text()) if note.is_file() else {}
+    except (OSError, ValueError):
+        kept = {}
+    if not isinstance(kept, dict):
+        return "joint"
+    return "goal" if kept.get("goal_action") else "tool" if kept.get("tool_action") else "joint"
+
+
+def view_goal_start(root: str | Path) -> int:
+    """Where the goal vector starts in a training view's environment_state (after its block slots)."""
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    return BLOCK_STRIDE * dataset_max_blocks(info)
 
 
 def dataset_max_blocks(info: dict) -> int:
@@ -130,6 +146,18 @@ def _check_grasp_source(src: Path, info: dict) -> int:
         raise ConfigError(f"{src}: {ENV_STATE_KEY} needs block slots (block{{i}}.present) and a goal vector of xy "
                           f"points for the grasp-pose features")
     return max_blocks
+
+
+def _check_goal_action_source(src: Path, info: dict) -> int:
+    """Where the goal starts in the dataset's environment_state, checked for a pick and a place point."""
+    if ENV_STATE_KEY not in info["features"] or dataset_max_blocks(info) == 0:
+        raise ConfigError(f"{src}: goal-relative actions read the goal points of {ENV_STATE_KEY} (after its block "
+                          f"slots), which this dataset lacks")
+    if dataset_goal_size(info) < 4:
+        raise ConfigError(f"{src}: goal-relative actions need a goal that starts with a pick and a place point "
+                          f"(click_to_grab's [pick x, y, place x, y]); this dataset's goal has "
+                          f"{dataset_goal_size(info)} values")
+    return BLOCK_STRIDE * dataset_max_blocks(info)
 
 
 def _check_tool_action_source(src: Path, info: dict) -> None:
@@ -201,6 +229,26 @@ def _with_tool_action(table):
     return table.set_column(table.column_names.index(ACTION), ACTION, column), tool
 
 
+def _with_goal_action(table, goal_start: int):
+    """The data table with each frame's action as the goal-relative tool action (rx200_learn.envs.tool_action),
+    read against the goal points of the frame's environment_state, the pick phase labelled episode by episode."""
+    import numpy as np
+    import pyarrow as pa
+
+    from rx200_learn.envs.tool_action import goal_from_joint_actions, pick_phase
+
+    actions = np.asarray(table.column(ACTION).to_pylist(), np.float64)
+    goal = np.asarray(table.column(ENV_STATE_KEY).to_pylist(), np.float64)[:, goal_start:goal_start + 4]
+    episodes = np.asarray(table.column("episode_index").to_pylist())
+    phase = np.ones(len(actions))
+    for e in np.unique(episodes):
+        rows = np.flatnonzero(episodes == e)
+        phase[rows] = pick_phase(actions[rows], goal[rows])
+    out = goal_from_joint_actions(actions, goal, phase).astype(np.float32)
+    column = pa.array(list(out), type=pa.list_(pa.float32(), out.shape[1]))
+    return table.set_column(table.column_names.index(ACTION), ACTION, column), out
+
+
 def _with_move_end_actions(table):
     """The data table with each frame's joint targets those at the end of its move, episode by episode
     (rx200_learn.training.labels; an episode's frames are contiguous and in one file, as LeRobot writes them)."""
@@ -237,13 +285,13 @@ def _episode_stats_columns(table, key: str, values_by_episode: dict):
 
 def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near_field: bool = False,
                 truth: bool = False, tool_action: bool = False, grasp_state: bool = False,
-                move_end: bool = False) -> Path:
+                move_end: bool = False, goal_action: bool = False) -> Path:
     """Write (or reuse, when ``src`` has not changed since) a copy of ``src`` without video features at ``dst``;
     with ``tool_state`` the tool features are appended to environment_state, with ``near_field`` (which needs
     ``tool_state``) their near-field group too, with ``truth`` the simulator's truth is environment_state, with
     ``tool_action`` each action is the tool pose it commands, with ``grasp_state`` the grasp-pose features are
-    appended last, with ``move_end`` each frame is labelled with the joint targets at the end of its move (module
-    docstring)."""
+    appended last, with ``move_end`` each frame is labelled with the joint targets at the end of its move, with
+    ``goal_action`` each action is the goal-relative tool action (module docstring)."""
     import numpy as np
     import pyarrow.parquet as pq
 
@@ -251,7 +299,9 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     check_near_field(tool_state, near_field)
     if not is_dataset(src):
         raise ConfigError(f"{src}: not a LeRobot dataset (no meta/info.json)")
-    fingerprint = _fingerprint(src, tool_state, near_field, truth, tool_action, grasp_state, move_end)
+    if tool_action and goal_action:
+        raise ConfigError("tool-space and goal-relative actions are two action spaces: ask for one")
+    fingerprint = _fingerprint(src, tool_state, near_field, truth, tool_action, grasp_state, move_end, goal_action)
     note = dst / VIEW_NOTE
     if note.is_file() and json.loads(note.read_text()) == fingerprint:
         return dst
@@ -262,8 +312,10 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     info = json.loads((src / "meta" / "info.json").read_text())
     if truth:
         info = with_truth(info, src)
-    if tool_action:
+    if tool_action or goal_action:
         _check_tool_action_source(src, info)
+    if goal_action:
+        goal_start = _check_goal_action_source(src, info)
     max_blocks = _check_tool_source(src, info) if tool_state else 0
     recorded_tool = recorded_tool_columns(info) if tool_state else 0
     if grasp_state:
@@ -273,8 +325,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     shutil.rmtree(tmp, ignore_errors=True)
     files = sorted(p for p in src.rglob("*") if p.is_file())
     rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state or grasp_state),
-                                         (ACTION, tool_action or move_end)) if on}
-    rewrite_data = tool_state or truth or tool_action or grasp_state or move_end  # the frames' parquet files change
+                                         (ACTION, tool_action or move_end or goal_action)) if on}
+    rewrite_data = tool_state or truth or tool_action or grasp_state or move_end or goal_action  # frames change
 
     def is_frames(rel: Path) -> bool:
         return rel.parts[0] == "data" and rel.suffix == ".parquet"
@@ -296,6 +348,8 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
             table, new[ACTION] = _with_move_end_actions(table)
         if tool_action:
             table, new[ACTION] = _with_tool_action(table)
+        if goal_action:
+            table, new[ACTION] = _with_goal_action(table, goal_start)
         episodes = np.asarray(table.column("episode_index").to_pylist())
         for key, values in new.items():
             rewritten[key].update({int(e): values[episodes == e] for e in np.unique(episodes)})
@@ -335,6 +389,11 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
         from rx200_learn.envs.tool_action import TOOL_ACTION_NAMES
 
         info["features"][ACTION]["names"] = list(TOOL_ACTION_NAMES)
+    if goal_action:
+        from rx200_learn.envs.tool_action import GOAL_ACTION_NAMES
+
+        info["features"][ACTION]["names"] = list(GOAL_ACTION_NAMES)
+        info["features"][ACTION]["shape"] = [len(GOAL_ACTION_NAMES)]
     (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     stats_path = src / "meta" / "stats.json"
     if stats_path.is_file():

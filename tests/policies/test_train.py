@@ -466,15 +466,39 @@ def test_env_state_norm_trains_a_policy_that_normalises_the_object_state(tmp_pat
                                rtol=1e-5)
 
 
-@pytest.mark.slow
-def test_tool_action_space_trains_on_tool_poses_and_runs_as_a_joint_policy(tmp_path, two_episodes):
-    """--action_space=tool: the view's actions are the tool poses the recorded joint targets command (names, stats);
-    the checkpoint's postprocessor turns predictions back into joint targets by IK, so rx200-eval and stock
-    lerobot-eval (no extra flag) run it alike; a fine-tune keeps it, and the wrong space or images are refused."""
+def _view_actions_expected(space: str, source: Path):
+    """The actions a tool-space or goal-relative training view should hold, computed from the source dataset."""
     import numpy as np
     import pyarrow.parquet as pq
 
-    from rx200_learn.envs.tool_action import TOOL_ACTION_NAMES, has_tool_action_step, tool_from_joint_actions
+    from rx200_learn.envs.tool_action import goal_from_joint_actions, pick_phase, tool_from_joint_actions
+    from rx200_learn.training.views import view_goal_start
+
+    tables = [pq.read_table(f) for f in sorted((source / "data").rglob("*.parquet"))]
+    joints = np.concatenate([np.asarray(t.column("action").to_pylist()) for t in tables])
+    if space == "tool":
+        return tool_from_joint_actions(joints)
+    start = view_goal_start(source)
+    goal = np.concatenate([np.asarray(t.column("observation.environment_state").to_pylist()) for t in tables])
+    goal = goal[:, start:start + 4]
+    episodes = np.concatenate([np.asarray(t.column("episode_index").to_pylist()) for t in tables])
+    phase = np.concatenate([pick_phase(joints[episodes == e], goal[episodes == e]) for e in np.unique(episodes)])
+    assert phase.min() == 0.0 and phase.max() == 1.0  # each expert episode has a reach and a carry
+    return goal_from_joint_actions(joints, goal, phase)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("space", ["tool", "goal"])
+def test_tool_and_goal_action_spaces_train_on_converted_actions_and_run_as_a_joint_policy(tmp_path, two_episodes,
+                                                                                          space):
+    """--action_space=tool / goal: the view's actions are the tool poses the recorded joint targets command (goal:
+    relative to the goal's pick and place points, with the pick phase; names, stats); the checkpoint's pipelines
+    turn predictions back into joint targets by IK, so rx200-eval and stock lerobot-eval (no extra flag) run it
+    alike; a fine-tune keeps it, and the wrong space or images are refused."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from rx200_learn.envs.tool_action import GOAL_ACTION_NAMES, TOOL_ACTION_NAMES, checkpoint_action_space
 
     out = tmp_path / "train"
     common = [f"--dataset.root={two_episodes}", "--preset=act_state_cpu", "--inputs=state,environment_state"]
@@ -482,26 +506,25 @@ def test_tool_action_space_trains_on_tool_poses_and_runs_as_a_joint_policy(tmp_p
                        ("--inputs=state,images", "for policies without images"),
                        (f"--policy.path={ROOT / 'models' / 'click_to_grab_act'}", "predicts joint-space actions")):
         with pytest.raises(ConfigError, match=match):
-            build_command([*common, f"--output_dir={out}", "--action_space=tool", bad])
-    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", *common, "--action_space=tool",
+            build_command([*common, f"--output_dir={out}", f"--action_space={space}", bad])
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", *common, f"--action_space={space}",
                     "--steps=2", "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"],
                    check=True, cwd=ROOT, capture_output=True)
     view = Path(f"{out}.lowdim_dataset")
     info = json.loads((view / "meta" / "info.json").read_text())
-    assert info["features"]["action"]["names"] == list(TOOL_ACTION_NAMES)
-    joints = np.concatenate([np.asarray(pq.read_table(f).column("action").to_pylist())
-                             for f in sorted((two_episodes / "data").rglob("*.parquet"))])
-    tool = np.concatenate([np.asarray(pq.read_table(f).column("action").to_pylist())
-                           for f in sorted((view / "data").rglob("*.parquet"))])
-    np.testing.assert_allclose(tool, tool_from_joint_actions(joints), atol=1e-3)  # float32 mm
+    names = list(TOOL_ACTION_NAMES if space == "tool" else GOAL_ACTION_NAMES)
+    assert info["features"]["action"]["names"] == names and info["features"]["action"]["shape"] == [len(names)]
+    converted = np.concatenate([np.asarray(pq.read_table(f).column("action").to_pylist())
+                                for f in sorted((view / "data").rglob("*.parquet"))])
+    np.testing.assert_allclose(converted, _view_actions_expected(space, two_episodes), atol=1e-3)  # float32 mm
     stats = json.loads((view / "meta" / "stats.json").read_text())["action"]
-    np.testing.assert_allclose(stats["mean"], tool.mean(0), rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(stats["mean"], converted.mean(0), rtol=1e-4, atol=1e-4)
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
-    assert has_tool_action_step(ckpt)
+    assert checkpoint_action_space(ckpt) == space
     _, flags = build_command([f"--dataset.root={two_episodes}", f"--policy.path={ckpt}",
                               "--inputs=state,environment_state", f"--output_dir={tmp_path / 'ft'}",
                               "--print_command=true"])
-    with pytest.raises(ConfigError, match="predicts tool-space actions; a fine-tune keeps them"):
+    with pytest.raises(ConfigError, match=f"predicts {space}-space actions; a fine-tune keeps them"):
         build_command([f"--dataset.root={two_episodes}", f"--policy.path={ckpt}", "--action_space=joint",
                        "--inputs=state,environment_state", f"--output_dir={tmp_path / 'ft'}"])
     ours, stock = tmp_path / "ours", tmp_path / "stock"
@@ -517,17 +540,19 @@ def test_tool_action_space_trains_on_tool_poses_and_runs_as_a_joint_policy(tmp_p
     a = json.loads((ours / "eval_info.json").read_text())["per_task"][0]["metrics"]
     b = json.loads((stock / "eval_info.json").read_text())["per_task"][0]["metrics"]
     assert a["sum_rewards"] == pytest.approx(b["sum_rewards"], abs=1e-4)
-    _acts_through_the_ik(ckpt)
+    _acts_through_the_ik(ckpt, space)
 
 
-def _acts_through_the_ik(ckpt: Path) -> None:
-    """The adapter's action is the IK of the policy's raw (unnormalised) tool-space prediction."""
+def _acts_through_the_ik(ckpt: Path, space: str) -> None:
+    """The adapter's action is the IK of the policy's raw (unnormalised) tool-space prediction (goal: decoded about
+    the observation's pick and place points)."""
     import gymnasium as gym
     import numpy as np
 
     from rx200_learn.envs.registration import env_id
-    from rx200_learn.envs.tool_action import ToolToJointAction, joint_from_tool_actions
+    from rx200_learn.envs.tool_action import ToolToJointAction, joint_from_tool_actions, tool_from_goal_actions
     from rx200_learn.policies.lerobot_policy import LeRobotPolicy
+    from rx200_learn.training.views import view_goal_start
 
     pol = LeRobotPolicy(ckpt, n_action_steps=1)
     env = gym.make(env_id("click_to_grab"), level=1, render_pixels=False)
@@ -538,13 +563,17 @@ def _acts_through_the_ik(ckpt: Path) -> None:
         (ik,) = [s for s in pol.post.steps if isinstance(s, ToolToJointAction)]
         solve = ik.action
 
-        def spy(tool):
-            raw.append(tool.numpy().copy())
-            return solve(tool)
+        def spy(prediction):
+            raw.append(prediction.numpy().copy())
+            return solve(prediction)
 
         ik.action = spy
         action = pol.select_action(obs)
-        expected, missing = joint_from_tool_actions(raw[0].astype(float))
+        tool = raw[0].astype(float)
+        if space == "goal":
+            start = view_goal_start(Path(f"{ckpt.parents[2]}.lowdim_dataset"))
+            tool = tool_from_goal_actions(tool, obs["environment_state"][None, start:start + 4].astype(float))
+        expected, missing = joint_from_tool_actions(tool)
         assert not missing.any()
         np.testing.assert_allclose(action, expected[0], atol=1e-4)
     finally:
