@@ -126,8 +126,12 @@ def _goal_episode():
 def test_goal_actions_round_trip_through_the_phase_and_the_goal():
     """Goal-relative actions decode to the tool poses they came from; the phase is 1 until the carry leaves for
     the place point after the close, and a wrong shape is refused."""
-    from rx200_learn.envs.tool_action import (GOAL_ACTION_NAMES, goal_from_joint_actions, pick_phase,
-                                              tool_from_goal_actions)
+    from rx200_learn.envs.tool_action import (
+        GOAL_ACTION_NAMES,
+        goal_from_joint_actions,
+        pick_phase,
+        tool_from_goal_actions,
+    )
 
     actions, goal = _goal_episode()
     phase = pick_phase(actions, goal)
@@ -158,8 +162,14 @@ def test_goal_steps_decode_each_row_with_the_goal_its_observation_held(tmp_path)
     from lerobot.processor import PolicyAction, PolicyProcessorPipeline
     from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
 
-    from rx200_learn.envs.tool_action import (GoalToJointAction, ObserveGoal, checkpoint_action_space,
-                                              goal_from_joint_actions, pick_phase, with_goal_action_steps)
+    from rx200_learn.envs.tool_action import (
+        GoalToJointAction,
+        ObserveGoal,
+        checkpoint_action_space,
+        goal_from_joint_actions,
+        pick_phase,
+        with_goal_action_steps,
+    )
 
     actions, goal = _goal_episode()
     ga = goal_from_joint_actions(actions, goal, pick_phase(actions, goal))
