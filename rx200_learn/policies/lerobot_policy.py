@@ -50,7 +50,8 @@ class LeRobotPolicy:
     """Policy protocol over a pretrained LeRobot policy directory (config.json + model.safetensors +
     processor files). ``device`` as torch names it ("cpu", "cuda"). ``task`` is the language instruction given
     to language-conditioned policies when the observation carries none. ``n_action_steps`` overrides how many
-    actions of each predicted chunk are executed before the next prediction (ACT, Diffusion; None: as trained).
+    actions of each predicted chunk are executed before the next prediction (ACT, Diffusion; None: as its config
+    says; more than 1 turns off the temporal ensembling a config names).
     ``temporal_ensemble_coeff`` (ACT) predicts a chunk every step and executes the exponentially weighted mean of
     the overlapping chunks' actions for this step (weights exp(-coeff * i), i = 0 for the oldest; ACT paper).
     ``max_blocks``: the env's block slots in environment_state (where the goal vector starts, for the tool features;
@@ -79,6 +80,8 @@ class LeRobotPolicy:
             if not hasattr(cfg, "n_action_steps"):
                 raise ConfigError(f"{path}: a {cfg.type} policy has no n_action_steps to override")
             cfg.n_action_steps = int(n_action_steps)
+            if cfg.n_action_steps > 1 and getattr(cfg, "temporal_ensemble_coeff", None) is not None:
+                cfg.temporal_ensemble_coeff = None  # executing chunks was asked for: no ensembling of its config
         if temporal_ensemble_coeff is not None:
             if not hasattr(cfg, "temporal_ensemble_coeff"):
                 raise ConfigError(f"{path}: a {cfg.type} policy has no temporal ensembling (ACT has)")

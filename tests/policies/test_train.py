@@ -502,11 +502,13 @@ def test_tool_and_goal_action_spaces_train_on_converted_actions_and_run_as_a_joi
 
     out = tmp_path / "train"
     common = [f"--dataset.root={two_episodes}", "--preset=act_state_cpu", "--inputs=state,environment_state"]
+    other = "tool" if space == "goal" else "goal"  # the shipped checkpoint's (goal-relative)
     for bad, match in (("--action_space=cartesian", "--action_space must be one of"),
                        ("--inputs=state,images", "for policies without images"),
-                       (f"--policy.path={ROOT / 'models' / 'click_to_grab_act'}", "predicts joint-space actions")):
+                       (f"--policy.path={ROOT / 'models' / 'click_to_grab_act'}", "predicts goal-space actions")):
         with pytest.raises(ConfigError, match=match):
-            build_command([*common, f"--output_dir={out}", f"--action_space={space}", bad])
+            build_command([*common, f"--output_dir={out}", f"--action_space={other if 'path' in bad else space}",
+                           bad])
     subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", *common, f"--action_space={space}",
                     "--steps=2", "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"],
                    check=True, cwd=ROOT, capture_output=True)
