@@ -31,23 +31,29 @@ def test_the_click_to_grab_checkpoint_is_a_lerobot_folder_with_its_card():
     finally:
         env.close()
     assert sum(p.stat().st_size for p in (ROOT / "models").rglob("*") if p.is_file()) < 100e6
+    # it runs as its card says with no flag: ensembling in its config, goal-relative actions decoded by its pipelines
+    assert cfg["temporal_ensemble_coeff"] == 0.01 and cfg["n_action_steps"] == 1
+    from rx200_learn.envs.tool_action import GOAL_ACTION_NAMES, checkpoint_action_space
+
+    assert checkpoint_action_space(C2G) == "goal"
+    assert cfg["output_features"]["action"]["shape"] == [len(GOAL_ACTION_NAMES)]
 
 
 @pytest.mark.slow
 def test_the_click_to_grab_checkpoint_solves_most_episodes_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
-    """rx200-eval with no extra flags but the ensembling its card names, then stock lerobot-eval --env.type=rx200
-    with none at all (the env config's defaults give the inputs it was trained on). Episodes end after 25 s instead
-    of the task's 60 (1 of the 291 successes measured for the results pages took longer): a failure costs less."""
+    """rx200-eval and stock lerobot-eval --env.type=rx200 with no extra flags (the env config's defaults give the
+    inputs it was trained on, its config the ensembling). Episodes end after 25 s instead of the task's 60 (its
+    successes take 6.5 s on average, 7.6 at most on these seeds): a failure costs less."""
     ours = tmp_path / "ours"
     subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
                     "--policy.type=lerobot", f"--policy.path={C2G}",
-                    "--policy.temporal_ensemble_coeff=0.01", "--task=click_to_grab", "--level=1", "--episodes=10",
+                    "--task=click_to_grab", "--level=1", "--episodes=10",
                     "--seed=130000", "--workers=2", "--max_episode_seconds=25", f"--output_dir={ours}"], check=True,
                    cwd=ROOT,
                    capture_output=True)
     info = json.loads((ours / "eval_info.json").read_text())
     successes = sum(info["per_task"][0]["metrics"]["successes"])
-    assert successes >= 5, info["per_task"][0]["metrics"]  # 6/10 on these seeds; 56 % on fresh ones (MODEL_CARD.md)
+    assert successes >= 8, info["per_task"][0]["metrics"]  # 10/10 on these seeds; 50/50 on fresh ones (MODEL_CARD.md)
     stock = tmp_path / "stock"
     subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={C2G}", "--env.type=rx200",
                     "--env.task=click_to_grab", "--eval.n_episodes=2", "--eval.batch_size=1", "--seed=130000",
