@@ -245,7 +245,7 @@ def _with_goal_action(table, goal_start: int):
         rows = np.flatnonzero(episodes == e)
         phase[rows] = pick_phase(actions[rows], goal[rows])
     out = goal_from_joint_actions(actions, goal, phase).astype(np.float32)
-    column = pa.array(list(out), type=pa.list_(pa.float32(), out.shape[1]))
+    column = pa.array(list(out), type=table.schema.field(ACTION).type)  # LeRobot's list of float32: any length
     return table.set_column(table.column_names.index(ACTION), ACTION, column), out
 
 

@@ -193,11 +193,15 @@ def test_tool_action_view_converts_actions_and_their_episode_stats(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from rx200_learn.envs.tool_action import tool_from_joint_actions
-    from rx200_learn.training.views import is_tool_action_view
+    from rx200_learn.training.views import view_action_space
 
     plain = lowdim_view(SAMPLE, tmp_path / "plain")
     view = lowdim_view(SAMPLE, tmp_path / "tool", tool_action=True)
-    assert is_tool_action_view(view) and not is_tool_action_view(plain)
+    assert view_action_space(view) == "tool" and view_action_space(plain) == "joint"
+    with pytest.raises(ConfigError, match="two action spaces"):
+        lowdim_view(SAMPLE, tmp_path / "both", tool_action=True, goal_action=True)
+    with pytest.raises(ConfigError, match="goal points of observation.environment_state"):
+        lowdim_view(SAMPLE, tmp_path / "goal", goal_action=True)  # this sample has no object state
     a, b = LeRobotDataset("local/p", root=plain), LeRobotDataset("local/t", root=view)
     for i in (0, len(a) // 2, len(a) - 1):
         want = tool_from_joint_actions(np.asarray(a[i]["action"], np.float64)[None])[0]

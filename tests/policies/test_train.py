@@ -502,13 +502,12 @@ def test_tool_and_goal_action_spaces_train_on_converted_actions_and_run_as_a_joi
 
     out = tmp_path / "train"
     common = [f"--dataset.root={two_episodes}", "--preset=act_state_cpu", "--inputs=state,environment_state"]
-    other = "tool" if space == "goal" else "goal"  # the shipped checkpoint's (goal-relative)
     for bad, match in (("--action_space=cartesian", "--action_space must be one of"),
                        ("--inputs=state,images", "for policies without images"),
                        (f"--policy.path={ROOT / 'models' / 'click_to_grab_act'}", "predicts goal-space actions")):
+        asked = "tool" if "policy.path" in bad else space  # the shipped checkpoint predicts goal-relative actions
         with pytest.raises(ConfigError, match=match):
-            build_command([*common, f"--output_dir={out}", f"--action_space={other if 'path' in bad else space}",
-                           bad])
+            build_command([*common, f"--output_dir={out}", f"--action_space={asked}", bad])
     subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_train", *common, f"--action_space={space}",
                     "--steps=2", "--batch_size=2", "--save_freq=2", "--log_freq=1", f"--output_dir={out}"],
                    check=True, cwd=ROOT, capture_output=True)
@@ -521,6 +520,9 @@ def test_tool_and_goal_action_spaces_train_on_converted_actions_and_run_as_a_joi
     np.testing.assert_allclose(converted, _view_actions_expected(space, two_episodes), atol=1e-3)  # float32 mm
     stats = json.loads((view / "meta" / "stats.json").read_text())["action"]
     np.testing.assert_allclose(stats["mean"], converted.mean(0), rtol=1e-4, atol=1e-4)
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    np.testing.assert_allclose(LeRobotDataset("local/v", root=view)[3]["action"].numpy(), converted[3], rtol=1e-6)
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     assert checkpoint_action_space(ckpt) == space
     _, flags = build_command([f"--dataset.root={two_episodes}", f"--policy.path={ckpt}",
