@@ -267,21 +267,21 @@ def checkpoint_action_space(pretrained_path: str | Path) -> str:
     return "goal" if GOAL_STEP_NAME in names else "tool" if STEP_NAME in names else "joint"
 
 
-def has_tool_action_step(pretrained_path: str | Path) -> bool:
-    """Whether a pretrained_model folder's saved postprocessor turns tool-space actions into joint targets."""
-    return checkpoint_action_space(pretrained_path) == "tool"
-
 
 def with_tool_action_step(postprocessor):
     """``postprocessor`` (a LeRobot pipeline) with a ToolToJointAction right after its unnormaliser (the
     pipeline itself, unchanged, when it has one already)."""
+    if not any(isinstance(s, ToolToJointAction) for s in postprocessor.steps):
+        _insert_after_unnormaliser(postprocessor, ToolToJointAction())
+    return postprocessor
+
+
+def _insert_after_unnormaliser(postprocessor, step) -> None:
+    """Put ``step`` right after the pipeline's unnormaliser (first when it has none)."""
     steps = list(postprocessor.steps)
-    if any(isinstance(s, ToolToJointAction) for s in steps):
-        return postprocessor
     names = [getattr(type(s), "_registry_name", "") for s in steps]
     at = names.index("unnormalizer_processor") + 1 if "unnormalizer_processor" in names else 0
-    postprocessor.steps = [*steps[:at], ToolToJointAction(), *steps[at:]]
-    return postprocessor
+    postprocessor.steps = [*steps[:at], step, *steps[at:]]
 
 
 def with_goal_action_steps(preprocessor, postprocessor, goal_start: int):
@@ -295,9 +295,6 @@ def with_goal_action_steps(preprocessor, postprocessor, goal_start: int):
     token = have[0].token if have else uuid.uuid4().hex
     if not have:
         preprocessor.steps = [ObserveGoal(token=token, goal_start=int(goal_start)), *pre]
-    post = list(postprocessor.steps)
-    if not any(isinstance(s, GoalToJointAction) for s in post):
-        names = [getattr(type(s), "_registry_name", "") for s in post]
-        at = names.index("unnormalizer_processor") + 1 if "unnormalizer_processor" in names else 0
-        postprocessor.steps = [*post[:at], GoalToJointAction(token=token), *post[at:]]
+    if not any(isinstance(s, GoalToJointAction) for s in postprocessor.steps):
+        _insert_after_unnormaliser(postprocessor, GoalToJointAction(token=token))
     return preprocessor, postprocessor

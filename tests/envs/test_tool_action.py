@@ -93,9 +93,9 @@ def test_pipeline_with_the_step_saves_and_loads_by_its_registered_name(tmp_path)
     pipe = with_tool_action_step(pipe)
     assert with_tool_action_step(pipe) is pipe and len(pipe.steps) == 1  # not added twice
     pipe.save_pretrained(tmp_path)
-    from rx200_learn.envs.tool_action import has_tool_action_step
+    from rx200_learn.envs.tool_action import checkpoint_action_space
 
-    assert has_tool_action_step(tmp_path)
+    assert checkpoint_action_space(tmp_path) == "tool"
     loaded = PolicyProcessorPipeline.from_pretrained(tmp_path, config_filename="policy_postprocessor.json",
                                                      to_transition=policy_action_to_transition,
                                                      to_output=transition_to_policy_action)
