@@ -195,7 +195,7 @@ class Swap:
 def strategy_for(task, episode):
     """The strategy of a task instance (rx200_learn.tasks) for one episode."""
     name = task.name
-    if name == "click_to_grab":
+    if name in ("click_to_grab", "click_to_stack"):
         return ClickToGrab(episode.goal)
     if name == "pick_and_sort":
         from rx200_learn.tasks.pick_and_sort import ZONES

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 from lerobot.processor.pipeline import ObservationProcessorStep, PolicyActionProcessorStep, ProcessorStepRegistry
 
+from rx200_learn.envs import goal_cubes  # noqa: F401  (registers GoalCubesFirst, a goal checkpoint's first step)
 from rx200_learn.kinematics import forward
 from rx200_learn.kinematics.fk import tool_pitch, tool_roll
 from rx200_learn.kinematics.ik import inverse_batch
@@ -284,8 +285,9 @@ def _insert_after_unnormaliser(postprocessor, step) -> None:
     postprocessor.steps = [*steps[:at], step, *steps[at:]]
 
 
-def with_goal_action_steps(preprocessor, postprocessor, goal_start: int):
-    """The two pipelines with an ``ObserveGoal`` first in ``preprocessor`` (before any normaliser) and a
+def with_goal_action_steps(preprocessor, postprocessor, goal_start: int, cubes=None):
+    """The two pipelines with an ``ObserveGoal`` first in ``preprocessor`` (before any normaliser), preceded by a
+    ``GoalCubesFirst`` of layout ``cubes`` (a ``goal_cubes.GoalCubesLayout``; None: none), and a
     ``GoalToJointAction`` right after ``postprocessor``'s unnormaliser, sharing a new token (each pipeline
     unchanged when it has its step already)."""
     import uuid
@@ -294,7 +296,10 @@ def with_goal_action_steps(preprocessor, postprocessor, goal_start: int):
     have = [s for s in pre if isinstance(s, ObserveGoal)]
     token = have[0].token if have else uuid.uuid4().hex
     if not have:
-        preprocessor.steps = [ObserveGoal(token=token, goal_start=int(goal_start)), *pre]
+        pre = [ObserveGoal(token=token, goal_start=int(goal_start)), *pre]
+    if cubes is not None and not any(isinstance(s, goal_cubes.GoalCubesFirst) for s in pre):
+        pre = [goal_cubes.GoalCubesFirst(cubes.max_blocks, cubes.goal_size, cubes.perceived, cubes.tool), *pre]
+    preprocessor.steps = pre
     if not any(isinstance(s, GoalToJointAction) for s in postprocessor.steps):
         _insert_after_unnormaliser(postprocessor, GoalToJointAction(token=token))
     return preprocessor, postprocessor

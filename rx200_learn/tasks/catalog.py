@@ -9,6 +9,7 @@ BUILTIN_TASKS: dict[str, str] = {
     "line_them_up": "rx200_learn.tasks.line_them_up:LineThemUp",
     "stack_them_high": "rx200_learn.tasks.stack_them_high:StackThemHigh",
     "to_the_sky": "rx200_learn.tasks.to_the_sky:ToTheSky",
+    "click_to_stack": "rx200_learn.tasks.click_to_stack:ClickToStack",  # click_to_grab onto a stack (skill data)
 }
 
 

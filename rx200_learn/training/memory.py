@@ -224,16 +224,17 @@ def _add_tool_action_step(lerobot_train) -> None:
     lerobot_train.make_pre_post_processors = make_with_ik
 
 
-def _add_goal_action_steps(lerobot_train, goal_start: int) -> None:
-    """Make lerobot-train's pipelines (saved with every checkpoint) keep the goal points of each observation and
-    decode goal-relative actions with them into joint targets."""
+def _add_goal_action_steps(lerobot_train, goal_start: int, cubes) -> None:
+    """Make lerobot-train's pipelines (saved with every checkpoint) put the goal's cubes first in each observation
+    (``cubes``: the view's ``GoalCubesLayout``), keep its goal points and decode goal-relative actions with them
+    into joint targets."""
     from rx200_learn.envs.tool_action import with_goal_action_steps
 
     make = lerobot_train.make_pre_post_processors
 
     def make_with_goal(*args, **kwargs):
         pre, post = make(*args, **kwargs)
-        return with_goal_action_steps(pre, post, goal_start)
+        return with_goal_action_steps(pre, post, goal_start, cubes)
 
     lerobot_train.make_pre_post_processors = make_with_goal
 
@@ -242,11 +243,11 @@ def main(argv: list[str] | None = None) -> None:
     """``lerobot-train`` with the in-memory frame table (for datasets without videos); on a training view of
     tool-space actions (``views.lowdim_view(tool_action=True)``) its checkpoints' postprocessor also carries the IK
     step (``rx200_learn.envs.tool_action``), on one of goal-relative actions (``goal_action=True``) the pipelines
-    carry the goal's two steps."""
+    carry the goal's steps."""
     install()
     from lerobot.scripts import lerobot_train
 
-    from rx200_learn.training.views import view_action_space, view_goal_start
+    from rx200_learn.training.views import view_action_space, view_goal_cubes_layout, view_goal_start
 
     args = sys.argv[1:] if argv is None else argv
     root = _dataset_root(args)
@@ -254,7 +255,7 @@ def main(argv: list[str] | None = None) -> None:
     if space == "tool":
         _add_tool_action_step(lerobot_train)
     elif space == "goal":
-        _add_goal_action_steps(lerobot_train, view_goal_start(root))
+        _add_goal_action_steps(lerobot_train, view_goal_start(root), view_goal_cubes_layout(root))
     sys.argv = [sys.argv[0], *args]
     lerobot_train.main()
 

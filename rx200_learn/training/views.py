@@ -70,19 +70,24 @@ def _fingerprint(src: Path, tool_state: bool, near_field: bool = False, truth: b
         note["move_end"] = True
     if goal_action:
         note["goal_action"] = True
+        note["goal_cubes_first"] = True
     return note
 
 
-def view_action_space(root: str | Path) -> str:
-    """``tool`` or ``goal`` for a training view whose ``action`` holds tool-space or goal-relative actions
-    (``tool_action`` / ``goal_action``), else ``joint``."""
+def _view_note(root: str | Path) -> dict:
+    """What a training view was written with (its VIEW_NOTE; {} for a folder that is not a view)."""
     note = Path(root) / VIEW_NOTE
     try:
         kept = json.loads(note.read_text()) if note.is_file() else {}
     except (OSError, ValueError):
         kept = {}
-    if not isinstance(kept, dict):
-        return "joint"
+    return kept if isinstance(kept, dict) else {}
+
+
+def view_action_space(root: str | Path) -> str:
+    """``tool`` or ``goal`` for a training view whose ``action`` holds tool-space or goal-relative actions
+    (``tool_action`` / ``goal_action``), else ``joint``."""
+    kept = _view_note(root)
     return "goal" if kept.get("goal_action") else "tool" if kept.get("tool_action") else "joint"
 
 
@@ -90,6 +95,17 @@ def view_goal_start(root: str | Path) -> int:
     """Where the goal vector starts in a training view's environment_state (after its block slots)."""
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
     return BLOCK_STRIDE * dataset_max_blocks(info)
+
+
+def view_goal_cubes_layout(root: str | Path):
+    """The ``GoalCubesLayout`` of a goal-relative training view whose environment_state has the goal's cubes first
+    (``rx200_learn.envs.goal_cubes``), else None."""
+    from rx200_learn.envs.goal_cubes import GoalCubesLayout
+
+    if not _view_note(root).get("goal_cubes_first"):
+        return None
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    return GoalCubesLayout.from_names(info["features"][ENV_STATE_KEY].get("names"))
 
 
 def dataset_max_blocks(info: dict) -> int:
@@ -187,6 +203,20 @@ def _swap_truth_columns(table, prefix: str = ""):
                                  if c.startswith(prefix + TRUTH_KEY) else c for c in table.column_names])
 
 
+def _env_names_after(info: dict, tool_state: bool, near_field: bool, grasp_state: bool) -> list[str]:
+    """environment_state's feature names in the view: the tool features (re)computed and the grasp poses appended
+    as asked."""
+    names = [str(n) for n in info["features"].get(ENV_STATE_KEY, {}).get("names") or []]
+    blocks, goal = dataset_max_blocks(info), dataset_goal_size(info)
+    if tool_state:
+        names = names[:len(names) - recorded_tool_columns(info)] + tool_state_names(blocks, goal, near_field)
+    if grasp_state:
+        from rx200_learn.envs.grasp_state import grasp_state_names
+
+        names += grasp_state_names(blocks, goal)
+    return names
+
+
 def _with_tool_state(table, max_blocks: int, goal_size: int, recorded: int, near_field: bool):
     """The data table with the tool features (and their near-field group) at the end of each frame's
     environment_state, in place of the ``recorded`` tool values it ends with (the perceived layout's: recomputed by
@@ -229,16 +259,22 @@ def _with_tool_action(table):
     return table.set_column(table.column_names.index(ACTION), ACTION, column), tool
 
 
-def _with_goal_action(table, goal_start: int):
+def _with_goal_action(table, goal_start: int, cubes):
     """The data table with each frame's action as the goal-relative tool action (rx200_learn.envs.tool_action),
-    read against the goal points of the frame's environment_state, the pick phase labelled episode by episode."""
+    read against the goal points of the frame's environment_state, the pick phase labelled episode by episode, and
+    its environment_state with the goal's cubes first (``cubes``: the GoalCubesLayout, rx200_learn.envs.goal_cubes).
+    Returns (table, actions, environment_state)."""
     import numpy as np
     import pyarrow as pa
 
+    from rx200_learn.envs.goal_cubes import goal_cubes_first
     from rx200_learn.envs.tool_action import goal_from_joint_actions, pick_phase
 
     actions = np.asarray(table.column(ACTION).to_pylist(), np.float64)
-    goal = np.asarray(table.column(ENV_STATE_KEY).to_pylist(), np.float64)[:, goal_start:goal_start + 4]
+    env = goal_cubes_first(np.asarray(table.column(ENV_STATE_KEY).to_pylist(), np.float32), cubes)
+    env_column = pa.array(list(env), type=table.schema.field(ENV_STATE_KEY).type)
+    table = table.set_column(table.column_names.index(ENV_STATE_KEY), ENV_STATE_KEY, env_column)
+    goal = env[:, goal_start:goal_start + 4].astype(np.float64)
     episodes = np.asarray(table.column("episode_index").to_pylist())
     phase = np.ones(len(actions))
     for e in np.unique(episodes):
@@ -246,7 +282,7 @@ def _with_goal_action(table, goal_start: int):
         phase[rows] = pick_phase(actions[rows], goal[rows])
     out = goal_from_joint_actions(actions, goal, phase).astype(np.float32)
     column = pa.array(list(out), type=table.schema.field(ACTION).type)  # LeRobot's list of float32: any length
-    return table.set_column(table.column_names.index(ACTION), ACTION, column), out
+    return table.set_column(table.column_names.index(ACTION), ACTION, column), out, env
 
 
 def _with_move_end_actions(table):
@@ -316,6 +352,9 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
         _check_tool_action_source(src, info)
     if goal_action:
         goal_start = _check_goal_action_source(src, info)
+        from rx200_learn.envs.goal_cubes import GoalCubesLayout
+
+        cubes = GoalCubesLayout.from_names(_env_names_after(info, tool_state, near_field, grasp_state))
     max_blocks = _check_tool_source(src, info) if tool_state else 0
     recorded_tool = recorded_tool_columns(info) if tool_state else 0
     if grasp_state:
@@ -324,7 +363,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     tmp = dst.with_name(dst.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     files = sorted(p for p in src.rglob("*") if p.is_file())
-    rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state or grasp_state),
+    rewritten = {key: {} for key, on in ((ENV_STATE_KEY, tool_state or grasp_state or goal_action),
                                          (ACTION, tool_action or move_end or goal_action)) if on}
     rewrite_data = tool_state or truth or tool_action or grasp_state or move_end or goal_action  # frames change
 
@@ -349,7 +388,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
         if tool_action:
             table, new[ACTION] = _with_tool_action(table)
         if goal_action:
-            table, new[ACTION] = _with_goal_action(table, goal_start)
+            table, new[ACTION], new[ENV_STATE_KEY] = _with_goal_action(table, goal_start, cubes)
         episodes = np.asarray(table.column("episode_index").to_pylist())
         for key, values in new.items():
             rewritten[key].update({int(e): values[episodes == e] for e in np.unique(episodes)})
