@@ -27,27 +27,31 @@ def _perceived(slots, goal, status, joints):
     return np.concatenate([base, np.asarray(status, np.float32).ravel(), tool]).astype(np.float32)
 
 
-def test_the_view_keeps_only_the_chosen_cube_and_the_moves_goal():
+def test_the_view_keeps_the_moves_cube_and_its_support_and_the_moves_goal():
     rng = np.random.default_rng(0)
     slots = np.zeros((B, 5), np.float32)
     status = np.zeros((B, 3), np.float32)
     for i in (0, 3, 7):
         slots[i] = (*rng.uniform(-200, 200, 2), 19.0, rng.uniform(-0.7, 0.7), 1.0)
         status[i] = (1.0, 0.0, float(i != 3))
+    slots[7, :2] = (121.0, -79.0)  # a two-high stack at the place point: 5 on 7
+    slots[5] = (120.0, -80.0, 57.0, 0.1, 1.0)
+    status[5] = (1.0, 0.0, 1.0)
     joints = np.array([0.3, -0.2, 0.4, 0.9, 0.1, 1.0], np.float32)
     goal = rng.uniform(-250, 250, 8)  # a task goal vector of another length than click_to_grab's
     obs = {"agent_pos": joints, "environment_state": _perceived(slots, goal, status, joints)}
-    view = skill_observation(obs, 3, (slots[3, 0], slots[3, 1]), (120.0, -80.0), B, len(goal))
+    view = skill_observation(obs, (slots[3, 0], slots[3, 1]), (120.0, -80.0), B, len(goal))
     v_slots, v_goal, v_status = perceived_parts(view["environment_state"], B, SKILL_GOAL_SIZE)
     np.testing.assert_array_equal(v_slots[0], slots[3])
-    assert not v_slots[1:].any() and not v_status[1:].any()
-    np.testing.assert_array_equal(v_status[0], status[3])
+    np.testing.assert_array_equal(v_slots[1], slots[5])  # the stack's top, not the cube under it
+    assert not v_slots[2:].any() and not v_status[2:].any()
+    np.testing.assert_array_equal(v_status[:2], status[[3, 5]])
     np.testing.assert_allclose(v_goal, [slots[3, 0], slots[3, 1], 120.0, -80.0])
     want = _perceived(v_slots, v_goal, v_status, joints)
-    np.testing.assert_array_equal(view["environment_state"], want)
+    np.testing.assert_allclose(view["environment_state"], want, atol=1e-4)
     assert view["environment_state"].size == 187  # the shipped click_to_grab ACT's input
     with pytest.raises(ConfigError, match="perceived object state"):
-        skill_observation({"agent_pos": joints, "environment_state": np.zeros(40, np.float32)}, 0, (0, 0), (0, 0),
+        skill_observation({"agent_pos": joints, "environment_state": np.zeros(40, np.float32)}, (0, 0), (0, 0),
                           B, 4)
 
 
@@ -63,7 +67,7 @@ def test_on_click_to_grab_the_view_is_the_envs_own_observation():
         for _ in range(40):
             obs, *_ = env.step(expert.select_action(obs))
         goal = perceived_parts(obs["environment_state"], u.max_blocks, u.goal_size)[1]
-        view = skill_observation(obs, 0, goal[:2], goal[2:], u.max_blocks, u.goal_size)
+        view = skill_observation(obs, goal[:2], goal[2:], u.max_blocks, u.goal_size)
         np.testing.assert_array_equal(view["environment_state"], obs["environment_state"])
     finally:
         env.close()

@@ -80,6 +80,25 @@ def test_click_to_grab(settle, level):
         fails(task.evaluate(ep, with_block(state, j, position=p + [12, 0, 0])), f"block {j}", "moved more than")
 
 
+# ------------------------------------------------------------------------------------------ click_to_stack
+@pytest.mark.parametrize("level", [1, 2, 4])
+def test_click_to_stack(settle, level):
+    task, ep = episode("click_to_stack", level, seed=3)
+    i, s, (x, y) = ep.goal["pick_index"], ep.goal["support_index"], ep.goal["place_xy"]
+    on_top = ep.layout.blocks[s].top(task.catalog)
+    state = settle(moved(ep.layout, i, x, y, on_top))
+    ok(task.evaluate(ep, state))
+    fails(task.evaluate(ep, with_block(state, i, tilt=math.radians(15))), "tilted 15 deg")
+    r = fails(task.evaluate(ep, settle(moved(ep.layout, i, x + 18, y, on_top))), "18 mm from the place point")
+    assert 0.5 < r.score < 1.0
+    p = state.blocks[i].position
+    fails(task.evaluate(ep, with_block(state, i, position=p + [0, 0, 20])), f"not resting on", "+20 mm")
+    fails(task.evaluate(ep, with_block(state, s, position=state.blocks[s].position + [12, 0, 0])),
+          f"block {s}", "moved more than")
+    support = ep.layout.blocks[s].spec
+    assert task.instruction(ep).endswith(f"on the {support.size} {support.colour} block")
+
+
 # ------------------------------------------------------------------------------------------- pick_and_sort
 def sorted_layout(ep):
     """Cubes on grids inside their zones, distractors where they started."""
