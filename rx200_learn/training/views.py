@@ -281,7 +281,10 @@ def _with_goal_action(table, goal_start: int, cubes):
         rows = np.flatnonzero(episodes == e)
         phase[rows] = pick_phase(actions[rows], goal[rows])
     out = goal_from_joint_actions(actions, goal, phase).astype(np.float32)
-    column = pa.array(list(out), type=table.schema.field(ACTION).type)  # LeRobot's list of float32: any length
+    kind = table.schema.field(ACTION).type  # a list of float32; a fixed-size one (one writer's file) of 6 values
+    if pa.types.is_fixed_size_list(kind) and kind.list_size != out.shape[1]:
+        kind = pa.list_(kind.value_type)
+    column = pa.array(list(out), type=kind)
     return table.set_column(table.column_names.index(ACTION), ACTION, column), out, env
 
 

@@ -219,3 +219,35 @@ def test_tool_action_view_converts_actions_and_their_episode_stats(tmp_path):
     (other / "meta" / "info.json").write_text(json.dumps(info))
     with pytest.raises(ConfigError, match="computed from joint-target actions"):
         lowdim_view(other, tmp_path / "bad", tool_action=True)
+
+
+def test_goal_view_puts_the_goals_cubes_first(tmp_path):
+    """goal_action=True on a click_to_stack recording: environment_state with the pick cube in slot 0 and the top of
+    the stack under the place point in slot 1, no other cube (rx200_learn.envs.goal_cubes), its stats recomputed;
+    the view's layout for the checkpoint's GoalCubesFirst step."""
+    import pyarrow.parquet as pq
+
+    from rx200_learn.data.record import DatasetConfig, RecordConfig, record
+    from rx200_learn.envs.goal_cubes import GoalCubesLayout, goal_cubes_first
+    from rx200_learn.training.views import view_action_space, view_goal_cubes_layout
+
+    src = tmp_path / "stack"
+    record(RecordConfig(task="click_to_stack", level=1, episodes=1, seed=1, obs_width=64, obs_height=36,
+                        progress=False, dataset=DatasetConfig(repo_id="local/s", root=str(src))))
+    view = lowdim_view(src, tmp_path / "goal", goal_action=True)
+    layout = view_goal_cubes_layout(view)
+    assert view_action_space(view) == "goal" and layout == GoalCubesLayout(16, 4)
+    assert view_goal_cubes_layout(lowdim_view(src, tmp_path / "plain")) is None
+
+    def env_state(root):
+        return np.concatenate([np.asarray(pq.read_table(f).column("observation.environment_state").to_pylist())
+                               for f in sorted((root / "data").rglob("*.parquet"))]).astype(np.float32)
+
+    before, after = env_state(src), env_state(view)
+    np.testing.assert_array_equal(after, goal_cubes_first(before, layout))
+    present = after[:, 4:80:5]  # the slots' present flags
+    assert present[:, :2].all() and not present[:, 2:].any()  # the cube and its support in every frame
+    assert (before[:, 4:80:5].sum(1) > 2).all()  # the source holds the stack's lower cubes as well
+    assert (after[:, 7] > after[0, 2] + 30).all()  # slot 1: the stack's top, above the pick cube's centre at start
+    stats = json.loads((view / "meta" / "stats.json").read_text())["observation.environment_state"]
+    np.testing.assert_allclose(stats["mean"], after.mean(0), rtol=1e-4, atol=1e-3)
