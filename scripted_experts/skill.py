@@ -4,8 +4,9 @@ The expert looks and its task strategy chooses the next move (which cube, where 
 instead of its own pick and place, a goal-conditioned policy trained on click_to_grab ("take the cube at A, put it
 at B", e.g. ``models/click_to_grab_act``) moves the arm until it has let the cube go; the expert then goes back to
 its survey pose, looks again and re-plans. The skill sees a click_to_grab observation made from the env's perceived
-object state (``skill_observation``): the chosen cube in slot 0 and no other cube, the goal [A, B], then the tool
-features of that view. A real arm computes the same from its camera and joints.
+object state (``skill_observation``): the goal [A, B], the tool features, and the goal's cubes first (the cube at A
+in slot 0, the top of the stack at B, if any, in slot 1, no other cube). A real arm computes the same from its camera
+and joints.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from rx200_learn.envs.goal_cubes import GoalCubesLayout, goal_cubes_first
 from rx200_learn.envs.tool_state import BLOCK_STRIDE, tool_state
 from rx200_learn.errors import ConfigError
 from rx200_learn.vision.object_state import STATUS_FIELDS
@@ -40,17 +42,17 @@ def perceived_parts(state, max_blocks: int, goal_size: int) -> tuple[np.ndarray,
             s[b + goal_size:b + goal_size + status].reshape(max_blocks, len(STATUS_FIELDS)))
 
 
-def skill_observation(obs: dict, slot: int, pick_xy, place_xy, max_blocks: int, goal_size: int) -> dict:
+def skill_observation(obs: dict, pick_xy, place_xy, max_blocks: int, goal_size: int) -> dict:
     """The click_to_grab observation of one move: ``agent_pos`` as measured; environment_state = the perceived
-    layout with only ``slot``'s cube (in slot 0), the goal [pick x, y, place x, y] (mm) and the tool features."""
+    layout with the goal [pick x, y, place x, y] (mm) and the tool features, the goal's cubes first
+    (``rx200_learn.envs.goal_cubes``: the cube at the pick point in slot 0, the top of what stands at the place point
+    in slot 1, no other cube)."""
     slots, _goal, status = perceived_parts(obs["environment_state"], max_blocks, goal_size)
-    view_slots = np.zeros_like(slots)
-    view_status = np.zeros_like(status)
-    view_slots[0], view_status[0] = slots[slot], status[slot]
     goal = np.array([*pick_xy[:2], *place_xy[:2]], np.float32)
-    base = np.concatenate([view_slots.ravel(), goal])
+    base = np.concatenate([slots.ravel(), goal])
     tool = tool_state(obs["agent_pos"], base, max_blocks)
-    state = np.concatenate([base, view_status.ravel(), tool]).astype(np.float32)
+    state = np.concatenate([base, status.ravel(), tool]).astype(np.float32)
+    state = goal_cubes_first(state, GoalCubesLayout(max_blocks, SKILL_GOAL_SIZE))
     return {"agent_pos": np.asarray(obs["agent_pos"], np.float32), "environment_state": state}
 
 
@@ -85,7 +87,7 @@ class SkillExpert(ScriptedExpert):
         self.skill.reset()
         held_once, since_release = False, 0
         for _ in range(int(round(MOVE_SECONDS * hz))):
-            view = skill_observation(self._obs, slot, (x, y), move.place_xy, self.max_blocks, self.goal_size)
+            view = skill_observation(self._obs, (x, y), move.place_xy, self.max_blocks, self.goal_size)
             action = np.asarray(self.skill.select_action(view), np.float64).reshape(-1)
             self._cmd, self._grip = action[:5].copy(), float(action[5])
             yield self._action()
