@@ -111,7 +111,7 @@ def goal_cubes_first(state: np.ndarray, layout: GoalCubesLayout) -> np.ndarray:
         out[:, tool_at:tool_at + len(TOOL_FIELDS)] = flat[:, tool_at:tool_at + len(TOOL_FIELDS)]
         goal_offsets = tool_at + len(TOOL_FIELDS) + len(OFFSET_FIELDS) * b
         out[:, goal_offsets:goal_offsets + g] = flat[:, goal_offsets:goal_offsets + g]
-    for row, (x, y) in enumerate(zip(flat, out, strict=True)):
+    for x, y in zip(flat, out, strict=True):  # each frame: its source row and its view row
         slots = x[:n_slots].reshape(b, BLOCK_STRIDE)
         status = x[status_at:status_at + n_status].reshape(b, len(STATUS_FIELDS)) if layout.perceived else None
         picked = goal_cube_slots(slots, x[n_slots:n_slots + 4], None if status is None else status[:, _HELD])

@@ -16,7 +16,8 @@ tool features, if asked for, are then computed from the truth).
 targets) into the tool pose it commands (``rx200_learn.envs.tool_action``), its names and stats with it.
 ``lowdim_view(src, dst, goal_action=True)`` (``--action_space=goal``) turns it into the goal-relative tool action
 (the tool point's xy less the pick and the place point of the frame's goal, and the pick phase:
-``rx200_learn.envs.tool_action``), episode by episode.
+``rx200_learn.envs.tool_action``), episode by episode, and puts the goal's cubes first in environment_state
+(``rx200_learn.envs.goal_cubes``: the cube at the pick point and the top of the stack at the place point, no other).
 ``lowdim_view(src, dst, move_end=True)`` (rx200-train ``--action_labels=move_end``) labels each frame with the joint
 targets at the end of its move (``rx200_learn.training.labels``), before any tool-space conversion.
 Every view's ``observation.environment_state`` std in meta/stats.json is floored at ENV_STD_FLOOR, so that a policy
@@ -416,16 +417,9 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
         else:
             _link_or_copy(path, tmp / rel)
     info["features"] = {k: f for k, f in info["features"].items() if k not in videos}
-    if tool_state:
+    if tool_state or grasp_state:
         feature = info["features"][ENV_STATE_KEY]
-        kept = list(feature["names"])[:len(feature["names"]) - recorded_tool]
-        feature["names"] = kept + tool_state_names(max_blocks, dataset_goal_size(info), near_field)
-        feature["shape"] = [len(feature["names"])]
-    if grasp_state:
-        from rx200_learn.envs.grasp_state import grasp_state_names
-
-        feature = info["features"][ENV_STATE_KEY]
-        feature["names"] = list(feature["names"]) + grasp_state_names(grasp_blocks, goal_size)
+        feature["names"] = _env_names_after(info, tool_state, near_field, grasp_state)
         feature["shape"] = [len(feature["names"])]
     if tool_action:
         from rx200_learn.envs.tool_action import TOOL_ACTION_NAMES

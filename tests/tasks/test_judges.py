@@ -92,7 +92,7 @@ def test_click_to_stack(settle, level):
     r = fails(task.evaluate(ep, settle(moved(ep.layout, i, x + 18, y, on_top))), "18 mm from the place point")
     assert 0.5 < r.score < 1.0
     p = state.blocks[i].position
-    fails(task.evaluate(ep, with_block(state, i, position=p + [0, 0, 20])), f"not resting on", "+20 mm")
+    fails(task.evaluate(ep, with_block(state, i, position=p + [0, 0, 20])), "not resting on", "+20 mm")
     fails(task.evaluate(ep, with_block(state, s, position=state.blocks[s].position + [12, 0, 0])),
           f"block {s}", "moved more than")
     support = ep.layout.blocks[s].spec
