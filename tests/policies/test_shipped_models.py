@@ -41,19 +41,20 @@ def test_the_click_to_grab_checkpoint_is_a_lerobot_folder_with_its_card():
 
 @pytest.mark.slow
 def test_the_click_to_grab_checkpoint_solves_most_episodes_in_rx200_eval_and_stock_lerobot_eval(tmp_path):
-    """rx200-eval and stock lerobot-eval --env.type=rx200 with no extra flags (the env config's defaults give the
-    inputs it was trained on, its config the ensembling). Episodes end after 25 s instead of the task's 60 (its
-    successes take 6.5 s on average, 7.6 at most on these seeds): a failure costs less."""
+    """rx200-eval (click_to_grab and click_to_stack) and stock lerobot-eval --env.type=rx200 with no extra flags (the
+    env config's defaults give the inputs it was trained on, its config the ensembling). Episodes end after 25 s
+    instead of the task's 60 (its successes take 6-9 s): a failure costs less."""
     ours = tmp_path / "ours"
     subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval",
                     "--policy.type=lerobot", f"--policy.path={C2G}",
-                    "--task=click_to_grab", "--level=1", "--episodes=10",
+                    "--task=click_to_grab,click_to_stack", "--level=1", "--episodes=10",
                     "--seed=130000", "--workers=2", "--max_episode_seconds=25", f"--output_dir={ours}"], check=True,
                    cwd=ROOT,
                    capture_output=True)
     info = json.loads((ours / "eval_info.json").read_text())
-    successes = sum(info["per_task"][0]["metrics"]["successes"])
-    assert successes >= 8, info["per_task"][0]["metrics"]  # 10/10 on these seeds; 50/50 on fresh ones (MODEL_CARD.md)
+    assert [c["task_group"] for c in info["per_task"]] == ["click_to_grab/level1", "click_to_stack/level1"]
+    for cell in info["per_task"]:  # the fresh-seed rates are in MODEL_CARD.md
+        assert sum(cell["metrics"]["successes"]) >= 8, (cell["task_group"], cell["metrics"])
     stock = tmp_path / "stock"
     subprocess.run([str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={C2G}", "--env.type=rx200",
                     "--env.task=click_to_grab", "--eval.n_episodes=2", "--eval.batch_size=1", "--seed=130000",

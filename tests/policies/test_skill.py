@@ -181,3 +181,22 @@ def test_rx200_record_records_the_skill_and_refuses_it_on_the_truth(tmp_path):
     record(small_config(root, episodes=1, seed=120000, source=SkillSourceConfig(temporal_ensemble_coeff=0.01)))
     (rec,) = read_records(root)
     assert rec["source"] == "skill:act:click_to_grab_act:te0.01" and rec["seed"] == 120000
+
+
+@pytest.mark.slow
+def test_the_shipped_checkpoint_stacks_under_the_plan(tmp_path):
+    """rx200-eval --policy.type=skill on pick_and_stack level 1 (2-4 large cubes on tag 2): the shipped checkpoint,
+    trained on click_to_stack too, puts the cubes on the stack (validation seeds 90000-90009: 10/10; fresh seeds in
+    benchmarks/results/skill). Three seeds, a floor of two."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "stack"
+    subprocess.run([sys.executable, "-m", "rx200_learn.scripts.rx200_eval", "--policy.type=skill",
+                    "--task=pick_and_stack", "--level=1", "--episodes=3", "--seed=90000", "--workers=1",
+                    f"--output_dir={out}"], check=True, cwd=root, capture_output=True)
+    metrics = json.loads((out / "eval_info.json").read_text())["per_task"][0]["metrics"]
+    assert sum(metrics["successes"]) >= 2, metrics
