@@ -1,12 +1,12 @@
 """The expert's task plan with a learned skill doing the moves (``--policy.type=skill``).
 
 The expert looks and its task strategy chooses the next move (which cube, where to put it), as it does for itself;
-instead of its own pick and place, a goal-conditioned policy trained on click_to_grab ("take the cube at A, put it
-at B", e.g. ``models/click_to_grab_act``) moves the arm until it has let the cube go; the expert then goes back to
-its survey pose, looks again and re-plans. The skill sees a click_to_grab observation made from the env's perceived
-object state (``skill_observation``): the goal [A, B], the tool features, and the goal's cubes first (the cube at A
-in slot 0, the top of the stack at B, if any, in slot 1, no other cube). A real arm computes the same from its camera
-and joints.
+instead of its own pick and place, a goal-conditioned policy trained on click_to_grab and click_to_stack ("take the
+cube at A, put it at B", e.g. ``models/click_to_grab_act``) moves the arm until it has let the cube go; the expert
+then goes back to its survey pose, looks again and re-plans. The skill sees a click_to_grab observation made from
+the env's perceived object state (``skill_observation``): the goal [A, B], the tool features, and the goal's cubes
+first (the cube at A in slot 0, the top of the stack at B, if any, in slot 1, no other cube). A real arm computes
+the same from its camera and joints.
 """
 
 from __future__ import annotations
