@@ -113,7 +113,14 @@ class ClickToGrab(BlockTask):
         if not upright(b):
             return TaskResult(False, score, f"{describe(b)} is tilted {math.degrees(b.tilt):.0f} deg "
                                             f"(max {math.degrees(UPRIGHT_RAD):.0f})")
+        problem = self.support_problem(episode, state, b)
+        if problem:
+            return TaskResult(False, score, problem)
         if moved:
             return TaskResult(False, score, f"{describe(moved[0])} was moved more than {MOVED_MM:.0f} mm",
                               {"moved": [o.index for o in moved]})
         return TaskResult(True, 1.0)
+
+    def support_problem(self, episode: Episode, state: WorldState, block) -> str | None:
+        """Why the placed ``block`` does not rest on what it should (None: it does); here anything it rests on."""
+        return None

@@ -22,9 +22,9 @@ from typing import ClassVar
 import numpy as np
 
 from rx200_learn.sim.layout import BlockSpec
-from rx200_learn.tasks.base import Episode, TaskResult, WorldState
-from rx200_learn.tasks.click_to_grab import MIN_PLACE_MM, MOVED_MM, ClickToGrab
-from rx200_learn.tasks.judging import UPRIGHT_RAD, XY_TOL_MM, Z_TOL_MM, describe, top, upright, xy_dist
+from rx200_learn.tasks.base import Episode, WorldState
+from rx200_learn.tasks.click_to_grab import MIN_PLACE_MM, ClickToGrab
+from rx200_learn.tasks.judging import Z_TOL_MM, describe, top
 from rx200_learn.tasks.sampling import (
     FULL,
     colours,
@@ -78,24 +78,11 @@ class ClickToStack(ClickToGrab):
         s, t = blocks[episode.goal["pick_index"]].spec, blocks[episode.goal["support_index"]].spec
         return f"pick up the {s.size} {s.colour} block and put it on the {t.size} {t.colour} block"
 
-    def judge(self, episode: Episode, state: WorldState) -> TaskResult:
-        g, blocks = episode.goal, episode.layout.blocks
-        b, below = state.blocks[g["pick_index"]], state.blocks[g["support_index"]]
-        start = blocks[g["pick_index"]]
-        d, d0 = xy_dist(b, g["place_xy"]), math.hypot(start.x - g["place_xy"][0], start.y - g["place_xy"][1])
-        moved = [o for o in state.blocks if o.index != b.index
-                 and float(np.linalg.norm(o.position - blocks[o.index].centre(self.catalog))) > MOVED_MM]
-        score = float(np.clip(1.0 - d / d0, 0.0, 1.0)) if d0 > 0 else 0.0
-        if d > XY_TOL_MM:
-            return TaskResult(False, score, f"{describe(b)} is {d:.0f} mm from the place point (max {XY_TOL_MM:.0f})")
-        if not upright(b):
-            return TaskResult(False, score, f"{describe(b)} is tilted {math.degrees(b.tilt):.0f} deg "
-                                            f"(max {math.degrees(UPRIGHT_RAD):.0f})")
-        gap = b.bottom(self.catalog) - top(below, self.catalog)
+    def support_problem(self, episode: Episode, state: WorldState, block) -> str | None:
+        """None if ``block`` rests on the support (its bottom face within Z_TOL_MM of the support's top)."""
+        below = state.blocks[episode.goal["support_index"]]
+        gap = block.bottom(self.catalog) - top(below, self.catalog)
         if abs(gap) > Z_TOL_MM:
-            return TaskResult(False, score, f"{describe(b)} is not resting on {describe(below)} (its bottom face "
-                                            f"{gap:+.0f} mm from that cube's top, max {Z_TOL_MM:.0f})")
-        if moved:
-            return TaskResult(False, score, f"{describe(moved[0])} was moved more than {MOVED_MM:.0f} mm",
-                              {"moved": [o.index for o in moved]})
-        return TaskResult(True, 1.0)
+            return (f"{describe(block)} is not resting on {describe(below)} (its bottom face {gap:+.0f} mm from that "
+                    f"cube's top, max {Z_TOL_MM:.0f})")
+        return None
