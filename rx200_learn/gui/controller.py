@@ -49,6 +49,7 @@ from rx200_learn.gui.overlays import (
 )
 from rx200_learn.gui.recording import Recorder
 from rx200_learn.kinematics.model import JOINT_NAMES
+from rx200_learn.tasks.real_board import CLICK_TASKS
 from rx200_learn.vision.calibration import Calibration, calibrate, save_calibration
 from rx200_learn.vision.detection import Block, detect_blocks
 from rx200_learn.vision.object_state import ObjectTracker, tool_point_and_yaw
@@ -873,8 +874,8 @@ class Controller:
         return self._skill[1]
 
     def _run_task_real(self, task: str, level: int) -> dict:
-        if task == "click_to_grab":
-            raise GuiError("click_to_grab on the real arm: click the cube, then the place, on the colour view")
+        if task in CLICK_TASKS:
+            raise GuiError(f"{task} on the real arm: click the cube, then the place, on the colour view")
         b = self.backend
         from rx200_learn.tasks.registry import make_task
 
