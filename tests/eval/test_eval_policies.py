@@ -59,7 +59,9 @@ def test_suites_expand_to_cells(tmp_path):
     assert cells == [("click_to_grab", 1), ("click_to_grab", 2), ("pick_and_sort", 1), ("pick_and_stack", 1)]
     assert cfg.episodes == 10 and cfg.seed == 100000
     full = EvalConfig(suite=str(ROOT / "configs" / "eval" / "full.yaml"))
-    assert len(suite_cells(full)) == 28
+    assert len(suite_cells(full)) == 28  # the seven course tasks x 4 levels
+    skill = EvalConfig(suite=str(ROOT / "configs" / "eval" / "skill.yaml"))
+    assert len(suite_cells(skill)) == 16 and ("click_to_stack", 2) in suite_cells(skill) and skill.seed == 170000
     bad = tmp_path / "bad.yaml"
     bad.write_text("cells: [{task: click_to_grab, levels: [5]}]\nepisodes: 3\nseed: 0\n")
     with pytest.raises(ConfigError, match="level must be one of"):
