@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from rx200_learn.sim.params import COLOURS
+from rx200_learn.tasks.real_board import CLICK_TASKS
 from rx200_learn.vision.detection import Block
 from scripted_experts.expert import PickPlace, ScriptedExpert
 
@@ -195,7 +196,7 @@ class Swap:
 def strategy_for(task, episode):
     """The strategy of a task instance (rx200_learn.tasks) for one episode."""
     name = task.name
-    if name in ("click_to_grab", "click_to_stack"):
+    if name in CLICK_TASKS:
         return ClickToGrab(episode.goal)
     if name == "pick_and_sort":
         from rx200_learn.tasks.pick_and_sort import ZONES

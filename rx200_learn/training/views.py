@@ -356,13 +356,16 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
         _check_tool_action_source(src, info)
     if goal_action:
         goal_start = _check_goal_action_source(src, info)
-        from rx200_learn.envs.goal_cubes import GoalCubesLayout
-
-        cubes = GoalCubesLayout.from_names(_env_names_after(info, tool_state, near_field, grasp_state))
     max_blocks = _check_tool_source(src, info) if tool_state else 0
     recorded_tool = recorded_tool_columns(info) if tool_state else 0
     if grasp_state:
         grasp_blocks, goal_size = _check_grasp_source(src, info), dataset_goal_size(info)
+    if tool_state or grasp_state or goal_action:  # environment_state's names in the view (sources checked above)
+        env_names = _env_names_after(info, tool_state, near_field, grasp_state)
+    if goal_action:
+        from rx200_learn.envs.goal_cubes import GoalCubesLayout
+
+        cubes = GoalCubesLayout.from_names(env_names)
     videos = [k for k, f in info["features"].items() if f.get("dtype") == "video"]
     tmp = dst.with_name(dst.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -419,7 +422,7 @@ def lowdim_view(src: str | Path, dst: str | Path, tool_state: bool = False, near
     info["features"] = {k: f for k, f in info["features"].items() if k not in videos}
     if tool_state or grasp_state:
         feature = info["features"][ENV_STATE_KEY]
-        feature["names"] = _env_names_after(info, tool_state, near_field, grasp_state)
+        feature["names"] = env_names
         feature["shape"] = [len(feature["names"])]
     if tool_action:
         from rx200_learn.envs.tool_action import TOOL_ACTION_NAMES
